@@ -1,0 +1,1 @@
+"""Benchmarks behind `gaitopt bench ...`: they print figures, they assert nothing."""

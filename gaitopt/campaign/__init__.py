@@ -1,0 +1,1 @@
+"""Robustness campaigns: campaign files, parallel resumable runner, result store, reports."""

@@ -1,0 +1,1 @@
+"""Closed loop: plants (kinematic, pybullet DIRECT), the mapping function and the executor."""

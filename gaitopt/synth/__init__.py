@@ -1,0 +1,1 @@
+"""Symbolic GR(1) synthesis on BDDs: realizability, strategies, counterstrategies, cores."""
