@@ -1,0 +1,391 @@
+"""Campaign reports: a Markdown summary and matplotlib plots from a result database.
+
+``write_report(db, out_dir)`` writes ``out_dir/report.md`` and the PNG plots it links:
+
+* ``success_map.png`` - success fraction over (mu, b/a), one panel per semi-minor axis ``a``
+  (columns) and primitive set (rows);
+* ``rotation_per_switch.png`` - net rotation per grasp switch (degrees) of ``ours`` against
+  ``paper`` primitives, one point per cell;
+* ``net_rotation.png`` - distributions of the net rotation (degrees) per primitive set.
+
+The summary holds Table II in the paper's format (one line per paper row, comma-separated
+values per friction angle) with both primitive sets and the paper's own figures, the success
+rate of every cell, and the failure reasons recorded by the runs. A run *succeeds* when it
+finished (``status = 'ok'``) and its result says ``works``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gaitopt.campaign.store import Store
+from gaitopt.campaign.table2 import TABLE2
+from gaitopt.errors import InputError
+
+#: parameters that never define a cell (a cell is compared across primitive sets and seeds)
+NON_CELL = ("primitives", "seed")
+CELL_AXES = ("mu_deg", "a", "b_over_a")
+
+
+def _f(x: Any, digits: int = 1) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    if isinstance(x, bool):
+        return "Yes" if x else "No"
+    if isinstance(x, float):
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def _g(x: float) -> str:
+    return f"{x:g}"
+
+
+def succeeded(row: dict[str, Any]) -> bool:
+    """True when the run finished and its gait worked."""
+    return row["status"] == "ok" and bool(row["works"])
+
+
+@dataclass
+class ReportData:
+    """Rows of a database grouped for the report: ``params`` the parameter names present,
+    ``varying`` those taking more than one value, ``primitives`` the primitive sets seen."""
+
+    rows: list[dict[str, Any]]
+    params: list[str]
+    varying: list[str]
+    constant: dict[str, Any]
+    primitives: list[str]
+    cells: dict[tuple[Any, ...], dict[str, list[dict[str, Any]]]] = field(default_factory=dict)
+    cell_axes: list[str] = field(default_factory=list)
+
+
+def group(rows: Sequence[dict[str, Any]], params: Sequence[str]) -> ReportData:
+    """Group ``rows`` into cells: the values of the varying ``params`` other than primitives
+    and seed; within a cell, rows by primitive set."""
+    values: dict[str, set[str]] = {p: {repr(r.get(p)) for r in rows} for p in params}
+    varying = [p for p in params if len(values[p]) > 1]
+    constant = {p: rows[0].get(p) for p in params if p not in varying} if rows else {}
+    prims = sorted({str(r.get("primitives", "-")) for r in rows},
+                   key=lambda s: (s != "ours", s))
+    axes = [p for p in CELL_AXES if p in varying]
+    axes += [p for p in varying if p not in NON_CELL and p not in axes]
+    data = ReportData(list(rows), list(params), varying, constant, prims, cell_axes=axes)
+    for r in rows:
+        cell = tuple(r.get(p) for p in axes)
+        data.cells.setdefault(cell, defaultdict(list))[str(r.get("primitives", "-"))].append(r)
+    return data
+
+
+def _rate(rows: Sequence[dict[str, Any]]) -> tuple[int, int]:
+    return sum(succeeded(r) for r in rows), len(rows)
+
+
+# ----------------------------------------------------------------------------- Markdown
+
+
+def _table2_section(rows: Sequence[dict[str, Any]], prims: Sequence[str]) -> list[str]:
+    """Table II in the paper's format, per plant, if the rows cover any of its cells."""
+
+    def near(r: dict[str, Any], mu: float, a: float, ba: float) -> bool:
+        try:
+            return (math.isclose(float(r["mu_deg"]), mu, abs_tol=1e-9)
+                    and math.isclose(float(r["a"]), a, abs_tol=1e-9)
+                    and math.isclose(float(r["b_over_a"]), ba, abs_tol=1e-9))
+        except (KeyError, TypeError, ValueError):
+            return False
+
+    out: list[str] = []
+    plants = sorted({str(r.get("plant", "-")) for r in rows})
+    for plant in plants:
+        prow = [r for r in rows if str(r.get("plant", "-")) == plant]
+        lines = []
+        for pr in TABLE2:
+            cols: dict[str, list[str]] = defaultdict(list)
+            hit = False
+            for mu, dphi, dt, works in zip(pr.mu_deg, pr.dphi_deg, pr.dt_s, pr.works,
+                                           strict=True):
+                for p in prims:
+                    match = [r for r in prow if near(r, mu, pr.a, pr.b_over_a)
+                             and str(r.get("primitives", "-")) == p]
+                    r = match[0] if match else None
+                    hit = hit or r is not None
+                    ok = r is not None and succeeded(r)
+                    cols[f"dphi_{p}"].append(_f(r["net_rotation_deg"]) if r else "-")
+                    cols[f"dt_{p}"].append(_f(r["sim_seconds"]) if ok and r else "n/a")
+                    cols[f"works_{p}"].append(("Yes" if ok else "No") if r else "-")
+                cols["paper_dphi"].append(_f(dphi, 2).rstrip("0").rstrip("."))
+                cols["paper_works"].append("Yes" if works else "No")
+                cols["paper_dt"].append(_f(dt))
+            if not hit:
+                continue
+            cells = [", ".join(_g(m) for m in pr.mu_deg), _g(pr.a), f"{_g(pr.b_over_a)}a"]
+            for p in prims:
+                cells += [", ".join(cols[f"dphi_{p}"]), ", ".join(cols[f"dt_{p}"]),
+                          ", ".join(cols[f"works_{p}"])]
+            cells += [", ".join(cols["paper_dphi"]), ", ".join(cols["paper_dt"]),
+                      ", ".join(cols["paper_works"])]
+            lines.append("| " + " | ".join(cells) + " |")
+        if not lines:
+            continue
+        head = ["mu (deg)", "a (m)", "b (m)"]
+        for p in prims:
+            head += [f"Δφ (deg) {p}", f"Δt (s) {p}", f"Works? {p}"]
+        head += ["Δφ (deg) 2012", "Δt (s) 2012", "Works? 2012"]
+        out += [f"### Table II, plant `{plant}`", "",
+                "Net rotation Δφ, simulated time Δt (only for successful runs, as in the "
+                "paper) and success, per friction angle; the last three columns are the "
+                "paper's own figures.", "",
+                "| " + " | ".join(head) + " |", "|" + "---|" * len(head), *lines, ""]
+    return out
+
+
+def _cell_section(data: ReportData) -> list[str]:
+    if not data.cells:
+        return []
+    head = [*data.cell_axes] + [f"{p} success" for p in data.primitives]
+    out = ["## Success rate by cell", "",
+           "A run succeeds when it finished and its gait worked; k/n over the runs of a cell "
+           "(seeds).", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for cell, by_p in sorted(data.cells.items(), key=lambda kv: _sort_key(kv[0])):
+        vals = [_g(v) if isinstance(v, float) else str(v) for v in cell]
+        for p in data.primitives:
+            k, n = _rate(by_p.get(p, []))
+            vals.append(f"{k}/{n}" if n else "-")
+        out.append("| " + " | ".join(vals) + " |")
+    return [*out, ""]
+
+
+def _sort_key(cell: tuple[Any, ...]) -> tuple[tuple[int, float, str], ...]:
+    return tuple((0, float(v), "") if isinstance(v, int | float) else (1, 0.0, str(v))
+                 for v in cell)
+
+
+def _failure_section(data: ReportData) -> list[str]:
+    out = ["## Where runs fail", ""]
+    for p in data.primitives:
+        bad = [r for r in data.rows if str(r.get("primitives", "-")) == p and not succeeded(r)]
+        k, n = _rate([r for r in data.rows if str(r.get("primitives", "-")) == p])
+        out.append(f"- `{p}`: {n - k} of {n} runs do not succeed")
+        if not bad:
+            continue
+        for axis in CELL_AXES:
+            vals = [float(r[axis]) for r in bad if isinstance(r.get(axis), int | float)]
+            if vals:
+                out.append(f"  - {axis} of failing runs: {_g(min(vals))} .. {_g(max(vals))}")
+        reasons = Counter(_reason(r) for r in bad)
+        for reason, c in reasons.most_common(8):
+            out.append(f"  - {c} x {reason}")
+    return [*out, ""]
+
+
+def _reason(row: dict[str, Any]) -> str:
+    if row["status"] != "ok":
+        return f"run failed: {row['reason']}"
+    if row.get("dropped"):
+        return "object dropped"
+    viol = row.get("assumption_violations")
+    if viol:
+        first = viol[0] if isinstance(viol, list) else viol
+        label = first.get("clause", first) if isinstance(first, dict) else first
+        return f"assumption violation {label}"
+    return "gait did not work (no drop, no violation recorded)"
+
+
+def headline(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float | int]]:
+    """Success fraction per primitive set: ``{prims: {"runs", "succeeded", "fraction"}}``."""
+    out: dict[str, dict[str, float | int]] = {}
+    by: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        by[str(r.get("primitives", "-"))].append(r)
+    for p, rs in sorted(by.items()):
+        k, n = _rate(rs)
+        out[p] = {"runs": n, "succeeded": k, "fraction": k / n if n else float("nan")}
+    return out
+
+
+# ----------------------------------------------------------------------------- plots
+
+
+def _plot_success_map(data: ReportData, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows = [r for r in data.rows if all(isinstance(r.get(k), int | float) for k in CELL_AXES)]
+    if not rows:
+        return False
+    a_vals = sorted({float(r["a"]) for r in rows})
+    mus = sorted({float(r["mu_deg"]) for r in rows})
+    bas = sorted({float(r["b_over_a"]) for r in rows})
+    prims = data.primitives
+    fig, axes = plt.subplots(len(prims), len(a_vals), squeeze=False, layout="constrained",
+                             figsize=(2.6 * len(a_vals) + 1.2, 2.4 * len(prims) + 0.8))
+    im = None
+    # categorical axes: the grid need not be uniform, every value gets its own column/row
+    xt = _ticks(mus)
+    yt = _ticks(bas)
+    for i, p in enumerate(prims):
+        for j, a in enumerate(a_vals):
+            ax = axes[i][j]
+            k = np.zeros((len(bas), len(mus)))
+            n = np.zeros_like(k)
+            for r in rows:
+                if str(r.get("primitives", "-")) != p or float(r["a"]) != a:
+                    continue
+                y, x = bas.index(float(r["b_over_a"])), mus.index(float(r["mu_deg"]))
+                n[y, x] += 1
+                k[y, x] += succeeded(r)
+            frac = np.where(n > 0, k / np.maximum(n, 1), np.nan)
+            cmap = plt.get_cmap("RdYlGn").copy()
+            cmap.set_bad("0.8")
+            im = ax.imshow(frac, origin="lower", aspect="auto", vmin=0, vmax=1, cmap=cmap,
+                           interpolation="nearest")
+            ax.set_xticks(xt, [f"{mus[t]:g}" for t in xt], fontsize=7)
+            ax.set_yticks(yt, [f"{bas[t]:g}" for t in yt], fontsize=7)
+            ax.set_title(f"{p}, a = {a:g} m", fontsize=9)
+            if i == len(prims) - 1:
+                ax.set_xlabel("mu (deg)")
+            if j == 0:
+                ax.set_ylabel("b/a")
+    if im is not None:
+        fig.colorbar(im, ax=axes, shrink=0.8, label="success fraction")
+    fig.suptitle("Success over (mu, b/a); grey: no run")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _ticks(values: list[float], most: int = 7) -> list[int]:
+    step = max(1, math.ceil(len(values) / most))
+    return list(range(0, len(values), step))
+
+
+def _per_switch(r: dict[str, Any]) -> float | None:
+    rot, sw = r.get("net_rotation_deg"), r.get("grasp_switches")
+    if not isinstance(rot, int | float) or not isinstance(sw, int | float) or sw <= 0:
+        return None
+    return float(rot) / float(sw)
+
+
+def _plot_rotation_per_switch(data: ReportData, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    if not {"ours", "paper"} <= set(data.primitives):
+        return False
+    xs, ys, colors = [], [], []
+    for by_p in data.cells.values():
+        for ro, rp in zip(by_p.get("ours", []), by_p.get("paper", []), strict=False):
+            o, p = _per_switch(ro), _per_switch(rp)
+            if o is not None and p is not None:
+                xs.append(p)
+                ys.append(o)
+                colors.append(float(ro.get("mu_deg", 0) or 0))
+    if not xs:
+        return False
+    fig, ax = plt.subplots(figsize=(5, 4.4))
+    sc = ax.scatter(xs, ys, c=colors, cmap="viridis", s=22)
+    lim = max(*xs, *ys) * 1.05
+    ax.plot([0, lim], [0, lim], "k--", lw=0.8, label="equal")
+    ax.set_xlim(0, lim)
+    ax.set_ylim(0, lim)
+    ax.set_xlabel("paper primitives: rotation per grasp switch (deg)")
+    ax.set_ylabel("our primitives: rotation per grasp switch (deg)")
+    ax.legend(loc="lower right")
+    fig.colorbar(sc, ax=ax, label="mu (deg)")
+    ax.set_title("Rotation per grasp switch, per cell")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _plot_net_rotation(data: ReportData, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    series = {p: [float(r["net_rotation_deg"]) for r in data.rows
+                  if str(r.get("primitives", "-")) == p
+                  and isinstance(r.get("net_rotation_deg"), int | float)]
+              for p in data.primitives}
+    series = {p: v for p, v in series.items() if v}
+    if not series:
+        return False
+    fig, ax = plt.subplots(figsize=(6, 4))
+    lo = min(min(v) for v in series.values())
+    hi = max(max(v) for v in series.values())
+    bins = 20 if hi > lo else 1
+    for p, v in series.items():
+        ax.hist(v, bins=bins, range=(lo, hi if hi > lo else lo + 1), alpha=0.55,
+                label=f"{p} (n={len(v)}, median {sorted(v)[len(v) // 2]:.0f} deg)")
+    ax.set_xlabel("net rotation Δφ (deg)")
+    ax.set_ylabel("runs")
+    ax.legend()
+    ax.set_title("Net rotation per run")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = None) -> Path:
+    """Write ``report.md`` and its plots for the runs in ``db`` (optionally one ``campaign``)
+    into ``out_dir`` (created). Returns the path of ``report.md``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    with Store(db, create=False) as store:
+        rows = store.rows()
+        camps = store.campaigns()
+    if campaign is not None:
+        names = {c["name"] for c in camps}
+        if campaign not in names:
+            raise InputError("--campaign", campaign,
+                             f"not in {db}; stored: {', '.join(sorted(names)) or 'none'}")
+        rows = [r for r in rows if r["campaign"] == campaign]
+    if not rows:
+        raise InputError("DB", str(db), "holds no runs")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params: list[str] = []
+    for c in camps:
+        if campaign is None or c["name"] == campaign:
+            spec = c["spec"]
+            for k in ["seed", *spec.get("fixed", {}), *spec.get("sample", {}),
+                      *(k for cell in spec.get("cells", []) for k in cell),
+                      *spec.get("grid", {})]:
+                if k not in params:
+                    params.append(k)
+    data = group(rows, params)
+    md = [f"# Campaign report: {', '.join(sorted({r['campaign'] for r in rows}))}", "",
+          f"Database `{db}`: {len(rows)} runs, "
+          f"{sum(r['status'] != 'ok' for r in rows)} failed to finish."]
+    if data.constant:
+        md.append("Fixed for all runs: " + ", ".join(f"{k} = {v}" for k, v in
+                                                    data.constant.items()) + ".")
+    md += ["", "## Headline", "", "| primitives | runs | succeeded | fraction |",
+           "|---|---|---|---|"]
+    for p, h in headline(rows).items():
+        md.append(f"| {p} | {h['runs']} | {h['succeeded']} | {h['fraction']:.3f} |")
+    md.append("")
+    t2 = _table2_section(rows, data.primitives)
+    if t2:
+        md += ["## Table II", "", *t2]
+    md += _cell_section(data)
+    md += _failure_section(data)
+    plots = [("success_map.png", "Success over (mu, b/a) for each a", _plot_success_map),
+             ("rotation_per_switch.png", "Rotation per grasp switch, ours against paper",
+              _plot_rotation_per_switch),
+             ("net_rotation.png", "Net rotation distributions", _plot_net_rotation)]
+    made = [(f, t) for f, t, fn in plots if fn(data, out / f)]
+    if made:
+        md += ["## Plots", ""] + [f"![{t}]({f})" for f, t in made] + [""]
+    path = out / "report.md"
+    path.write_text("\n".join(md), encoding="utf-8")
+    return path

@@ -1,0 +1,84 @@
+"""Run functions a campaign can call, by name.
+
+A run function takes one run's parameters (a JSON-ready dict, keys as in the campaign file) and
+returns the ``gaitopt run --json`` payload: a dict with at least ``works`` (bool) and, for the
+gait runner, ``net_rotation_deg``, ``grasp_switches``, ``dropped``, ``max_center_drift_m``,
+``wall_seconds``, ``sim_seconds``, ``assumption_violations``.
+
+Runners are registered as dotted paths ``"module:function"``, never as function objects: the
+worker processes (local or on a Dask cluster) import the function themselves, so nothing has to
+be pickled and the library imports without the simulator. A campaign file's ``runner`` is either
+a registered name or a dotted path ``module:function`` (how tests plug in their fixtures).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+from typing import Any
+
+from gaitopt.errors import InputError
+from gaitopt.registry import Registry
+
+RunFunction = Callable[[dict[str, Any]], dict[str, Any]]
+
+#: runner name -> ``"module:function"``
+RUNNERS: Registry[str] = Registry("campaign runner")
+RUNNERS.add("gait", "gaitopt.campaign.runners:gait_runner")
+
+#: the fields of ``gaitopt run --json`` every report and export knows about
+RESULT_FIELDS = (
+    "works", "net_rotation_deg", "grasp_switches", "dropped", "max_center_drift_m",
+    "wall_seconds", "sim_seconds", "assumption_violations",
+)
+
+
+def runner_path(name: str, source: str | None = None) -> str:
+    """Dotted path ``module:function`` of the runner ``name`` (a registered name or a path)."""
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        if not mod or not attr:
+            raise InputError("runner", name, "expected 'module:function'", source)
+        return name
+    return RUNNERS.get(name, source)
+
+
+def import_runner(path: str, source: str | None = None) -> RunFunction:
+    """Import the run function at ``path`` (``module:function``); InputError if impossible."""
+    mod, _, attr = path.partition(":")
+    try:
+        module = importlib.import_module(mod)
+    except ImportError as exc:
+        raise InputError("runner", path, f"cannot import module {mod!r}: {exc}", source) from None
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise InputError("runner", path, f"module {mod!r} has no function {attr!r}", source)
+    return fn
+
+
+def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
+    """One closed-loop gait run (issue 6's ``gaitopt.sim.api.run_config``).
+
+    ``config`` holds the campaign axes (``mu_deg`` degrees, ``a`` metres, ``b_over_a``, ``M``,
+    ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``); the
+    semi-major axis ``b = a * b_over_a`` (metres) is added. When the plant is pybullet and
+    ``run_config`` accepts a ``client`` argument, it gets this worker process's DIRECT client
+    (connected once per process, see :func:`gaitopt.campaign.worker.pybullet_client`).
+    """
+    from gaitopt.sim.api import run_config  # lazy: the library imports without the simulator
+
+    cfg = dict(config)
+    if "a" in cfg and "b_over_a" in cfg and "b" not in cfg:
+        cfg["b"] = float(cfg["a"]) * float(cfg["b_over_a"])
+    kwargs: dict[str, Any] = {}
+    if cfg.get("plant") == "pybullet":
+        try:
+            accepts_client = "client" in inspect.signature(run_config).parameters
+        except (TypeError, ValueError):
+            accepts_client = False
+        if accepts_client:
+            from gaitopt.campaign.worker import pybullet_client
+
+            kwargs["client"] = pybullet_client()
+    return run_config(cfg, **kwargs)

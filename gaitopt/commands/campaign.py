@@ -1,0 +1,107 @@
+"""Run a robustness campaign file: parallel, resumable, every run stored at once.
+
+Runs every parameter set of the campaign FILE (TOML, see sims/README.md) that is not yet in the
+result database, on local worker processes (default; one pybullet DIRECT client each) or on
+Dask (--scheduler ADDRESS for a running scheduler, --dask-local K to start a local cluster of K
+worker processes). Each finished run is committed to the SQLite database (--db) at once; a run
+that raises, crashes its process or exceeds --timeout is stored as failed with its reason and
+the campaign goes on. Rerunning a killed campaign runs only what is missing.
+
+Exit codes: 0 campaign complete (individual runs may have failed: see the rows), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+
+from gaitopt.campaign.export import export
+from gaitopt.campaign.run import run_campaign
+from gaitopt.campaign.spec import load_campaign, override
+from gaitopt.errors import InputError
+
+
+def _positive_int(flag: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}={text!r}: expected an integer") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{flag}={text!r}: must be >= 1")
+        return v
+
+    return parse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="campaign file (TOML)")
+    parser.add_argument("--workers", type=_positive_int("--workers"), default=1, metavar="K",
+                        help="local worker processes (default 1)")
+    dist = parser.add_mutually_exclusive_group()
+    dist.add_argument("--scheduler", metavar="ADDRESS",
+                      help="run on a running Dask scheduler (e.g. tcp://10.0.0.1:8786)")
+    dist.add_argument("--dask-local", type=_positive_int("--dask-local"), metavar="K",
+                      help="start a local Dask cluster of K worker processes and run on it")
+    parser.add_argument("--db", metavar="FILE",
+                        help="SQLite result database (default: ./<FILE stem>.db)")
+    parser.add_argument("--set", action="append", default=[], metavar="AXIS=VALUE",
+                        help="fix an axis for this invocation (e.g. --set plant=kinematic); "
+                        "repeatable")
+    parser.add_argument("--timeout", type=float, metavar="S",
+                        help="per-run wall-clock limit in seconds (overrides timeout_s)")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="rerun runs stored as failed (successful runs are never rerun)")
+    parser.add_argument("--export", metavar="FILE.csv|FILE.parquet",
+                        help="also write all rows of the campaign to CSV or Parquet")
+    parser.add_argument("--log", metavar="FILE",
+                        help="where local workers' stderr goes (default: <db>.log)")
+    parser.add_argument("--json", action="store_true",
+                        help='print {"rows": [...]}, one row per run (no progress bar)')
+
+
+def main(args: argparse.Namespace) -> int:
+    spec = load_campaign(args.file)
+    if args.set:
+        spec = override(spec, args.set)
+    db = Path(args.db) if args.db else Path.cwd() / (Path(args.file).stem + ".db")
+    if args.timeout is not None and not args.timeout > 0:
+        raise InputError("--timeout", args.timeout, "must be > 0 seconds")
+    log_path = Path(args.log) if args.log else Path(str(db) + ".log")
+    try:
+        log = open(log_path, "a", encoding="utf-8")
+    except OSError as exc:
+        raise InputError("--log", str(log_path), f"cannot open: {exc}") from None
+    try:
+        summary = run_campaign(
+            spec, db, workers=args.workers, scheduler=args.scheduler,
+            dask_local=args.dask_local, timeout_s=args.timeout,
+            retry_failed=args.retry_failed, progress=None if not args.json else False, log=log,
+        )
+    finally:
+        log.close()
+    if args.export:
+        export(summary.rows, args.export)
+    if args.json:
+        json.dump({"rows": summary.rows, "summary": {
+            "campaign": summary.name, "db": summary.db, "n_runs": summary.n_runs,
+            "n_skipped": summary.n_skipped, "n_ran": summary.n_ran,
+            "n_failed": summary.n_failed}}, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"campaign {summary.name}: {summary.n_runs} runs ({summary.n_skipped} already stored,"
+          f" {summary.n_ran} run now, {summary.n_failed} of them failed); db {summary.db}")
+    works: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for r in summary.rows:
+        w = works[str(r.get("primitives", "all"))]
+        w[0] += bool(r["works"])
+        w[1] += 1
+    for name, (ok, n) in sorted(works.items()):
+        print(f"  primitives={name}: works in {ok}/{n} runs")
+    if args.export:
+        print(f"  rows exported to {args.export}")
+    return 0

@@ -1,0 +1,103 @@
+"""Parse and check a GR(1) spec, print a summary, or convert it for other GR(1) tools.
+
+  gaitopt spec gait_controller                      summary: variables, clauses by kind
+  gaitopt spec gait_planner_1 --set N=64 --json     the same as JSON
+  gaitopt spec gait_planner_2 --to structuredslugs  slugs / LTLMoP format (stdout or -o FILE)
+  gaitopt spec my.structuredslugs --to spc          gr1c format
+
+SPEC is a path (.gr1 or .structuredslugs) or the name of a shipped spec (gait_controller,
+gait_planner_1, gait_planner_2, variants/...). Exit codes: 0 ok, 2 bad input (one line on
+stderr: FILE:LINE:COL: message (in clause LABEL)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from gaitopt.errors import InputError
+from gaitopt.spec import add_set_argument, cli_params, load
+from gaitopt.spec.interchange import to_spc, to_structuredslugs
+from gaitopt.spec.model import CLAUSE_KINDS, Spec, walk
+
+FORMATS = {"structuredslugs": to_structuredslugs, "spc": to_spc}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``gaitopt spec``."""
+    parser.add_argument("spec", metavar="SPEC", help="spec path or shipped spec name")
+    add_set_argument(parser)
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--to", choices=sorted(FORMATS), help="convert to this format")
+    parser.add_argument("-o", "--output", metavar="FILE",
+                        help="write the converted spec here instead of stdout")
+
+
+def summary(spec: Spec) -> dict[str, Any]:
+    """A JSON-able summary: name, file, params, variables, and clauses with labels and kinds."""
+    return {
+        "spec": spec.name,
+        "file": spec.file,
+        "params": dict(spec.params),
+        "vars": [
+            {"name": v.name, "owner": v.owner, "kind": v.kind, "lo": v.lo, "hi": v.hi}
+            for v in spec.vars
+        ],
+        "clauses": [
+            {"label": c.label, "kind": c.kind, "line": c.loc.line, "col": c.loc.col,
+             "size": sum(1 for _ in walk(c.formula)), "text": c.text, "note": c.note}
+            for c in spec.clauses
+        ],
+        "by_kind": {k: [c.label for c in spec.of_kind(k)] for k in CLAUSE_KINDS},
+    }
+
+
+def _text(spec: Spec) -> str:
+    params = " ".join(f"{k}={v}" for k, v in spec.params.items()) or "none"
+    lines = [f"spec {spec.name} ({spec.file}); params: {params}"]
+    for owner in ("env", "sys"):
+        vs = [v for v in spec.vars if v.owner == owner]
+        shown = " ".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}..{v.hi}" for v in vs)
+        lines.append(f"  {owner} variables ({len(vs)}): {shown}")
+    lines.append(f"  clauses ({len(spec.clauses)}):")
+    for kind in CLAUSE_KINDS:
+        labels = [c.label for c in spec.of_kind(kind)]
+        if labels:
+            lines.append(f"    {kind:<13} {' '.join(labels)}")
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``gaitopt spec``; returns the exit code (errors propagate as ``GaitoptError``)."""
+    try:
+        return _run(args)
+    except BrokenPipeError:
+        # the reader (e.g. ``| head``) went away: not an error of ours
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silences the flush at exit
+        return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    spec = load(args.spec, cli_params(args) or None)
+    if args.to:
+        out = FORMATS[args.to](spec)
+        if args.output:
+            try:
+                Path(args.output).write_text(out + "\n", encoding="utf-8")
+            except OSError as exc:
+                raise InputError("-o", args.output, f"cannot write: {exc.strerror}",
+                                 "gaitopt spec") from None
+        else:
+            sys.stdout.write(out + "\n")
+        return 0
+    if args.output:
+        raise InputError("-o", args.output, "only with --to", "gaitopt spec")
+    if args.json:
+        print(json.dumps(summary(spec), indent=1))
+    else:
+        print(_text(spec))
+    return 0

@@ -1,0 +1,189 @@
+"""Vectorized limit margins of a finger that holds a body-fixed contact point.
+
+Manipulate (:mod:`gaitopt.primitives.manipulate`) integrates eq. (4) and stops on the hand's
+exact COLLISION_DETECT / WS_LIMIT. Grasp Select needs the same limits for many candidate
+contacts and scenarios at once, so this module evaluates them in closed form, vectorized over any
+broadcast shape:
+
+* a finger whose tip sticks to the body point ``x(u)`` while the object turns about its centre
+  has, at object angle ``phi``, the joint angles ``theta = IK(c + R(phi) x(u))`` on its elbow
+  branch (the branch cannot change without passing ``theta_2 = 0``, which WS_LIMIT forbids);
+  this is the exact solution of eq. (4) for a body-fixed contact, without integration error;
+* WS_LIMIT margin: ``min(|theta_2| - theta_preset, theta2_max - |theta_2|)`` (rad);
+* COLLISION_DETECT margin: the minimum of the ellipse implicit function
+  ``Omega(p) = x^2/a^2 + y^2/b^2 - 1`` over each link segment, in closed form (``Omega`` along a
+  segment is a quadratic in the segment parameter), with link 2 cut before the fingertip at the
+  hand's last discretization point (``1 - 1/n_per_link`` of its length; the tip itself is on
+  the boundary by construction). ``Omega < 0`` is "inside" exactly as RELATIVE_LOCATION;
+* unreachable points get margin ``-1``.
+
+The combined margin ``min(ws, Omega_link1, Omega_link2)`` is negative exactly when the
+hand's WS_LIMIT or COLLISION_DETECT fires (up to the hand's 1e-6 m tolerance and the continuous
+vs discretized link, both far below the 0.01 deg event accuracy of Manipulate on the rotation).
+
+All positions in metres, angles in radians; the object centre is ``center`` (2,) in the palm
+frame, ``a, b`` its semi-axes (they may carry a scenario axis through broadcasting).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gaitopt.core.hand import Hand
+
+__all__ = ["FingerMargins", "finger_margins", "rotation_until_limit", "seg_omega_min"]
+
+Array = NDArray[np.float64]
+
+
+class FingerMargins(NamedTuple):
+    """Margins of a finger holding a body point (see module docstring); all of the broadcast
+    shape ``S``. ``total`` is the combined margin (< 0: limited), ``theta`` (S + (2,)) the joint
+    angles (nan where unreachable)."""
+
+    total: Array
+    ws: Array
+    link1: Array
+    link2: Array
+    theta: Array
+
+
+def seg_omega_min(p0: Array, d: Array, a: ArrayLike, b: ArrayLike, t_hi: float = 1.0) -> Array:
+    """``min_{t in [0, t_hi]} Omega(p0 + t d)`` for segments in the body frame.
+
+    ``p0``, ``d``: (..., 2) start and direction (m); ``a``, ``b``: semi-axes (m, broadcast to
+    ``...``). Returns (...) dimensionless. Exact: ``Omega`` is a convex quadratic in ``t``.
+    """
+    aa = np.asarray(a, float)
+    bb = np.asarray(b, float)
+    qa = (d[..., 0] / aa) ** 2 + (d[..., 1] / bb) ** 2
+    qb = 2.0 * (p0[..., 0] * d[..., 0] / aa**2 + p0[..., 1] * d[..., 1] / bb**2)
+    qc = (p0[..., 0] / aa) ** 2 + (p0[..., 1] / bb) ** 2 - 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ts = np.where(qa > 0, -qb / (2.0 * qa), 0.0)
+    ts = np.clip(ts, 0.0, t_hi)
+    return np.asarray(qa * ts**2 + qb * ts + qc)
+
+
+def finger_margins(
+    hand: Hand,
+    i: int,
+    elbow: int,
+    u: ArrayLike,
+    phi: ArrayLike,
+    a: ArrayLike,
+    b: ArrayLike,
+    center: ArrayLike = (0.0, 0.0),
+    n_per_link: int = 10,
+) -> FingerMargins:
+    """Limit margins of finger ``i`` (elbow branch ``elbow`` = +1/-1) whose tip holds the body
+    point ``x(u) = (a cos u, b sin u)`` when the object (centre ``center`` (..., 2) in P, m)
+    is at angle ``phi`` (rad). ``u``, ``phi``, ``a``, ``b`` and ``center[..., k]`` broadcast
+    together to a shape ``S``; returns :class:`FingerMargins` of shape ``S``."""
+    uu = np.asarray(u, float)
+    ph = np.asarray(phi, float)
+    aa = np.asarray(a, float)
+    bb = np.asarray(b, float)
+    c = np.asarray(center, float)
+    cx, cy = c[..., 0], c[..., 1]
+    # body point and its palm-frame position
+    xb, yb = aa * np.cos(uu), bb * np.sin(uu)
+    cp, sp = np.cos(ph), np.sin(ph)
+    wx = cx + cp * xb - sp * yb
+    wy = cy + sp * xb + cp * yb
+    g = hand.bases[i]
+    # into the base frame S_i: R^T (w - o)
+    dx, dy = wx - g[0, 2], wy - g[1, 2]
+    px = g[0, 0] * dx + g[1, 0] * dy
+    py = g[0, 1] * dx + g[1, 1] * dy
+    l1, l2 = hand.len1, hand.len2
+    c2 = (px**2 + py**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
+    reach = np.abs(c2) <= 1.0
+    t2 = elbow * np.arccos(np.clip(c2, -1.0, 1.0))
+    t1 = np.arctan2(py, px) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    t1 = np.arctan2(np.sin(t1), np.cos(t1))
+    at2 = np.abs(t2)
+    ws = np.minimum(at2 - hand.theta_preset, hand.theta2_max - at2)
+    # elbow in P
+    ex_s, ey_s = l1 * np.cos(t1), l1 * np.sin(t1)
+    ex = g[0, 2] + g[0, 0] * ex_s + g[0, 1] * ey_s
+    ey = g[1, 2] + g[1, 0] * ex_s + g[1, 1] * ey_s
+    # to the body frame: R(phi)^T (p - c)
+    def to_body(qx: Array, qy: Array) -> Array:
+        rx, ry = qx - cx, qy - cy
+        return np.stack([cp * rx + sp * ry, -sp * rx + cp * ry], axis=-1)
+
+    base_b = to_body(np.broadcast_to(g[0, 2], ex.shape), np.broadcast_to(g[1, 2], ey.shape))
+    elbow_b = to_body(ex, ey)
+    tip_b = np.stack(np.broadcast_arrays(xb, yb), axis=-1)
+    tip_b = np.broadcast_to(tip_b, elbow_b.shape)
+    m1 = seg_omega_min(base_b, elbow_b - base_b, aa, bb, 1.0)
+    m2 = seg_omega_min(elbow_b, tip_b - elbow_b, aa, bb, 1.0 - 1.0 / n_per_link)
+    total = np.minimum(ws, np.minimum(m1, m2))
+    total = np.where(reach, total, -1.0)
+    theta = np.stack([t1, t2], axis=-1)
+    theta = np.where(reach[..., None], theta, np.nan)
+    return FingerMargins(total, ws, m1, m2, theta)
+
+
+def rotation_until_limit(
+    hand: Hand,
+    i: int,
+    elbow: int,
+    u: ArrayLike,
+    phi0: ArrayLike,
+    direction: int,
+    a: ArrayLike,
+    b: ArrayLike,
+    center: ArrayLike = (0.0, 0.0),
+    horizon: float = np.pi,
+    step: float = np.radians(2.0),
+    refine: int = 10,
+) -> Array:
+    """Rotation (rad, >= 0) in ``direction`` (+1 counter-clockwise, -1 clockwise) from ``phi0``
+    until finger ``i`` holding body point ``x(u)`` is limited (combined margin < 0), capped at
+    ``horizon``. Broadcast shape ``S`` of (u, phi0, a, b, center) -> (S,). Zero if the finger is
+    limited (or cannot reach) at ``phi0``. The first crossing is bracketed on a grid of
+    ``step`` (rad) and then bisected ``refine`` times (resolution ``step / 2**refine``)."""
+    n = int(np.ceil(horizon / step))
+    ks = np.arange(n + 1) * step
+    ks = np.minimum(ks, horizon)
+    d = float(np.sign(direction))
+    uu = np.asarray(u, float)[..., None]
+    ph = np.asarray(phi0, float)[..., None] + d * ks
+    aa = np.asarray(a, float)[..., None]
+    bb = np.asarray(b, float)[..., None]
+    c = np.asarray(center, float)[..., None, :]
+    m = finger_margins(hand, i, elbow, uu, ph, aa, bb, c).total
+    if m.ndim == 1:  # scalar inputs: give the bookkeeping below a leading axis
+        m = m[None]
+    bad = m < 0.0
+    any_bad = bad.any(axis=-1)
+    k = np.argmax(bad, axis=-1)  # first limited grid index
+    out = np.where(any_bad, 0.0, horizon)
+    need = any_bad & (k > 0)
+    if np.any(need):
+        idx = np.nonzero(need)
+        lo = ks[k[idx] - 1]
+        hi = ks[k[idx]]
+        sel = lambda arr: np.broadcast_to(np.asarray(arr, float), need.shape)[idx]  # noqa: E731
+        u_s = sel(u)
+        p_s = sel(phi0)
+        a_s = sel(a)
+        b_s = sel(b)
+        cc = np.asarray(center, float)
+        c_s = np.stack([sel(cc[..., 0]), sel(cc[..., 1])], axis=-1)
+        for _ in range(refine):
+            mid = 0.5 * (lo + hi)
+            mm = finger_margins(hand, i, elbow, u_s, p_s + d * mid, a_s, b_s, c_s).total
+            lim = mm < 0.0
+            hi = np.where(lim, mid, hi)
+            lo = np.where(lim, lo, mid)
+        out = out.copy()
+        out[idx] = lo
+    shape = np.broadcast_shapes(np.shape(u), np.shape(phi0), np.shape(a), np.shape(b),
+                                np.shape(center)[:-1])
+    return np.asarray(out).reshape(shape)

@@ -1,0 +1,237 @@
+"""MANIPULATE (paper Algorithm 1): rotate the grasped object until a limit.
+
+The two grasping fingers ``(i, j)`` keep their fingertips on body-fixed points (point contact
+with friction, no slip) while the object turns about its centre with body twist
+``V_b = [0, 0, phi_dot]``. The joint rates come from eq. (4), ``J_h(theta) theta_dot = G^T
+V_b`` (:func:`gaitopt.core.grasp.solve_manipulation`, contact frames fixed to the body at the
+start), integrated with scipy's ``solve_ivp`` (DOP853, rtol 1e-9).
+
+Stopping events, located by ``solve_ivp``'s root finding on the dense output (well below the
+required 0.01 deg; checked in the tests against bisection on the closed-form IK solution):
+
+* WS_LIMIT of a grasping finger: ``|theta_2| = theta_preset`` or ``|theta_2| = theta2_max``;
+* COLLISION_DETECT of a grasping finger: a link point enters the object, i.e. the minimum of
+  ``Omega`` along link 1, or along link 2 up to the hand's last discretization point before the
+  tip, crosses zero (closed form, :func:`gaitopt.primitives.limits.seg_omega_min`);
+* the requested angle ``phi_stop``; a sector boundary (``sector_bounds = (lo, hi)``, rad);
+* the safety horizon ``max_rotation`` (default one full turn).
+
+After a limit event the reported ``limits`` are the hand's own WS_LIMIT / COLLISION_DETECT
+evaluated a hair (1e-6 rad) past the event, OR-ed with the finger whose event fired (the
+hand's collision test has a 1e-6 m tolerance, so exactly at the event it may still read clear).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from gaitopt.core import se2
+from gaitopt.core.grasp import (
+    SingularGrasp,
+    contact_frames_from_tips,
+    grasp_map,
+    hand_jacobian,
+    solve_manipulation,
+)
+from gaitopt.core.hand import Hand
+from gaitopt.core.shapes import ConvexShape, Ellipse
+from gaitopt.errors import InputError
+from gaitopt.primitives.limits import seg_omega_min
+from gaitopt.primitives.state import HandState, ManipulateResult
+
+__all__ = ["finger_limited", "manipulate"]
+
+_SRC = "manipulate"
+
+
+def finger_limited(hand: Hand, shape: ConvexShape, theta_i: np.ndarray, i: int,
+                   pose: Sequence[float]) -> bool:
+    """The paper's ``l_i``: WS_LIMIT(theta_i) or COLLISION_DETECT(theta_i, phi) (hand's own
+    tests). ``theta_i`` (2,) rad, ``pose`` (x, y, phi) of the object in P."""
+    return bool(hand.ws_limit(theta_i) or hand.collision_detect(theta_i, i, shape, pose))
+
+
+def _link_margin(hand: Hand, shape: Ellipse, theta_i: np.ndarray, i: int,
+                 pose: np.ndarray) -> float:
+    """Continuous COLLISION_DETECT margin (dimensionless Omega minimum over the links)."""
+    seg = hand.capsules(theta_i, i)
+    g_op = se2.g_inv(se2.g(float(pose[0]), float(pose[1]), float(pose[2])))
+    sb = se2.transform(g_op, seg)
+    n = 10
+    m1 = seg_omega_min(sb[0, 0], sb[0, 1] - sb[0, 0], shape.a, shape.b, 1.0)
+    m2 = seg_omega_min(sb[1, 0], sb[1, 1] - sb[1, 0], shape.a, shape.b, 1.0 - 1.0 / n)
+    return float(min(m1, m2))
+
+
+def manipulate(
+    hand: Hand,
+    shape: Ellipse,
+    state: HandState,
+    fingers: tuple[int, int],
+    phi_dot: float,
+    phi_stop: float | None = None,
+    sector_bounds: tuple[float, float] | None = None,
+    max_rotation: float = 2 * math.pi,
+    rtol: float = 1e-9,
+    atol: float = 1e-11,
+) -> ManipulateResult:
+    """Rotate the object with the grasping ``fingers = (i, j)`` at ``phi_dot`` (rad/s, its sign
+    is the direction; the magnitude only scales time) until the first of: a limit of finger i or
+    j, ``phi = phi_stop`` (rad, absolute), ``phi`` leaving ``sector_bounds = (lo, hi)`` (rad,
+    absolute, ``lo < hi``), or a rotation of ``max_rotation`` (rad).
+
+    ``state``: the measured :class:`HandState` (both grasping fingers must have ``p`` True);
+    the object rotates about its centre ``(x, y)``. Returns :class:`ManipulateResult` with the
+    final joint angles (M, 2), the final ``phi``, the limits (M,), the reason, and the joint
+    trajectory (K, M, 2) with ``phi`` along it (K,).
+    """
+    i, j = (int(f) for f in fingers)
+    M = state.M
+    if M != hand.M:
+        raise InputError("state.theta", state.theta.shape, f"hand has {hand.M} fingers", _SRC)
+    if i == j or not (0 <= i < M and 0 <= j < M):
+        raise InputError("fingers", fingers, f"two distinct indices in 0..{M - 1}", _SRC)
+    if not (state.p[i] and state.p[j]):
+        raise InputError("fingers", fingers, f"both must be in contact (p = {state.p.tolist()})",
+                         _SRC)
+    if not (math.isfinite(phi_dot) and phi_dot != 0.0):
+        raise InputError("phi_dot", phi_dot, "must be finite and non-zero (rad/s)", _SRC)
+    d = 1.0 if phi_dot > 0 else -1.0
+    phi0 = state.phi
+    if phi_stop is not None:
+        if not math.isfinite(phi_stop) or (phi_stop - phi0) * d < 0:
+            raise InputError("phi_stop", phi_stop,
+                             f"must lie ahead of phi = {phi0:.6g} in the direction of phi_dot",
+                             _SRC)
+    if sector_bounds is not None:
+        lo, hi = (float(v) for v in sector_bounds)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise InputError("sector_bounds", sector_bounds, "must be finite with lo < hi", _SRC)
+    if not (math.isfinite(max_rotation) and max_rotation > 0):
+        raise InputError("max_rotation", max_rotation, "must be > 0 (rad)", _SRC)
+
+    theta0 = np.array(state.theta, dtype=float)
+    pose0 = np.array(state.pose, dtype=float)
+    cx, cy = float(pose0[0]), float(pose0[1])
+
+    def pose_at(phi: float) -> np.ndarray:
+        return np.array([cx, cy, phi])
+
+    # already limited: the paper's loop body never runs
+    lim0 = np.zeros(M, dtype=bool)
+    for f in (i, j):
+        lim0[f] = finger_limited(hand, shape, theta0[f], f, pose0)
+    if lim0.any():
+        return ManipulateResult(theta0, phi0, lim0, "already_limited", theta0[None],
+                                np.array([phi0]), state, 0.0)
+
+    frames = contact_frames_from_tips(hand, theta0, [i, j], shape, pose0)
+    V_b = np.array([0.0, 0.0, phi_dot])
+    rate = abs(phi_dot)
+    # integrate in the rotated angle s = d (phi - phi0) >= 0 (time = s / rate)
+    s_end = max_rotation
+    if phi_stop is not None:
+        s_end = min(s_end, abs(phi_stop - phi0))
+    full = theta0.copy()
+
+    # eq. (4): G^T V_b is constant (body-fixed contact frames, constant body twist), so it is
+    # formed once; J_h(theta, phi) is re-formed at every stage. Same math as
+    # gaitopt.core.grasp.solve_manipulation (checked once here), minus its per-call checks.
+    GtV = grasp_map(frames).T @ V_b
+    td0 = solve_manipulation(hand, theta0, [i, j], shape, pose0, V_b, g_ocs=frames)
+
+    def rhs(s: float, y: np.ndarray) -> np.ndarray:
+        full[i], full[j] = y[:2], y[2:]
+        J = hand_jacobian(hand, full, [i, j], frames, pose_at(phi0 + d * s))
+        return np.linalg.solve(J, GtV) / rate
+
+    if not np.allclose(rhs(0.0, np.concatenate([theta0[i], theta0[j]])) * rate,
+                       np.concatenate([td0[i], td0[j]]), rtol=1e-9, atol=1e-12):
+        raise RuntimeError("manipulate: eq. (4) kernel disagrees with core")  # pragma: no cover
+
+    events = []
+    owners: list[int | None] = []
+    for k, f in enumerate((i, j)):
+        off = 2 * k
+
+        def ev_ws_lo(s: float, y: np.ndarray, off: int = off) -> float:
+            t2 = math.atan2(math.sin(y[off + 1]), math.cos(y[off + 1]))
+            return abs(t2) - hand.theta_preset
+
+        def ev_ws_hi(s: float, y: np.ndarray, off: int = off) -> float:
+            t2 = math.atan2(math.sin(y[off + 1]), math.cos(y[off + 1]))
+            return hand.theta2_max - abs(t2)
+
+        def ev_col(s: float, y: np.ndarray, off: int = off, f: int = f) -> float:
+            return _link_margin(hand, shape, y[off:off + 2], f, pose_at(phi0 + d * s))
+
+        for ev in (ev_ws_lo, ev_ws_hi, ev_col):
+            ev.terminal = True  # type: ignore[attr-defined]
+            ev.direction = -1  # type: ignore[attr-defined]
+            events.append(ev)
+            owners.append(f)
+    if sector_bounds is not None:
+        lo, hi = (float(v) for v in sector_bounds)
+        bound = hi if d > 0 else lo
+        if (bound - phi0) * d <= 0:
+            return ManipulateResult(theta0, phi0, lim0, "sector", theta0[None],
+                                    np.array([phi0]), state, 0.0)
+
+        def ev_sector(s: float, y: np.ndarray, bound: float = bound) -> float:
+            return (bound - (phi0 + d * s)) * d
+
+        ev_sector.terminal = True  # type: ignore[attr-defined]
+        ev_sector.direction = -1  # type: ignore[attr-defined]
+        events.append(ev_sector)
+        owners.append(None)
+
+    y_init = np.concatenate([theta0[i], theta0[j]])
+    try:
+        sol = solve_ivp(rhs, (0.0, s_end), y_init, method="DOP853", rtol=rtol, atol=atol,
+                        events=events)
+    except np.linalg.LinAlgError:
+        # J_h singular (theta_2 = 0) can only be reached past WS_LIMIT, whose event stops first
+        raise SingularGrasp(f"J_h singular while rotating with fingers {fingers}") from None
+    ss = np.asarray(sol.t)
+    ys = np.asarray(sol.y).T
+    reason = "phi_stop" if phi_stop is not None and s_end < max_rotation else "horizon"
+    fired: int | None = None
+    s_stop = float(ss[-1])
+    if sol.status == 1:
+        # earliest event
+        best = math.inf
+        for k, te in enumerate(sol.t_events):
+            if len(te) and te[0] < best:
+                best, fired = float(te[0]), k
+        s_stop = best
+        reason = "sector" if fired is not None and owners[fired] is None else "limit"
+        ye = sol.y_events[fired][0] if fired is not None else ys[-1]
+        if not np.isclose(ss[-1], s_stop):
+            ss = np.append(ss, s_stop)
+            ys = np.vstack([ys, ye])
+        else:
+            ys[-1] = ye
+    traj = np.repeat(theta0[None], len(ss), axis=0)
+    traj[:, i] = ys[:, :2]
+    traj[:, j] = ys[:, 2:]
+    theta_f = traj[-1].copy()
+    phi_f = phi0 + d * s_stop
+    limits = np.zeros(M, dtype=bool)
+    for f in (i, j):
+        th_past = theta_f[f] + rhs(s_stop, np.concatenate([theta_f[i], theta_f[j]]))[
+            (0 if f == i else 2):(2 if f == i else 4)] * 1e-6
+        limits[f] = finger_limited(hand, shape, th_past, f, pose_at(phi_f + d * 1e-6))
+    if reason == "limit" and fired is not None:
+        owner = owners[fired]
+        if owner is not None:
+            limits[owner] = True
+    u_new = None
+    if state.u is not None:
+        u_new = state.u
+    final = state.with_(theta=theta_f, pose=pose_at(phi_f), u=u_new)
+    return ManipulateResult(theta_f, phi_f, limits, reason, traj, phi0 + d * ss, final,
+                            d * s_stop)  # type: ignore[arg-type]

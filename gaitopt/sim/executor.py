@@ -1,0 +1,640 @@
+"""The executor: a strategy drives the primitives on a plant, one strategy step at a time.
+
+Each step, in strategy node ``n`` (a Mealy output state: the environment's ``l_i`` and the
+system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``)):
+
+1. **Contacts.** The fingers the node has on (``p_i``) but the plant does not are *placed*
+   (Finger Move to the target Grasp Select chose; Grasp Select runs first if no target is
+   pending), then the fingers the plant has on but the node has off are *lifted* (Finger Move,
+   lift and park). Placing before lifting keeps a minimal grasp at every instant.
+2. **Primitive.** The mapping function (Table I, :mod:`gaitopt.sim.mapping`) names the
+   primitive of the node: ``manipulate`` rotates the object with the grasping pair (direction
+   ``+`` for ``tau_r`` / the controller's positive rotation, ``-`` for ``tau_l``) until a limit
+   is *measured*, or (planners) the measured sector changes, or (controller) the requested
+   rotation is reached; ``grasp_select`` plans where the auxiliary finger goes;
+   ``finger_move`` is the placement of step 1; ``hold`` keeps the grasp for a short while.
+3. **Environment.** The propositions are read from the measured plant state: ``l_i`` is
+   COLLISION_DETECT or WS_LIMIT (``Hand.collision_detect`` / ``Hand.ws_limit``) on the measured
+   joint angles and object pose, for fingers in contact. A declared limit stays declared while
+   the finger stays on (it is a property of a configuration the gait does not change; this is
+   also the physical content of A1), and the limit at which a Manipulate plan stopped counts as
+   measured once the plant has reached that configuration (within ``LIMIT_REACHED_RAD``): the
+   paper's "about to collide / approaches a singularity". The sector ``t`` is a *system*
+   variable (docs/ARCHITECTURE.md): the executor measures it from ``phi`` and checks it against
+   the strategy's prediction; a mismatch is recorded as an abstraction violation.
+4. **Transition.** The successor of ``n`` that carries the measured environment valuation. If
+   there is none, the environment broke an assumption: the violation is recorded (with the
+   clause a :class:`gaitopt_verify.monitor.Monitor` names, when the monitor is available) and
+   the run stops, since the strategy has no answer.
+
+Sectors: ``t = floor((phi - phi0) / w + 1/2) mod N`` with ``w = 2 pi / N``: sector 0 is centred
+on the start angle ``phi0`` (the paper's "begins in t0"), so plant noise at the start cannot
+put the object in ``t_{N-1}``. A Manipulate step of a planner aims ``SECTOR_OVERSHOOT`` of a
+sector past the boundary it must cross and is repeated from the measured state until the
+measured sector changes (or a limit stops it).
+
+Drops (pybullet): fewer than two fingertips touching, no force-closure pair among the touching
+fingertips (Proposition 1 on their measured contact points, ``gaitopt.core.fc``), or the object
+centre more than ``RunConfig.drift_bound_m`` (default 5 mm) from where it started.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gaitopt.errors import GaitoptError, InputError
+from gaitopt.primitives.state import (
+    GraspChoice,
+    GraspFailure,
+    HandState,
+    ManipulateResult,
+    MoveFailure,
+    Trajectory,
+)
+from gaitopt.sim.mapping import Mapping, Rule
+from gaitopt.sim.plant import Plant, PlantState, Segment
+from gaitopt.sim.record import Frame, RunRecord, StepRecord
+from gaitopt.sim.strategy import StrategyTable
+
+#: a Manipulate plan's final limit counts as measured once the plant is this close (rad)
+LIMIT_REACHED_RAD = 0.02
+#: how far (fraction of a sector) past the boundary a planner's Manipulate step aims
+SECTOR_OVERSHOOT = 0.15
+#: Manipulate calls in one step that rotate less than STALL_DEG before the step is a stall
+STALL_CALLS = 3
+STALL_DEG = 0.05
+#: collision tolerance (m) for COLLISION_DETECT on *measured* pybullet states: the fingertip
+#: of a finger in contact sits on the boundary up to the contact solver's penetration
+MEASURED_COLLISION_TOL = 2e-4
+
+
+@dataclass
+class ExecutorSettings:
+    """Executor knobs (units: rad/s, s, deg, m).
+
+    ``direction``: +1 / -1 rotation of the Gait Controller; ``rotation_goal_deg``: the
+    controller stops when the net rotation reaches it; ``phi_dot``: demanded rotation rate;
+    ``joint_speed``: Finger Move joint speed; ``settle_s``: hold after a placement;
+    ``max_steps``: strategy steps; ``max_manipulate_deg``: cap on one Manipulate call (None: until
+    a limit); ``alternations``: Gait Planner 2 stops after this many t1 -> t3 -> t1 rounds;
+    ``drift_bound_m``: drop threshold on the object centre; ``mu_deg``: friction angle for the
+    FC check of drops; ``N``: sectors (planners).
+    """
+
+    direction: int = 1
+    rotation_goal_deg: float = 360.0
+    phi_dot: float = 0.8
+    joint_speed: float = 6.0
+    settle_s: float = 0.03
+    hold_s: float = 0.02
+    max_steps: int = 400
+    max_manipulate_deg: float | None = None
+    alternations: int = 10
+    drift_bound_m: float = 0.005
+    mu_deg: float = 45.0
+    N: int = 8
+    frames: bool = True
+
+
+class PrimitiveSet:
+    """The primitives the executor calls (bound to ``gaitopt.primitives`` by name)."""
+
+    name = "abstract"
+
+    def manipulate(self, hs: HandState, pair: tuple[int, int], direction: int,
+                   stop_phi: float | None, phi_dot: float) -> ManipulateResult:
+        raise NotImplementedError
+
+    def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
+                     direction: int) -> GraspChoice | GraspFailure:
+        raise NotImplementedError
+
+    def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
+        raise NotImplementedError
+
+    def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
+        raise NotImplementedError
+
+    def targets(self, hs: HandState, stay: int) -> np.ndarray:
+        """Body-frame points (K, 2) of the stay finger's FC targets (drawn in the frames)."""
+        return np.zeros((0, 2))
+
+
+EnvOverride = Callable[[int, dict[str, bool], PlantState], dict[str, bool]]
+
+
+@dataclass
+class _Run:
+    node: int
+    pair: tuple[int, int] | None
+    pending: GraspChoice | None = None
+    latched: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    planned_limits: np.ndarray | None = None
+    planned_theta: np.ndarray | None = None
+    direction: int = 1
+    goal_index: int = 0
+    last_t: int = 0
+
+
+class Executor:
+    """Runs a strategy on a plant with a primitive set (see the module docstring).
+
+    ``hand``: :class:`gaitopt.core.hand.Hand`; ``shape``: the object (ConvexShape);
+    ``strategy``: :class:`StrategyTable`; ``mapping``: :class:`Mapping`; ``plant``: a reset
+    :class:`~gaitopt.sim.plant.Plant`; ``prims``: a :class:`PrimitiveSet`; ``monitor``: optional
+    ``gaitopt_verify.monitor.Monitor`` fed the abstracted trace; ``env_override(step, env,
+    state) -> env``: a scripted environment (tests inject limits with it).
+    """
+
+    def __init__(self, hand: Any, shape: Any, strategy: StrategyTable, mapping: Mapping,
+                 plant: Plant, prims: PrimitiveSet, settings: ExecutorSettings,
+                 record: RunRecord, monitor: Any = None,
+                 env_override: EnvOverride | None = None,
+                 collision_tol: float = 1e-6) -> None:
+        self.hand, self.shape = hand, shape
+        self.strat, self.mapping = strategy, mapping
+        self.plant, self.prims, self.cfg = plant, prims, settings
+        self.rec = record
+        self.monitor = monitor
+        self.env_override = env_override
+        self.collision_tol = collision_tol
+        self.M = hand.M
+        if strategy.M != self.M:
+            raise InputError("strategy", strategy.source,
+                             f"is for M = {strategy.M} fingers, the hand has {self.M}")
+        mapping.check_strategy({"nodes": list(strategy.nodes.values())}, self.M,
+                               strategy.source)
+        self.center0 = np.zeros(2)
+        self.phi0 = 0.0
+        self._wall0 = 0.0
+
+    # ------------------------------------------------------------------ measurement
+    def hand_state(self, st: PlantState) -> HandState:
+        """The primitives' view of a measured plant state."""
+        return HandState(theta=st.theta, p=st.p, pose=st.pose)
+
+    def sector(self, phi: float) -> int:
+        """Measured sector of ``phi`` (rad) (module docstring)."""
+        w = 2.0 * math.pi / self.cfg.N
+        return int(math.floor((phi - self.phi0) / w + 0.5)) % self.cfg.N
+
+    def limits(self, st: PlantState, run: _Run) -> np.ndarray:
+        """Measured ``l_i`` (M,) (module docstring, step 3)."""
+        out = np.zeros(self.M, dtype=bool)
+        for i in range(self.M):
+            if not st.p[i]:
+                run.latched[i] = False
+                continue
+            th = st.theta[i]
+            lim = bool(self.hand.ws_limit(th)) or bool(
+                self.hand.collision_detect(th, i, self.shape, st.pose, tol=self.collision_tol))
+            if (run.planned_limits is not None and run.planned_theta is not None
+                    and run.planned_limits[i]
+                    and float(np.max(np.abs(th - run.planned_theta[i]))) <= LIMIT_REACHED_RAD):
+                lim = True
+            if run.latched[i]:
+                lim = True
+            out[i] = lim
+            run.latched[i] = lim
+        return out
+
+    def _drop_check(self, st: PlantState) -> str | None:
+        drift = float(np.hypot(*(st.pose[:2] - self.center0)))
+        self.rec.max_center_drift_m = max(self.rec.max_center_drift_m, drift)
+        if drift > self.cfg.drift_bound_m:
+            return f"object centre drifted {drift * 1000:.2f} mm > {self.cfg.drift_bound_m * 1000:.1f} mm"
+        on = [i for i in range(self.M) if st.p[i]]
+        if len(on) < 2:
+            return f"only {len(on)} fingertip(s) touching"
+        if np.all(np.isnan(st.normal_force)):
+            return None  # kinematic plant: contact is geometric, no forces to lose
+        from gaitopt.core.fc import is_force_closure
+
+        us = {i: float(self.shape.param_of(st.tip_contact[i])) for i in on}
+        for a in range(len(on)):
+            for b in range(a + 1, len(on)):
+                if is_force_closure(us[on[a]], us[on[b]], self.shape, self.cfg.mu_deg):
+                    return None
+        return "no force-closure pair among the touching fingertips"
+
+    # ------------------------------------------------------------------ segments
+    def _hold_segment(self, theta: np.ndarray, duration: float,
+                      squeeze: list[tuple[int, int]], kind: str) -> Segment:
+        return Segment(np.array([0.0, duration]), np.stack([theta, theta]), squeeze=squeeze,
+                       kind=kind)
+
+    def _finger_segment(self, st: PlantState, traj: Trajectory,
+                        squeeze: list[tuple[int, int]]) -> Segment:
+        """Time-parametrize one finger's joint path (K, 2) at ``joint_speed`` with a smooth
+        (cosine) speed profile; the other fingers hold their measured angles."""
+        path = np.asarray(traj.theta, dtype=float)
+        if path.shape[0] < 2:
+            path = np.vstack([st.theta[traj.finger], path[-1] if len(path) else traj.end])
+        seglen = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seglen)])
+        total = float(s[-1])
+        dur = max(0.08, 1.6 * total / self.cfg.joint_speed)
+        n = max(8, int(math.ceil(dur / 0.005)))
+        tau = np.linspace(0.0, 1.0, n + 1)
+        prof = 0.5 * (1.0 - np.cos(math.pi * tau)) * total
+        th_f = np.stack([np.interp(prof, s, path[:, 0]), np.interp(prof, s, path[:, 1])], axis=1)
+        theta = np.repeat(st.theta[None], n + 1, axis=0)
+        theta[:, traj.finger] = th_f
+        return Segment(tau * dur, theta, squeeze=squeeze, kind=f"finger_move_{traj.kind}")
+
+    def _manip_segment(self, res: ManipulateResult, pair: tuple[int, int],
+                       st: PlantState) -> Segment:
+        phis = np.asarray(res.phi_traj, dtype=float)
+        dphi = np.abs(np.diff(phis))
+        t = np.concatenate([[0.0], np.cumsum(dphi)]) / self.cfg.phi_dot
+        keep = np.concatenate([[True], np.diff(t) > 1e-9])
+        t, traj, phis = t[keep], np.asarray(res.traj)[keep], phis[keep]
+        if t.size < 2:
+            t = np.array([0.0, 0.01])
+            traj = np.stack([st.theta, st.theta])
+            phis = np.array([st.pose[2], st.pose[2]])
+        pose = np.column_stack([np.full(t.size, st.pose[0]), np.full(t.size, st.pose[1]), phis])
+        return Segment(t, traj, squeeze=[pair], pose=pose, kind="manipulate")
+
+    def _execute(self, seg: Segment) -> PlantState:
+        st = self.plant.execute(seg)
+        return st
+
+    # ------------------------------------------------------------------ helpers
+    def _on(self, state: dict[str, Any]) -> list[int]:
+        return [i for i in range(self.M) if bool(state[f"p{i}"])]
+
+    def _predict_release(self, run: _Run, env: dict[str, bool]) -> int | None:
+        """The finger the strategy will lift next if the environment stays as it is."""
+        node = run.node
+        on = set(self._on(self.strat.state(node)))
+        for _ in range(4):
+            succ = self.strat.successors(node, env)
+            if not succ:
+                return None
+            nxt = succ[0]
+            on_n = set(self._on(self.strat.state(nxt)))
+            lifted = on - on_n
+            if lifted:
+                return min(lifted)
+            on, node = on | on_n, nxt
+        return None
+
+    def _choose_roles(self, run: _Run, st: PlantState, aux: int,
+                      env: dict[str, bool]) -> tuple[int, int]:
+        """(stay, release) for placing ``aux``: release is the finger the strategy lifts next,
+        stay the other finger of the current grasp (not limited if possible)."""
+        on = [i for i in range(self.M) if st.p[i] and i != aux]
+        release = self._predict_release(run, env)
+        if release is None or release not in on:
+            limited = [i for i in on if env.get(f"l{i}", False)]
+            release = max(limited) if limited else on[-1]
+        others = [i for i in on if i != release]
+        free = [i for i in others if not env.get(f"l{i}", False)]
+        stay = (free or others)[0]
+        return stay, release
+
+    def _frame(self, label: str, st: PlantState, targets: np.ndarray | None = None) -> None:
+        if not self.cfg.frames:
+            return
+        self.rec.add_frame(Frame(label, st.theta.tolist(), st.pose.tolist(), st.p.tolist(),
+                                 [] if targets is None else np.asarray(targets).tolist(),
+                                 st.time))
+
+    def _fail(self, kind: str, detail: str, step: int) -> None:
+        self.rec.primitive_failures.append({"primitive": kind, "step": step, "detail": detail})
+
+    # ------------------------------------------------------------------ contact changes
+    def _place(self, run: _Run, st: PlantState, aux: int, env: dict[str, bool],
+               step: int) -> PlantState | None:
+        hs = self.hand_state(st)
+        choice = run.pending if run.pending is not None and run.pending.aux == aux else None
+        if choice is None:
+            stay, release = self._choose_roles(run, st, aux, env)
+            got = self.prims.grasp_select(hs, stay, aux, release, run.direction)
+            if isinstance(got, GraspFailure):
+                self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
+                return None
+            choice = got
+        run.pending = None
+        traj = self.prims.place(hs, choice)
+        if isinstance(traj, MoveFailure):
+            self._fail("finger_move", f"place finger {aux}: {traj.reason}: {traj.detail}", step)
+            return None
+        squeeze = [run.pair] if run.pair is not None else []
+        st = self._execute(self._finger_segment(st, traj, squeeze))
+        new_pair = (choice.stay, aux)
+        st = self._execute(self._hold_segment(st.theta, self.cfg.settle_s, [new_pair], "settle"))
+        if not st.p[aux]:
+            self._fail("finger_move", f"finger {aux} placed but no contact measured", step)
+            return None
+        run.pair = new_pair
+        self._frame(f"switch of grasp: finger {aux} on", st)
+        return st
+
+    def _lift(self, run: _Run, st: PlantState, finger: int, step: int) -> PlantState | None:
+        hs = self.hand_state(st)
+        remaining = [i for i in range(self.M) if st.p[i] and i != finger]
+        if run.pair is None or finger in run.pair:
+            run.pair = (remaining[0], remaining[1]) if len(remaining) >= 2 else None
+        traj = self.prims.lift(hs, finger)
+        if isinstance(traj, MoveFailure):
+            self._fail("finger_move", f"lift finger {finger}: {traj.reason}: {traj.detail}", step)
+            return None
+        squeeze = [run.pair] if run.pair is not None else []
+        st = self._execute(self._finger_segment(st, traj, squeeze))
+        self.rec.grasp_switches += 1
+        return st
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> RunRecord:
+        """Execute until the goal, a stop condition, or ``max_steps``; never raises for a
+        failed run (the error is recorded and the record returned)."""
+        self._wall0 = time.perf_counter()
+        try:
+            self._loop()
+        except GaitoptError as exc:
+            self.rec.error = f"{type(exc).__name__}: {exc}"
+            self.rec.stop_reason = "error"
+        except (ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            self.rec.error = f"{type(exc).__name__}: {exc}"
+            self.rec.stop_reason = "error"
+        finally:
+            self.rec.wall_seconds = time.perf_counter() - self._wall0
+            self.rec.finish()
+        return self.rec
+
+    def _loop(self) -> None:
+        cfg = self.cfg
+        st = self.plant.state()
+        self.center0 = st.pose[:2].copy()
+        self.phi0 = float(st.pose[2])
+        self.rec.phi0 = self.rec.phi = self.phi0
+        run = _Run(node=-1, pair=None, latched=np.zeros(self.M, dtype=bool), direction=cfg.direction)
+        env = self._env(0, st, run)
+        run.node = self.strat.initial(env, {f"p{i}": bool(st.p[i]) for i in range(self.M)})
+        on0 = [i for i in range(self.M) if st.p[i]]
+        run.pair = (on0[0], on0[1]) if len(on0) >= 2 else None
+        run.last_t = self.sector(self.phi0)
+        self.rec.visited_sectors.append(run.last_t)
+        self._frame("start", st)
+        planner2_goals = [1, 3]
+        for step in range(cfg.max_steps):
+            node_state = self.strat.state(run.node)
+            rule = self.mapping.rule_for(node_state, self.M)
+            if rule is None:  # check_strategy rules this out; kept for a clear message
+                raise InputError("strategy node", run.node, "unmapped", self.strat.source)
+            st0 = st
+            notes: list[str] = []
+            # 1. contacts: place, then lift
+            want = self._on(node_state)
+            for k in want:
+                if not st.p[k]:
+                    got = self._place(run, st, k, env, step)
+                    if got is None:
+                        self.rec.stop_reason = "primitive failure"
+                        return self._end(st)
+                    st = got
+                    notes.append(f"placed {k}")
+            for k in range(self.M):
+                if st.p[k] and k not in want:
+                    got = self._lift(run, st, k, step)
+                    if got is None:
+                        self.rec.stop_reason = "primitive failure"
+                        return self._end(st)
+                    st = got
+                    notes.append(f"lifted {k}")
+            drop = self._drop_check(st)
+            if drop is not None:
+                return self._dropped(st, drop)
+            # 2. the mapped primitive
+            if "tau_r" in node_state:
+                if node_state.get("tau_r"):
+                    run.direction = 1
+                elif node_state.get("tau_l"):
+                    run.direction = -1
+            st, stop = self._primitive(rule, run, st, node_state, step, notes)
+            if stop is not None:
+                self._record_step(step, run, rule, st0, st, env, None, notes)
+                self.rec.stop_reason = stop
+                return self._end(st)
+            drop = self._drop_check(st)
+            if drop is not None:
+                self._record_step(step, run, rule, st0, st, env, None, notes)
+                return self._dropped(st, drop)
+            # 3. environment, 4. transition
+            env = self._env(step + 1, st, run)
+            succ = self.strat.successors(run.node, env)
+            t_meas = self.sector(float(st.pose[2])) if self.strat.has_sectors else None
+            if not succ:
+                self._record_step(step, run, rule, st0, st, env, t_meas, notes)
+                self._violation(step, st, env, run)
+                self.rec.stop_reason = "assumption violation"
+                return self._end(st)
+            nxt = succ[0]
+            t_pred = self.strat.state(nxt).get("t") if self.strat.has_sectors else None
+            if t_meas is not None and t_pred is not None and int(t_pred) != t_meas:
+                self.rec.t_mismatches.append({"step": step, "predicted": int(t_pred),
+                                              "measured": t_meas, "time": st.time})
+                notes.append(f"t mismatch: predicted {t_pred}, measured {t_meas}")
+            self._record_step(step, run, rule, st0, st, env, t_meas, notes, t_pred)
+            self._monitor(step, nxt, st, t_meas)
+            run.node = nxt
+            # goals
+            if self.strat.has_sectors and t_meas is not None:
+                self.rec.visited_sectors.append(t_meas)
+                if t_meas != run.last_t:
+                    run.last_t = t_meas
+                    if self.strat.spec.endswith("1") or "planner_1" in self.strat.spec:
+                        if t_meas == 3:
+                            self.rec.goal_reached = True
+                            self.rec.stop_reason = "goal t3 reached"
+                            return self._end(st)
+                    else:
+                        if t_meas == planner2_goals[run.goal_index]:
+                            run.goal_index = (run.goal_index + 1) % 2
+                            if run.goal_index == 0:
+                                self.rec.alternations += 1
+                                if self.rec.alternations >= cfg.alternations:
+                                    self.rec.goal_reached = True
+                                    self.rec.stop_reason = "alternations done"
+                                    return self._end(st)
+            elif not self.strat.has_sectors:
+                net = math.degrees(float(st.pose[2]) - self.phi0) * cfg.direction
+                if net >= cfg.rotation_goal_deg - 1e-6:
+                    self.rec.goal_reached = True
+                    self.rec.stop_reason = "rotation reached"
+                    return self._end(st)
+        self.rec.stop_reason = "max steps"
+        return self._end(st)
+
+    def _primitive(self, rule: Rule, run: _Run, st: PlantState, node_state: dict[str, Any],
+                   step: int, notes: list[str]) -> tuple[PlantState, str | None]:
+        cfg = self.cfg
+        if rule.primitive == "manipulate":
+            if run.pair is None:
+                on = [i for i in range(self.M) if st.p[i]]
+                run.pair = (on[0], on[1])
+            start_t = self.sector(float(st.pose[2]))
+            small = 0
+            for _ in range(50):
+                stop_phi = self._stop_phi(run, st, start_t)
+                hs = self.hand_state(st)
+                res = self.prims.manipulate(hs, run.pair, run.direction, stop_phi, cfg.phi_dot)
+                st_before = st
+                st = self._execute(self._manip_segment(res, run.pair, st))
+                run.planned_limits = np.asarray(res.limits, dtype=bool)
+                run.planned_theta = np.asarray(res.theta, dtype=float)
+                lim = self.limits(st, run)
+                rot = math.degrees(abs(float(st.pose[2] - st_before.pose[2])))
+                drop = self._drop_check(st)
+                if drop is not None:
+                    return st, None  # the caller's drop check reports it
+                if np.any(lim):
+                    break
+                if self.strat.has_sectors:
+                    if self.sector(float(st.pose[2])) != start_t:
+                        break
+                else:
+                    net = math.degrees(float(st.pose[2]) - self.phi0) * cfg.direction
+                    if net >= cfg.rotation_goal_deg - 1e-6:
+                        break
+                    if cfg.max_manipulate_deg is not None:
+                        break
+                small = small + 1 if rot < STALL_DEG else 0
+                if small >= STALL_CALLS:
+                    self._fail("manipulate", f"stalled: {small} calls rotated < {STALL_DEG} deg "
+                               f"({res.reason})", step)
+                    return st, "stall"
+            notes.append(f"manipulate {res.reason}")
+            on = [i for i in range(self.M) if st.p[i]]
+            stay = on[0]
+            self._frame("end of Manipulate", st, self.prims.targets(self.hand_state(st), stay))
+            return st, None
+        if rule.primitive == "grasp_select":
+            env = {f"l{i}": bool(node_state.get(f"l{i}", False)) for i in range(self.M)}
+            off = [i for i in range(self.M) if not st.p[i]]
+            limited_on = [i for i in range(self.M) if st.p[i] and env[f"l{i}"]]
+            if off and limited_on:
+                aux = off[0]
+                stay, release = self._choose_roles(run, st, aux, env)
+                got = self.prims.grasp_select(self.hand_state(st), stay, aux, release,
+                                              run.direction)
+                if isinstance(got, GraspFailure):
+                    self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
+                    return st, "primitive failure"
+                run.pending = got
+                notes.append(f"grasp select: finger {aux} to u={got.u:.3f}")
+            return st, None
+        if rule.primitive in ("finger_move", "hold"):
+            squeeze = [run.pair] if run.pair is not None else []
+            st = self._execute(self._hold_segment(st.theta, cfg.hold_s, squeeze, "hold"))
+            return st, None
+        raise InputError("primitive", rule.primitive, "not executable", self.mapping.source)
+
+    def _stop_phi(self, run: _Run, st: PlantState, start_t: int) -> float | None:
+        cfg = self.cfg
+        phi = float(st.pose[2])
+        if self.strat.has_sectors:
+            w = 2.0 * math.pi / cfg.N
+            # boundary between start_t and the next sector in the direction of rotation
+            k = math.floor((phi - self.phi0) / w + 0.5)
+            edge = self.phi0 + (k + 0.5 * run.direction) * w
+            return edge + run.direction * SECTOR_OVERSHOOT * w
+        goal = self.phi0 + cfg.direction * math.radians(cfg.rotation_goal_deg)
+        if cfg.max_manipulate_deg is not None:
+            cap = phi + cfg.direction * math.radians(cfg.max_manipulate_deg)
+            goal = min(goal, cap) if cfg.direction > 0 else max(goal, cap)
+        return goal
+
+    def _env(self, step: int, st: PlantState, run: _Run) -> dict[str, bool]:
+        lim = self.limits(st, run)
+        env = {f"l{i}": bool(lim[i]) for i in range(self.M)}
+        if self.env_override is not None:
+            env = dict(self.env_override(step, env, st))
+            for i in range(self.M):
+                if env.get(f"l{i}") and st.p[i]:
+                    run.latched[i] = True
+        return env
+
+    def _record_step(self, step: int, run: _Run, rule: Rule, st0: PlantState, st: PlantState,
+                     env: dict[str, bool], t_meas: int | None, notes: list[str],
+                     t_pred: Any = None) -> None:
+        slip = np.zeros(self.M)
+        both = st0.p & st.p
+        for i in range(self.M):
+            if both[i]:
+                slip[i] = float(np.linalg.norm(st.tip_contact[i] - st0.tip_contact[i]))
+        moved = [n for n in notes if n.startswith(("placed", "lifted"))]
+        if not moved:
+            self.rec.max_slip_m = max(self.rec.max_slip_m, float(np.max(slip)))
+        self.rec.phi = float(st.pose[2])
+        self.rec.sim_seconds = st.time
+        self.rec.add_step(StepRecord(
+            step=step, node=run.node, state=dict(self.strat.state(run.node)), rule=rule.label,
+            primitive=rule.primitive, env_measured=dict(env), p_measured=st.p.tolist(),
+            t_measured=t_meas, t_predicted=None if t_pred is None else int(t_pred),
+            phi_deg=math.degrees(float(st.pose[2])), pose=st.pose.tolist(),
+            normal_force=st.normal_force.tolist(), slip_m=slip.tolist(),
+            rotation_deg=math.degrees(float(st.pose[2] - st0.pose[2])), sim_time=st.time,
+            wall_time=time.perf_counter() - self._wall0, notes=notes))
+
+    def _monitor(self, step: int, node: int, st: PlantState, t_meas: int | None) -> None:
+        if self.monitor is None:
+            return
+        state = dict(self.strat.state(node))
+        if t_meas is not None:
+            state["t"] = t_meas
+        v = self.monitor.step(state, st.time)
+        if v is not None:
+            self.rec.assumption_violations.append(
+                {"clause": getattr(v, "clause", None), "step": step, "time": st.time,
+                 "message": getattr(v, "message", str(v))})
+
+    def _violation(self, step: int, st: PlantState, env: dict[str, bool], run: _Run) -> None:
+        clause = None
+        msg = f"no strategy successor of node {run.node} carries env {env}"
+        if self.monitor is not None:
+            state = {**self.strat.state(run.node), **env}
+            v = self.monitor.step(state, st.time)
+            if v is not None:
+                clause = getattr(v, "clause", None)
+                msg = f"{getattr(v, 'message', v)}; {msg}"
+        if clause is None:
+            clause = _guess_clause(self.strat.state(run.node), env, self.M)
+        self.rec.assumption_violations.append({"clause": clause, "step": step, "time": st.time,
+                                               "message": msg})
+
+    def _dropped(self, st: PlantState, reason: str) -> None:
+        self.rec.dropped = True
+        self.rec.drop_reason = reason
+        self.rec.stop_reason = "dropped"
+        self._end(st)
+
+    def _end(self, st: PlantState) -> None:
+        self.rec.phi = float(st.pose[2])
+        self.rec.sim_seconds = st.time
+        self._frame("final configuration", st)
+
+
+def _guess_clause(cur: dict[str, Any], env: dict[str, bool], M: int) -> str:
+    """The environment assumption a move breaks, checked directly on the paper's A1-A5."""
+    l_some = any(bool(cur.get(f"l{i}")) for i in range(M))
+    for i in range(M):
+        if cur.get(f"p{i}") and cur.get(f"l{i}") and not env[f"l{i}"]:
+            return "A1"
+        if not cur.get(f"p{i}") and env[f"l{i}"]:
+            return "A2"
+    if all(env.values()):
+        return "A3"
+    if l_some and any(env[f"l{i}"] and not cur.get(f"l{i}") for i in range(M)):
+        return "A4"
+    if cur.get("flag") and any(env.values()):
+        return "A5"
+    return "unknown"

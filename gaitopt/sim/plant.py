@@ -1,0 +1,235 @@
+"""The plant interface: what the executor drives and measures, behind one small protocol.
+
+A plant holds a hand of M two-link planar fingers and one planar object. The executor resets it,
+reads a :class:`PlantState` (the *measured* state: joint angles, contact flags, object pose,
+contact normal forces) and hands it :class:`Segment` s to execute: a time-stamped joint
+trajectory for every finger, the fingers that squeeze the object while it runs, and (for
+Manipulate) the object pose the plan expects. Primitives always plan from the measured state, so
+whatever the plant does differently from the plan (slip, lag, drift) is corrected at the next
+plan instead of accumulating.
+
+Two plants are registered in :data:`PLANTS`: ``kinematic`` (the paper's model, pure numpy:
+trajectories are followed exactly) and ``pybullet`` (DIRECT mode, contacts and friction).
+
+Frames and units: everything is in the palm frame ``P`` (metres, radians, seconds, newtons).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from gaitopt.errors import InputError
+from gaitopt.registry import Registry
+
+#: a fingertip closer to the object boundary than this (m) counts as touching in the
+#: kinematic plant (and as the geometric half of the contact test in pybullet)
+CONTACT_TOL_M = 1e-4
+
+
+@dataclass(frozen=True)
+class HandGeometry:
+    """The hand as the plants need it, taken from a :class:`gaitopt.core.hand.Hand`.
+
+    ``bases`` (M, 3, 3): ``g_ps_i``, base frame of finger i in the palm frame.
+    ``len1``, ``len2``: link lengths (m). ``radius``: link capsule radius (m).
+    Finger kinematics: joint 1 at the base origin, link 1 along the base x axis at theta1 = 0,
+    joint 2 at distance ``len1``, fingertip at ``len2`` further (standard planar 2R).
+    """
+
+    bases: np.ndarray
+    len1: float
+    len2: float
+    radius: float
+
+    @property
+    def M(self) -> int:
+        return int(self.bases.shape[0])
+
+    def fingertip(self, theta_i: np.ndarray, i: int) -> np.ndarray:
+        """Fingertip of finger ``i`` (2,) in ``P`` for joint angles ``theta_i`` (2,) rad."""
+        t1, t2 = float(theta_i[0]), float(theta_i[1])
+        local = np.array(
+            [
+                self.len1 * np.cos(t1) + self.len2 * np.cos(t1 + t2),
+                self.len1 * np.sin(t1) + self.len2 * np.sin(t1 + t2),
+                1.0,
+            ]
+        )
+        return (self.bases[i] @ local)[:2]
+
+    def tip_jacobian(self, theta_i: np.ndarray, i: int) -> np.ndarray:
+        """(2, 2) map from joint rates (rad/s) to fingertip linear velocity (m/s) in ``P``."""
+        t1, t2 = float(theta_i[0]), float(theta_i[1])
+        s1, c1 = np.sin(t1), np.cos(t1)
+        s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
+        j_local = np.array(
+            [
+                [-self.len1 * s1 - self.len2 * s12, -self.len2 * s12],
+                [self.len1 * c1 + self.len2 * c12, self.len2 * c12],
+            ]
+        )
+        return self.bases[i][:2, :2] @ j_local
+
+
+def hand_geometry(hand: Any) -> HandGeometry:
+    """Extract a :class:`HandGeometry` from a core ``Hand`` and check it against ``hand.fk``.
+
+    The check makes sure the plant's own finger model (used to build the pybullet bodies and the
+    squeeze torques) is the hand's: fingertips agree to 1e-9 m at a few joint angles.
+    """
+    bases = np.asarray(hand.bases, dtype=float)
+    radius = None
+    for name in ("radius", "link_radius", "capsule_radius", "r"):
+        if hasattr(hand, name):
+            radius = float(getattr(hand, name))
+            break
+    if radius is None:
+        raise InputError("hand", type(hand).__name__, "has no link capsule radius attribute",
+                         "gaitopt.sim.plant.hand_geometry")
+    geo = HandGeometry(bases=bases, len1=float(hand.len1), len2=float(hand.len2), radius=radius)
+    for i in range(geo.M):
+        for th in (np.array([0.3, 0.7]), np.array([-1.1, 1.9]), np.array([2.0, -0.4])):
+            ref = np.asarray(hand.fk(th, i), dtype=float)
+            if not np.allclose(ref, geo.fingertip(th, i), atol=1e-9):
+                raise InputError("hand", type(hand).__name__,
+                                 f"finger {i}: fk convention differs from the plant's planar 2R "
+                                 f"model ({ref} vs {geo.fingertip(th, i)})",
+                                 "gaitopt.sim.plant.hand_geometry")
+    return geo
+
+
+@dataclass
+class PlantState:
+    """A measured state of the hand and object.
+
+    ``theta`` (M, 2) joint angles (rad); ``p`` (M,) contact flags; ``pose`` (3,) object pose
+    ``(x, y, phi)`` in ``P`` (m, m, rad; ``phi`` is continuous, not wrapped);
+    ``normal_force`` (M,) total contact normal force on the object from each finger (N; the
+    kinematic plant, which has no forces, reports NaN); ``tip_contact`` (M, 2) the contact point
+    of each fingertip in the object body frame (m; NaN when not touching); ``time`` simulated
+    time since reset (s).
+    """
+
+    theta: np.ndarray
+    p: np.ndarray
+    pose: np.ndarray
+    normal_force: np.ndarray
+    tip_contact: np.ndarray
+    time: float
+
+    def copy(self) -> PlantState:
+        return PlantState(self.theta.copy(), self.p.copy(), self.pose.copy(),
+                          self.normal_force.copy(), self.tip_contact.copy(), self.time)
+
+
+@dataclass
+class Segment:
+    """One executable piece of motion.
+
+    ``t`` (K,) times from the start of the segment (s, increasing, ``t[0] = 0``);
+    ``theta`` (K, M, 2) desired joint angles of every finger (rad);
+    ``squeeze`` finger index pairs ``(i, j)`` that press the object with the internal force of
+    the pair while the segment runs; ``pose`` (K, 3) the object pose the plan expects (only the
+    kinematic plant uses it, as the object's actual motion; NaN or ``None`` when the object is
+    not meant to move); ``kind`` a label ("manipulate", "finger_move", ...) for the record.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    squeeze: list[tuple[int, int]] = field(default_factory=list)
+    pose: np.ndarray | None = None
+    kind: str = "segment"
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, dtype=float)
+        self.theta = np.asarray(self.theta, dtype=float)
+        if self.t.ndim != 1 or self.t.size < 1:
+            raise InputError("Segment.t", self.t.shape, "must be a non-empty 1-D array")
+        if self.theta.ndim != 3 or self.theta.shape[0] != self.t.size or self.theta.shape[2] != 2:
+            raise InputError("Segment.theta", self.theta.shape, "must have shape (K, M, 2)")
+        if self.t.size > 1 and not np.all(np.diff(self.t) > 0):
+            raise InputError("Segment.t", "non-increasing", "times must increase")
+        if not np.all(np.isfinite(self.theta)):
+            raise InputError("Segment.theta", "non-finite", "joint angles must be finite")
+        if self.pose is not None:
+            self.pose = np.asarray(self.pose, dtype=float)
+            if self.pose.shape != (self.t.size, 3):
+                raise InputError("Segment.pose", self.pose.shape, "must have shape (K, 3)")
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+@dataclass
+class PlantConfig:
+    """Plant settings shared by both plants (the pybullet plant reads the physical ones).
+
+    ``mu_deg`` friction angle (deg), Coulomb coefficient ``tan(mu)`` on fingertips and object;
+    ``dt`` physics time step (s); ``squeeze_N`` internal (squeezing) force of a grasping pair
+    (N); ``joint_force_limit`` max joint torque (N m); ``kp``, ``kd`` joint tracking gains
+    (N m/rad, N m s/rad); ``solver_iterations`` for pybullet's constraint solver.
+    """
+
+    mu_deg: float = 45.0
+    dt: float = 1.0 / 1000.0
+    squeeze_N: float = 1.0
+    joint_force_limit: float = 0.2
+    kp: float = 0.3
+    kd: float = 0.002
+    solver_iterations: int = 100
+    object_mass: float = 0.05
+    object_thickness: float = 0.01
+
+    def validate(self, source: str = "PlantConfig") -> None:
+        if not (np.isfinite(self.mu_deg) and 0.0 < self.mu_deg < 90.0):
+            raise InputError("mu_deg", self.mu_deg, "friction angle must be in (0, 90) deg",
+                             source)
+        for name in ("dt", "squeeze_N", "joint_force_limit", "kp", "object_mass",
+                     "object_thickness"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InputError(name, v, "must be a positive finite number", source)
+        if not (np.isfinite(self.kd) and self.kd >= 0):
+            raise InputError("kd", self.kd, "must be >= 0", source)
+        if int(self.solver_iterations) < 1:
+            raise InputError("solver_iterations", self.solver_iterations, "must be >= 1", source)
+
+
+class Plant(Protocol):
+    """What every plant provides (see the module docstring)."""
+
+    name: str
+
+    def reset(self, geometry: HandGeometry, shape: Any, config: PlantConfig,
+              theta0: np.ndarray, pose0: np.ndarray) -> PlantState:
+        """Place the hand at ``theta0`` (M, 2) and the object at ``pose0`` (3,); return state."""
+        ...
+
+    def state(self) -> PlantState:
+        """The current measured state."""
+        ...
+
+    def execute(self, segment: Segment) -> PlantState:
+        """Run ``segment`` to its end; return the measured state after it."""
+        ...
+
+    def close(self) -> None:
+        """Release resources (the pybullet client); idempotent."""
+        ...
+
+
+PLANTS: Registry[Callable[[], Plant]] = Registry("plant")
+
+
+def make_plant(name: str, source: str | None = None) -> Plant:
+    """A new plant by registered name (``kinematic`` or ``pybullet``)."""
+    # importing registers the plants; done here so that importing this module stays light
+    from gaitopt.sim import kinematic as _k  # noqa: F401
+    from gaitopt.sim import pybullet_plant as _pb  # noqa: F401
+
+    return PLANTS.get(name, source)()

@@ -1,0 +1,114 @@
+"""Bind the executor's :class:`~gaitopt.sim.executor.PrimitiveSet` to ``gaitopt.primitives``.
+
+``make_primitives(name, hand, shape, mu_deg)`` returns the set named ``ours`` or ``paper``:
+Manipulate is shared (Algorithm 1, eq. (4)); Grasp Select and Finger Move come from the
+``GRASP_SELECT`` / ``FINGER_MOVE`` registries of :mod:`gaitopt.primitives` under the same name.
+
+Manipulate's joint trajectory is re-sampled every ``RESAMPLE_DEG`` of object rotation with the
+exact closed-form solution of eq. (4) for body-fixed contacts (each fingertip at ``x(u)`` of the
+turning object, on its elbow branch: :func:`gaitopt.primitives.limits.finger_margins`), so the
+pybullet plant tracks a dense reference instead of straight joint-space chords between
+integrator steps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from gaitopt.core import se2
+from gaitopt.errors import InputError
+from gaitopt.primitives.limits import finger_margins
+from gaitopt.primitives.manipulate import manipulate
+from gaitopt.primitives.state import (
+    GraspChoice,
+    GraspFailure,
+    HandState,
+    ManipulateResult,
+    MoveFailure,
+    Trajectory,
+)
+from gaitopt.registry import Registry
+from gaitopt.sim.executor import PrimitiveSet
+
+RESAMPLE_DEG = 0.5
+
+PRIMITIVE_SETS: Registry[Any] = Registry("primitive set")
+
+
+class LibraryPrimitives(PrimitiveSet):
+    """Manipulate + the named Grasp Select and Finger Move of :mod:`gaitopt.primitives`."""
+
+    def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float) -> None:
+        self.name = name
+        self.hand, self.shape, self.mu_deg = hand, shape, mu_deg
+        import gaitopt.primitives as P
+
+        gs_reg = getattr(P, "GRASP_SELECT", None)
+        fm_reg = getattr(P, "FINGER_MOVE", None)
+        if gs_reg is None or fm_reg is None:
+            raise InputError("primitives", name, "gaitopt.primitives has no GRASP_SELECT / "
+                             "FINGER_MOVE registries yet", "make_primitives")
+        self._gs = gs_reg.get(name, "--primitives")(hand, shape, mu_deg)
+        self._fm = fm_reg.get(name, "--primitives")(hand, shape, mu_deg)
+
+    # ---------------------------------------------------------------- manipulate
+    def manipulate(self, hs: HandState, pair: tuple[int, int], direction: int,
+                   stop_phi: float | None, phi_dot: float) -> ManipulateResult:
+        """Algorithm 1 from the measured state ``hs`` with the grasping ``pair``; ``direction``
+        +1/-1; ``stop_phi`` absolute angle (rad) to stop at (None: until a limit)."""
+        d = 1.0 if direction > 0 else -1.0
+        if stop_phi is not None and (stop_phi - hs.phi) * d <= 1e-9:
+            return ManipulateResult(hs.theta, hs.phi, np.zeros(hs.M, dtype=bool), "phi_stop",
+                                    hs.theta[None], np.array([hs.phi]), hs, 0.0)
+        res = manipulate(self.hand, self.shape, hs, pair, d * abs(phi_dot), phi_stop=stop_phi)
+        return self._resample(hs, pair, res)
+
+    def _resample(self, hs: HandState, pair: tuple[int, int],
+                  res: ManipulateResult) -> ManipulateResult:
+        phi0, phi1 = hs.phi, float(res.phi)
+        n = int(math.ceil(abs(phi1 - phi0) / math.radians(RESAMPLE_DEG)))
+        if n < 2 or not hasattr(self.shape, "a"):
+            return res
+        phis = np.linspace(phi0, phi1, n + 1)
+        traj = np.repeat(np.asarray(hs.theta)[None], n + 1, axis=0)
+        g_op = se2.g_inv(se2.g(*(float(v) for v in hs.pose)))
+        for f in pair:
+            tip_b = se2.transform(g_op, self.hand.fk(hs.theta[f], f))
+            u = float(self.shape.param_of(tip_b))
+            elbow = 1 if hs.theta[f][1] >= 0 else -1
+            m = finger_margins(self.hand, f, elbow, u, phis, self.shape.a, self.shape.b,
+                               hs.pose[:2])
+            th = np.asarray(m.theta)
+            if not np.all(np.isfinite(th)):
+                return res
+            # the closed form wraps theta_1; keep the measured branch of the angle
+            th[:, 0] = np.unwrap(np.concatenate([[hs.theta[f][0]], th[:, 0]]))[1:]
+            traj[:, f] = th
+        traj[-1] = res.theta
+        return ManipulateResult(res.theta, res.phi, res.limits, res.reason, traj, phis,
+                                res.state, res.rotation)
+
+    # ---------------------------------------------------------------- grasp select / move
+    def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
+                     direction: int) -> GraspChoice | GraspFailure:
+        """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release`` is lifted
+        next); ``direction`` the demanded rotation sign."""
+        return self._gs.select(hs, stay=stay, aux=aux, release=release, direction=direction)
+
+    def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
+        """Finger Move: bring ``choice.aux`` onto its target (falls back on the alternatives)."""
+        return self._fm.place(hs, choice)
+
+    def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
+        """Finger Move: lift ``finger`` off the object and park it."""
+        return self._fm.lift(hs, finger)
+
+
+def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float) -> PrimitiveSet:
+    """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg)."""
+    if name not in ("ours", "paper"):
+        raise InputError("primitives", name, "valid: ours, paper", "--primitives")
+    return LibraryPrimitives(name, hand, shape, mu_deg)

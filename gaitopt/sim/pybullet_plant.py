@@ -1,0 +1,408 @@
+"""The pybullet plant (DIRECT mode): real contacts and friction, joint torque control.
+
+Model (built in code with ``createMultiBody``; no files are written):
+
+* **Fingers**: one multibody per finger, base fixed at ``g_ps_i``, two revolute joints about the
+  palm normal ``z``, links as capsules of the hand's link radius ``r`` along the link axis
+  (joint 1 at the base, joint 2 at ``len1``, fingertip at ``len2`` further). The fingertip is
+  the centre of link 2's end cap, a sphere of radius ``r``.
+* **Object**: an elliptical prism (thickness ``PlantConfig.object_thickness``) on a planar base:
+  prismatic x, prismatic y and revolute yaw joints to the world, so it can only move in the
+  plane. Its collision shape is the convex mesh of the ellipse boundary **offset inward by
+  r plus Bullet's convex collision margin** (256 vertices per face), so that the fingertip sphere touches it
+  exactly when the fingertip point is on the true ellipse: the contact geometry is the point
+  contact of the paper's model, and the planned joint angles need no correction.
+  The inward offset of an ellipse is convex while ``r`` is below its smallest radius of
+  curvature ``min(a, b)^2 / max(a, b)`` (checked).
+* **Gravity is off.** The problem is planar with the palm plane horizontal: gravity along -z
+  would be carried by the planar joints and do no work, so leaving it out changes nothing but
+  the solver's work. A light viscous palm friction (``OBJECT_DAMPING``) stops the object from
+  coasting when nothing holds it.
+* **Friction**: Bullet combines the friction coefficients of two bodies by multiplication, so
+  fingertips and object both get ``sqrt(tan(mu))`` and every finger-object contact has the
+  Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Rolling and spinning
+  friction are zero.
+* **Control**: the default joint motors are disabled; every physics step applies joint torques
+  ``tau = kp (theta_d - theta) + kd (theta_d' - theta') + J^T f_sq`` clipped to
+  ``joint_force_limit``, where ``theta_d`` follows the segment's joint trajectory and ``f_sq``
+  is the **internal force** of each squeezing pair: magnitude ``squeeze_N`` along the line
+  joining the two fingertips, pointing inward (for a force-closure antipodal pair this line
+  lies inside both friction cones, so the squeeze holds the object without slip).
+  The gains are per joint, ``kp = I w^2``, ``kd = 2 I w`` with ``w = TRACK_BANDWIDTH`` and
+  ``I`` the joint's largest link inertia, a critically damped tracking loop that stays
+  inside the explicit-torque stability margin at the fixed time step.
+* **Determinism**: fixed time step ``PlantConfig.dt`` (default 1 ms), fixed solver iterations,
+  deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
+
+Measured state: joint angles, the object's joint positions ``(x, y, phi)``, contact flags (a
+fingertip-link contact point within ``CONTACT_DIST_M``), total normal force per finger, and the
+fingertip position in the object frame while touching.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+from pybullet_utils import bullet_client
+
+from gaitopt.core.se2 import g, g_inv, transform
+from gaitopt.errors import GaitoptError, InputError
+from gaitopt.sim.plant import PLANTS, HandGeometry, PlantConfig, PlantState, Segment
+
+#: contact points of a fingertip link closer than this (m) count as touching
+CONTACT_DIST_M = 2e-4
+#: number of boundary vertices of the object mesh (per face)
+MESH_VERTICES = 256
+#: joint tracking bandwidth (rad/s)
+TRACK_BANDWIDTH = 250.0
+#: finger link mass (kg); light aluminium-like links
+LINK_MASS = 0.01
+#: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
+OBJECT_DAMPING = 0.02
+
+
+def _quat_z(yaw: float) -> list[float]:
+    return [0.0, 0.0, float(np.sin(yaw / 2.0)), float(np.cos(yaw / 2.0))]
+
+
+# capsules are along their local z: turn z onto x (rotation of +90 deg about y)
+_Z_TO_X = [0.0, float(np.sin(np.pi / 4)), 0.0, float(np.cos(np.pi / 4))]
+
+
+def offset_boundary(shape: Any, offset: float, n: int = MESH_VERTICES) -> np.ndarray:
+    """Boundary points (n, 2) of ``shape`` moved ``offset`` m inward along the inward normal.
+
+    Body frame, metres. Uses the ConvexShape protocol (``point(u)``, ``normal(u)``).
+    """
+    u = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    pts = np.asarray(shape.point(u), dtype=float)
+    nrm = np.asarray(shape.normal(u), dtype=float)
+    return pts + offset * nrm
+
+
+class PybulletPlant:
+    """pybullet DIRECT plant (see the module docstring)."""
+
+    name = "pybullet"
+
+    def __init__(self) -> None:
+        self._bc: Any = None
+        self._geo: HandGeometry | None = None
+        self._shape: Any = None
+        self._cfg = PlantConfig()
+        self._fingers: list[int] = []
+        self._obj = -1
+        self._time = 0.0
+        self._kp = np.zeros(2)
+        self._kd = np.zeros(2)
+        #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
+        self.step_hooks: list[Any] = []
+
+    # ------------------------------------------------------------------ building the world
+    def reset(self, geometry: HandGeometry, shape: Any, config: PlantConfig,
+              theta0: np.ndarray, pose0: np.ndarray) -> PlantState:
+        """Build a fresh world: hand at ``theta0`` (M, 2) rad, object at ``pose0`` (3,)."""
+        config.validate("PybulletPlant.reset")
+        theta0 = np.asarray(theta0, dtype=float)
+        pose0 = np.asarray(pose0, dtype=float)
+        if theta0.shape != (geometry.M, 2):
+            raise InputError("theta0", theta0.shape, f"must have shape ({geometry.M}, 2)",
+                             "PybulletPlant.reset")
+        if pose0.shape != (3,) or not np.all(np.isfinite(pose0)):
+            raise InputError("pose0", pose0, "must be a finite (x, y, phi)", "PybulletPlant.reset")
+        self.close()
+        self._geo, self._shape, self._cfg = geometry, shape, config
+        self._time = 0.0
+        bc = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+        self._bc = bc
+        bc.resetSimulation()
+        bc.setGravity(0.0, 0.0, 0.0)
+        bc.setTimeStep(config.dt)
+        bc.setRealTimeSimulation(0)
+        bc.setPhysicsEngineParameter(
+            fixedTimeStep=config.dt,
+            numSolverIterations=int(config.solver_iterations),
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+            contactBreakingThreshold=0.002,
+        )
+        mu_c = float(np.tan(np.radians(config.mu_deg)))
+        self._build_object(shape, config, geometry.radius, mu_c)
+        self._build_fingers(geometry, mu_c)
+        self._set_pose(pose0)
+        for i, fid in enumerate(self._fingers):
+            for jj in range(2):
+                bc.resetJointState(fid, jj, float(theta0[i, jj]), 0.0)
+        bc.performCollisionDetection()
+        return self.state()
+
+    def _build_object(self, shape: Any, cfg: PlantConfig, r: float, mu_c: float) -> None:
+        bc = self._bc
+        a = float(getattr(shape, "a", np.nan))
+        b = float(getattr(shape, "b", np.nan))
+        if np.isfinite(a) and np.isfinite(b) and r + 0.002 >= min(a, b) ** 2 / max(a, b):
+            raise InputError("radius", r, "link radius exceeds the object's smallest radius of "
+                             "curvature; the offset shape would not be convex",
+                             "PybulletPlant.reset")
+        # Bullet pads convex meshes by a collision margin that changeDynamics does not remove
+        # on multibody links: measure it on a probe shape and take it off the offset too
+        probe = bc.createCollisionShape(pb.GEOM_MESH, vertices=[[0, 0, 0], [1e-2, 0, 0],
+                                                                [0, 1e-2, 0], [0, 0, 1e-2]])
+        probe_body = bc.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=probe,
+                                        basePosition=[10.0, 10.0, 10.0])
+        margin = float(bc.getDynamicsInfo(probe_body, -1)[11])
+        bc.removeBody(probe_body)
+        self.mesh_margin = margin
+        ring = offset_boundary(shape, r + margin)
+        h = cfg.object_thickness / 2.0
+        verts = [[float(x), float(y), z] for z in (-h, h) for x, y in ring]
+        col = bc.createCollisionShape(pb.GEOM_MESH, vertices=verts)
+        m = cfg.object_mass
+        tiny = 1e-4  # the slider links carry no geometry, only a little mass
+        self._obj = bc.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=-1,
+            basePosition=[0.0, 0.0, 0.0],
+            linkMasses=[tiny, tiny, m],
+            linkCollisionShapeIndices=[-1, -1, col],
+            linkVisualShapeIndices=[-1, -1, -1],
+            linkPositions=[[0.0, 0.0, 0.0]] * 3,
+            linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * 3,
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * 3,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * 3,
+            linkParentIndices=[0, 1, 2],
+            linkJointTypes=[pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC, pb.JOINT_REVOLUTE],
+            linkJointAxis=[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        )
+        if np.isfinite(a) and np.isfinite(b):
+            izz = m * (a * a + b * b) / 4.0
+            ixx = m * (b * b / 4.0 + (2 * h) ** 2 / 12.0)
+            iyy = m * (a * a / 4.0 + (2 * h) ** 2 / 12.0)
+        else:
+            span = float(np.max(np.linalg.norm(ring, axis=1)))
+            izz = ixx = iyy = m * span * span / 2.0
+        bc.changeDynamics(self._obj, 2, localInertiaDiagonal=[ixx, iyy, izz],
+                          lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
+                          spinningFriction=0.0)
+        for link in (0, 1):
+            bc.changeDynamics(self._obj, link, localInertiaDiagonal=[tiny * 1e-4] * 3)
+        for link in range(3):
+            bc.changeDynamics(self._obj, link, jointDamping=OBJECT_DAMPING)
+        bc.setJointMotorControlArray(self._obj, [0, 1, 2], pb.VELOCITY_CONTROL,
+                                     targetVelocities=[0.0] * 3, forces=[0.0] * 3)
+
+    def _build_fingers(self, geo: HandGeometry, mu_c: float) -> None:
+        bc = self._bc
+        r, l1, l2 = geo.radius, geo.len1, geo.len2
+        cap1 = bc.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=l1,
+                                       collisionFramePosition=[l1 / 2.0, 0.0, 0.0],
+                                       collisionFrameOrientation=_Z_TO_X)
+        cap2 = bc.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=l2,
+                                       collisionFramePosition=[l2 / 2.0, 0.0, 0.0],
+                                       collisionFrameOrientation=_Z_TO_X)
+        m = LINK_MASS
+        # rod inertias about each link's centre of mass (z is the joint axis)
+        i1 = m * (l1 * l1) / 12.0
+        i2 = m * (l2 * l2) / 12.0
+        self._fingers = []
+        for i in range(geo.M):
+            gb = geo.bases[i]
+            yaw = float(np.arctan2(gb[1, 0], gb[0, 0]))
+            fid = bc.createMultiBody(
+                baseMass=0.0,
+                baseCollisionShapeIndex=-1,
+                basePosition=[float(gb[0, 2]), float(gb[1, 2]), 0.0],
+                baseOrientation=_quat_z(yaw),
+                linkMasses=[m, m],
+                linkCollisionShapeIndices=[cap1, cap2],
+                linkVisualShapeIndices=[-1, -1],
+                linkPositions=[[0.0, 0.0, 0.0], [l1, 0.0, 0.0]],
+                linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * 2,
+                linkInertialFramePositions=[[l1 / 2.0, 0.0, 0.0], [l2 / 2.0, 0.0, 0.0]],
+                linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * 2,
+                linkParentIndices=[0, 1],
+                linkJointTypes=[pb.JOINT_REVOLUTE, pb.JOINT_REVOLUTE],
+                linkJointAxis=[[0.0, 0.0, 1.0]] * 2,
+            )
+            bc.changeDynamics(fid, 0, localInertiaDiagonal=[i1, i1, i1])
+            bc.changeDynamics(fid, 1, localInertiaDiagonal=[i2, i2, i2],
+                              lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
+                              spinningFriction=0.0)
+            bc.changeDynamics(fid, 0, lateralFriction=float(np.sqrt(mu_c)))
+            bc.setJointMotorControlArray(fid, [0, 1], pb.VELOCITY_CONTROL,
+                                         targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
+            self._fingers.append(fid)
+        # largest inertia each joint sees (joint 1: both links stretched out; joint 2: link 2)
+        inertia1 = i1 + m * (l1 / 2) ** 2 + i2 + m * (l1 + l2 / 2) ** 2
+        inertia2 = i2 + m * (l2 / 2) ** 2
+        w = TRACK_BANDWIDTH
+        self._kp = np.array([inertia1, inertia2]) * w * w
+        self._kd = 2.0 * np.array([inertia1, inertia2]) * w
+
+    def _set_pose(self, pose: np.ndarray) -> None:
+        for jj in range(3):
+            self._bc.resetJointState(self._obj, jj, float(pose[jj]), 0.0)
+
+    # ------------------------------------------------------------------ measuring
+    def _require(self) -> tuple[Any, HandGeometry]:
+        if self._bc is None or self._geo is None:
+            raise GaitoptError("pybullet plant used before reset()")
+        return self._bc, self._geo
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles (M, 2) rad and rates (M, 2) rad/s."""
+        bc, geo = self._require()
+        th = np.zeros((geo.M, 2))
+        dth = np.zeros((geo.M, 2))
+        for i, fid in enumerate(self._fingers):
+            js = bc.getJointStates(fid, [0, 1])
+            th[i] = [js[0][0], js[1][0]]
+            dth[i] = [js[0][1], js[1][1]]
+        return th, dth
+
+    def object_pose(self) -> np.ndarray:
+        """Object pose ``(x, y, phi)`` (3,) in ``P`` (m, m, rad)."""
+        bc, _ = self._require()
+        js = bc.getJointStates(self._obj, [0, 1, 2])
+        return np.array([js[0][0], js[1][0], js[2][0]])
+
+    def object_velocity(self) -> np.ndarray:
+        """Object joint rates ``(vx, vy, phi_dot)`` (3,) (m/s, m/s, rad/s)."""
+        bc, _ = self._require()
+        js = bc.getJointStates(self._obj, [0, 1, 2])
+        return np.array([js[0][1], js[1][1], js[2][1]])
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Per finger: touching flag (M,) and total normal force (M,) N; and whether a finger
+        link touches the object anywhere but at the fingertip cap (a link collision).
+
+        Touching is geometric (closest distance of the fingertip cap within
+        ``CONTACT_DIST_M``), so it is also right before the first physics step; the forces are
+        those of the last step's contact manifold.
+        """
+        bc, geo = self._require()
+        th, _ = self.joint_state()
+        p = np.zeros(geo.M, dtype=bool)
+        fn = np.zeros(geo.M)
+        link_hit = False
+        cap_tol = geo.radius + 1e-4
+        for i, fid in enumerate(self._fingers):
+            tip = geo.fingertip(th[i], i)
+            for c in bc.getClosestPoints(fid, self._obj, CONTACT_DIST_M, linkIndexB=2):
+                at_tip = c[3] == 1 and float(np.hypot(c[5][0] - tip[0], c[5][1] - tip[1])) <= cap_tol
+                if at_tip:
+                    p[i] = True
+                elif c[8] < 0.0:
+                    link_hit = True
+            for c in bc.getContactPoints(bodyA=fid, bodyB=self._obj, linkIndexA=1):
+                if c[8] <= CONTACT_DIST_M:
+                    fn[i] += float(c[9])
+        return p, fn, link_hit
+
+    def state(self) -> PlantState:
+        """The measured state (see :class:`~gaitopt.sim.plant.PlantState`)."""
+        _, geo = self._require()
+        th, _ = self.joint_state()
+        pose = self.object_pose()
+        p, fn, _ = self.contacts()
+        tips = np.array([geo.fingertip(th[i], i) for i in range(geo.M)])
+        body = transform(g_inv(g(float(pose[0]), float(pose[1]), float(pose[2]))), tips)
+        pts = np.where(p[:, None], body, np.nan)
+        return PlantState(th, p, pose, fn, pts, self._time)
+
+    # ------------------------------------------------------------------ acting
+    def squeeze_torques(self, theta: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
+        """Joint torques (M, 2) N m producing the internal force of each pair.
+
+        For the pair ``(i, j)``, finger i pushes with ``squeeze_N`` toward finger j's tip and
+        j toward i's: ``tau_i = J_i^T f_i`` with ``J_i`` the (2, 2) fingertip Jacobian in ``P``.
+        """
+        _, geo = self._require()
+        tau = np.zeros((geo.M, 2))
+        for i, j in pairs:
+            xi, xj = geo.fingertip(theta[i], i), geo.fingertip(theta[j], j)
+            d = xj - xi
+            nd = float(np.linalg.norm(d))
+            if nd < 1e-9:
+                continue
+            f = self._cfg.squeeze_N * d / nd
+            tau[i] += geo.tip_jacobian(theta[i], i).T @ f
+            tau[j] += geo.tip_jacobian(theta[j], j).T @ (-f)
+        return tau
+
+    def execute(self, segment: Segment) -> PlantState:
+        """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
+        bc, geo = self._require()
+        if segment.theta.shape[1] != geo.M:
+            raise InputError("Segment.theta", segment.theta.shape,
+                             f"has {segment.theta.shape[1]} fingers, the hand {geo.M}")
+        for i, j in segment.squeeze:
+            if not (0 <= i < geo.M and 0 <= j < geo.M and i != j):
+                raise InputError("Segment.squeeze", (i, j), f"needs two fingers in 0..{geo.M - 1}")
+        dt = self._cfg.dt
+        n_steps = max(1, round(segment.duration / dt))
+        ts, th_d = segment.t, segment.theta.reshape(segment.t.size, -1)
+        if ts.size > 1:
+            dth_seg = np.diff(th_d, axis=0) / np.diff(ts)[:, None]
+        else:
+            dth_seg = np.zeros((0, th_d.shape[1]))
+        limit = self._cfg.joint_force_limit
+        for k in range(1, n_steps + 1):
+            tk = min(k * dt, segment.duration)
+            if ts.size > 1:
+                idx = int(np.clip(np.searchsorted(ts, tk, side="right") - 1, 0, ts.size - 2))
+                w = (tk - ts[idx]) / (ts[idx + 1] - ts[idx])
+                target = (1 - w) * th_d[idx] + w * th_d[idx + 1]
+                rate = dth_seg[idx]
+            else:
+                target, rate = th_d[0], np.zeros_like(th_d[0])
+            target = target.reshape(geo.M, 2)
+            rate = rate.reshape(geo.M, 2)
+            th, dth = self.joint_state()
+            tau = self._kp * (target - th) + self._kd * (rate - dth)
+            tau += self.squeeze_torques(th, segment.squeeze)
+            tau = np.clip(tau, -limit, limit)
+            for i, fid in enumerate(self._fingers):
+                bc.setJointMotorControlArray(fid, [0, 1], pb.TORQUE_CONTROL,
+                                             forces=[float(tau[i, 0]), float(tau[i, 1])])
+            for hook in self.step_hooks:
+                hook(self, k)
+            bc.stepSimulation()
+            self._time += dt
+        return self.state()
+
+    def apply_object_force(self, force_xy: np.ndarray, torque_z: float = 0.0) -> None:
+        """Apply an external force (2,) N at the object centre and a torque N m for one step."""
+        bc, _ = self._require()
+        pose = self.object_pose()
+        bc.applyExternalForce(self._obj, 2, [float(force_xy[0]), float(force_xy[1]), 0.0],
+                              [float(pose[0]), float(pose[1]), 0.0], pb.WORLD_FRAME)
+        if torque_z:
+            bc.applyExternalTorque(self._obj, 2, [0.0, 0.0, float(torque_z)], pb.WORLD_FRAME)
+
+    def friction_coefficients(self) -> tuple[float, float]:
+        """(object, fingertip) lateral friction as set in Bullet; their product is tan(mu)."""
+        bc, _ = self._require()
+        return (float(bc.getDynamicsInfo(self._obj, 2)[1]),
+                float(bc.getDynamicsInfo(self._fingers[0], 1)[1]))
+
+    def link_collision(self) -> bool:
+        """True when a finger link other than the tip is touching the object."""
+        return self.contacts()[2]
+
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        if self._bc is not None:
+            try:
+                self._bc.disconnect()
+            except pb.error:
+                pass
+            self._bc = None
+
+    def __del__(self) -> None:
+        self.close()
+
+
+PLANTS.add("pybullet", PybulletPlant)

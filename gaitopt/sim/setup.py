@@ -1,0 +1,85 @@
+"""The start of a run: the initial grasp and the parking pose of the free fingers.
+
+The paper starts every gait with fingers 0 and 1 on the object (``p0 & p1 & !p2``, no limit)
+but does not say where. We choose, over a 2-degree grid of contact parameters ``u`` and both
+elbow branches, the force-closure pair (Proposition 1 at the run's friction angle) whose
+*smaller* free rotation in the demanded direction (rotation until either finger is limited,
+``gaitopt.primitives.limits.rotation_until_limit``) is largest, so the first Manipulate is a
+long one, as after any of our Grasp Selects. Free fingers are parked where their links are
+farthest outside the disc the turning object sweeps (radius ``r_max`` about its centre).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from gaitopt.core.fc import is_force_closure
+from gaitopt.errors import InputError
+from gaitopt.primitives.limits import finger_margins, rotation_until_limit
+
+#: grid of contact parameters (rad)
+U_GRID = np.radians(np.arange(0.0, 360.0, 2.0))
+
+
+def park_theta(hand: Any, shape: Any, i: int, center: np.ndarray) -> np.ndarray:
+    """Joint angles (2,) rad of finger ``i`` with its links farthest outside the disc of
+    radius ``shape.r_max`` about ``center`` (2,) (m), within the workspace limits."""
+    best, best_val = None, -np.inf
+    t2s = np.concatenate([np.linspace(hand.theta_preset + 0.1, hand.theta2_max - 0.1, 12),
+                          -np.linspace(hand.theta_preset + 0.1, hand.theta2_max - 0.1, 12)])
+    for t1 in np.linspace(-math.pi, math.pi, 72, endpoint=False):
+        for t2 in t2s:
+            th = np.array([t1, t2])
+            pts = hand.link_points(th, i, 4)
+            val = float(np.min(np.linalg.norm(pts - center, axis=1))) - float(shape.r_max)
+            if val > best_val:
+                best, best_val = th, val
+    if best is None:
+        raise InputError("finger", i, "no parking pose found", "park_theta")
+    return best
+
+
+def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
+                          direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0)
+                          ) -> np.ndarray:
+    """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
+    docstring) of the object at ``pose0``, the others parked."""
+    if len(on) != 2:
+        raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
+    a, b = float(shape.a), float(shape.b)
+    center = np.asarray(pose0[:2], dtype=float)
+    phi0 = float(pose0[2])
+    theta = np.zeros((hand.M, 2))
+    cands = []
+    for i in on:
+        us, rots, ths = [], [], []
+        for elbow in (1, -1):
+            m = finger_margins(hand, i, elbow, U_GRID, phi0, a, b, center)
+            ok = m.total > 0.0
+            if not np.any(ok):
+                continue
+            us.append(U_GRID[ok])
+            rots.append(rotation_until_limit(hand, i, elbow, U_GRID[ok], phi0, direction, a, b,
+                                             center))
+            ths.append(m.theta[ok])
+        if not us:
+            raise InputError("object", f"a={a}, b={b}", f"finger {i} cannot reach the object "
+                             "without a limit", "initial_configuration")
+        cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths)))
+    (ui, ri, thi), (uj, rj, thj) = cands
+    fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, mu_deg), dtype=bool)
+    score = np.where(fc, np.minimum(ri[:, None], rj[None, :]), -np.inf)
+    if not np.any(fc):
+        raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
+                         f"fingers {on} have no reachable force-closure grasp at the start",
+                         "initial_configuration")
+    k, m_ = np.unravel_index(int(np.argmax(score)), score.shape)
+    best = (float(score[k, m_]), thi[k], thj[m_])
+    theta[on[0]], theta[on[1]] = best[1], best[2]
+    for i in range(hand.M):
+        if i not in on:
+            theta[i] = park_theta(hand, shape, i, center)
+    return theta

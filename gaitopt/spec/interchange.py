@@ -1,0 +1,567 @@
+"""Interchange with other GR(1) tools: slugs' ``.structuredslugs`` (read and write) and gr1c's
+``.spc`` (write).
+
+``.structuredslugs`` (slugs, LTLMoP): sections ``[INPUT]`` (environment variables), ``[OUTPUT]``
+(system variables), ``[ENV_INIT]``, ``[SYS_INIT]``, ``[ENV_TRANS]``, ``[SYS_TRANS]``,
+``[ENV_LIVENESS]``, ``[SYS_LIVENESS]``; one formula per line, each line one conjunct (one
+clause); integer variables ``x:0...7``; primes ``x'`` for next values; ``!  &  |  ->  <->``,
+``= != < <= > >=``, ``+``; ``#`` comments.
+
+Labels, the spec name, the parameter values and the declaration order survive a round trip
+through comments that this module writes and reads back::
+
+    # gaitopt spec gait_controller
+    # gaitopt param M = 3
+    # gaitopt order l0 l1 l2 p0 p1 p2
+    # gaitopt clauses I_env I_sys A1 A2 ...
+    [ENV_TRANS]
+    # A1
+    ((p0 & l0) -> l0') ...
+
+A comment line holding a single identifier labels the formula line that follows it; formulas
+without one are labelled ``SECTION_k`` (``ENV_TRANS_2``).
+
+``.spc`` (gr1c): ``ENV:``/``SYS:`` declarations (``x [0,7]``), ``ENVINIT:``, ``SYSINIT:``,
+``ENVTRANS:``, ``SYSTRANS:`` (``[]`` formulas joined by ``&``), ``ENVGOAL:``, ``SYSGOAL:``
+(``[]<>``); labels as ``#`` comments.
+
+What a target format cannot say directly is rewritten into an equivalent formula: slugs has no
+``-``, ``*`` of variables or ``%`` (and no negative numbers), gr1c only compares a variable with
+a number, so such a comparison becomes the disjunction, over the values of the integer
+variables it reads, of the assignments that make it true (exact over the finite domains).
+Boolean ``=``/``!=`` is written ``<->``/``!(<->)``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+from collections.abc import Iterator
+from functools import lru_cache
+from importlib import resources
+
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedInput
+
+from gaitopt.errors import InputError, SourceError
+from gaitopt.spec import gr1
+from gaitopt.spec.model import (
+    And,
+    Arith,
+    Clause,
+    ClauseKind,
+    Cmp,
+    Const,
+    Expr,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Ref,
+    SourceLoc,
+    Spec,
+    Var,
+    evaluate,
+    walk,
+)
+from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_TEXT_CHARS
+
+#: structuredslugs section -> clause kind (INPUT/OUTPUT are declarations)
+SLUGS_SECTIONS: dict[str, ClauseKind] = {
+    "ENV_INIT": "env_init",
+    "SYS_INIT": "sys_init",
+    "ENV_TRANS": "env_safety",
+    "SYS_TRANS": "sys_safety",
+    "ENV_LIVENESS": "env_liveness",
+    "SYS_LIVENESS": "sys_liveness",
+}
+_KIND_SECTION = {k: s for s, k in SLUGS_SECTIONS.items()}
+
+#: gr1c section per clause kind, in the order gr1c's manual lists them
+SPC_SECTIONS: dict[ClauseKind, str] = {
+    "env_init": "ENVINIT",
+    "sys_init": "SYSINIT",
+    "env_safety": "ENVTRANS",
+    "sys_safety": "SYSTRANS",
+    "env_liveness": "ENVGOAL",
+    "sys_liveness": "SYSGOAL",
+}
+
+#: names the target formats reserve (slugs: X F G U W next TRUE FALSE; gr1c: True False)
+_SLUGS_RESERVED = {"X", "F", "G", "U", "W", "next", "TRUE", "FALSE"}
+_SPC_RESERVED = {"True", "False", "ENV", "SYS", "ENVINIT", "SYSINIT", "ENVTRANS", "SYSTRANS",
+                 "ENVGOAL", "SYSGOAL"}
+#: the largest number of value combinations a rewritten comparison may enumerate
+MAX_LOWERING_CASES = 65536
+
+_LABEL = re.compile(r"#\s*([A-Za-z_][A-Za-z_0-9]*)\s*$")
+_META = re.compile(r"#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
+_DECL = re.compile(r"([A-Za-z_@][A-Za-z_0-9.@]*)\s*(?::\s*([0-9]+)\s*\.\.\.\s*([0-9]+))?\s*$")
+
+
+# ----------------------------------------------------------------------------- writing
+
+
+def _lower_cmp(e: Cmp, vars: dict[str, Var], fmt: str) -> Expr:
+    """``e`` as a disjunction over the values of the integer variables it reads."""
+    rs = sorted({(n.name, n.next) for n in walk(e) if isinstance(n, Ref)})
+    domains = [vars[name].values for name, _ in rs]
+    cases = 1
+    for d in domains:
+        cases *= len(d)
+        if cases > MAX_LOWERING_CASES:
+            raise InputError("spec", str(e)[:80], f"comparison needs more than "
+                             f"{MAX_LOWERING_CASES} cases to be written as {fmt}", fmt)
+    terms: list[Expr] = []
+    for combo in itertools.product(*domains):
+        cur = {name: v for (name, nx), v in zip(rs, combo, strict=True) if not nx}
+        nxt = {name: v for (name, nx), v in zip(rs, combo, strict=True) if nx}
+        try:
+            ok = bool(evaluate(e, cur, nxt))
+        except ZeroDivisionError:
+            ok = False
+        if ok:
+            eqs = [Cmp("=", Ref(name, nx), Const(int(v)))
+                   for (name, nx), v in zip(rs, combo, strict=True)]
+            terms.append(eqs[0] if len(eqs) == 1 else And(tuple(eqs)))
+    if not terms:
+        return Const(False)
+    return terms[0] if len(terms) == 1 else Or(tuple(terms))
+
+
+def _native(e: Cmp, vars: dict[str, Var], fmt: str) -> bool:
+    """Whether comparison ``e`` can be written directly in ``fmt``."""
+    if fmt == "spc":
+        a, b = e.left, e.right
+        return (isinstance(a, Ref) and isinstance(b, Const)) or (
+            isinstance(b, Ref) and isinstance(a, Const))
+    for n in walk(e):
+        if isinstance(n, Arith) and n.op != "+":
+            return False
+        if isinstance(n, Const) and not isinstance(n.value, bool) and int(n.value) < 0:
+            return False
+        if isinstance(n, Ref) and vars[n.name].lo < 0:
+            return False
+    return True
+
+
+_OP_TOKENS = {"ANDOP", "OROP", "IMPOP", "IFFOP"}
+_MIRROR = {"=": "=", "!=": "!=", "<": ">", "<=": ">=", ">": "<", ">=": "<="}
+
+
+class _Writer:
+    def __init__(self, spec: Spec, fmt: str) -> None:
+        self.fmt = fmt
+        self.vars = {v.name: v for v in spec.vars}
+        self.true, self.false = ("TRUE", "FALSE") if fmt == "structuredslugs" else ("True",
+                                                                                     "False")
+        reserved = _SLUGS_RESERVED if fmt == "structuredslugs" else _SPC_RESERVED
+        for v in spec.vars:
+            if v.name in reserved:
+                raise InputError("variable", v.name, f"is a reserved word in {fmt}", fmt)
+            if not re.fullmatch(r"[A-Za-z_][A-Za-z_0-9]*", v.name):
+                raise InputError("variable", v.name, f"is not a valid {fmt} identifier", fmt)
+            if fmt == "spc" and v.kind == "int" and v.lo != 0:
+                raise InputError("variable", v.name, f"domain {v.lo}..{v.hi}: gr1c supports "
+                                 "only [0,n]", fmt)
+            if fmt == "structuredslugs" and v.kind == "int" and v.lo < 0:
+                raise InputError("variable", v.name, f"domain {v.lo}..{v.hi}: slugs supports "
+                                 "only non-negative integers", fmt)
+
+    def name(self, r: Ref) -> str:
+        return r.name + ("'" if r.next else "")
+
+    def s(self, e: Expr) -> str:
+        # Every compound sub-formula is parenthesized, so reading it back gives the same tree.
+        if isinstance(e, Const):
+            if isinstance(e.value, bool):
+                return self.true if e.value else self.false
+            return str(int(e.value))
+        if isinstance(e, Ref):
+            return self.name(e)
+        if isinstance(e, Not):
+            return "!" + self.s(e.arg) if isinstance(e.arg, (Ref, Const)) else \
+                "!" + self.paren(e.arg)
+        if isinstance(e, And):
+            return "(" + " & ".join(self.s(a) for a in e.args) + ")"
+        if isinstance(e, Or):
+            return "(" + " | ".join(self.s(a) for a in e.args) + ")"
+        if isinstance(e, Implies):
+            return f"({self.s(e.left)} -> {self.s(e.right)})"
+        if isinstance(e, Iff):
+            return f"({self.s(e.left)} <-> {self.s(e.right)})"
+        if isinstance(e, Cmp):
+            if gr1.expr_type(e.left, self.vars) == "bool":
+                iff = f"({self.s(e.left)} <-> {self.s(e.right)})"
+                return iff if e.op == "=" else "!" + iff
+            if not _native(e, self.vars, self.fmt):
+                return self.paren(_lower_cmp(e, self.vars, self.fmt))
+            left, op, right = e.left, e.op, e.right
+            if self.fmt == "spc" and isinstance(left, Const):
+                left, op, right = right, _MIRROR[op], left
+            return f"({self.s(left)} {op} {self.s(right)})"
+        if isinstance(e, Arith):
+            return f"({self.s(e.left)} {e.op} {self.s(e.right)})"
+        raise TypeError(f"not an expression node: {e!r}")
+
+    def paren(self, e: Expr) -> str:
+        out = self.s(e)
+        return out if out.startswith("(") and _balanced_outer(out) else f"({out})"
+
+
+def _balanced_outer(s: str) -> bool:
+    """Whether the first '(' of ``s`` closes at its last character."""
+    depth = 0
+    for i, ch in enumerate(s):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+            if depth == 0:
+                return i == len(s) - 1
+    return False
+
+
+def _header(spec: Spec) -> list[str]:
+    out = [f"# gaitopt spec {spec.name}"]
+    out += [f"# gaitopt param {k} = {v}" for k, v in spec.params.items()]
+    out.append("# gaitopt order " + " ".join(v.name for v in spec.vars))
+    out.append("# gaitopt clauses " + " ".join(c.label for c in spec.clauses))
+    return out
+
+
+def _note_lines(c: Clause) -> list[str]:
+    lines = []
+    if c.note:
+        lines.append(f"#   note: {' '.join(c.note.split())}")
+    if c.text:
+        lines.append(f"#   from: {' '.join(c.text.split())}")
+    return lines
+
+
+def to_structuredslugs(spec: Spec) -> str:
+    """``spec`` as slugs' ``.structuredslugs`` text (labels, name, params kept in comments).
+
+    Raises :class:`InputError` if a name or domain cannot be expressed in the format.
+    """
+    gr1.check(spec)
+    w = _Writer(spec, "structuredslugs")
+    out = _header(spec)
+    out.append("")
+    for section, owner in (("INPUT", "env"), ("OUTPUT", "sys")):
+        out.append(f"[{section}]")
+        for v in spec.vars:
+            if v.owner == owner:
+                out.append(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}")
+        out.append("")
+    for section, kind in SLUGS_SECTIONS.items():
+        cl = spec.of_kind(kind)
+        if not cl:
+            continue
+        out.append(f"[{section}]")
+        for c in cl:
+            out += _note_lines(c)
+            out.append(f"# {c.label}")
+            out.append(w.s(c.formula))
+        out.append("")
+    return "\n".join(out)
+
+
+def to_spc(spec: Spec) -> str:
+    """``spec`` as gr1c's ``.spc`` text (labels in comments).
+
+    gr1c reads SYSINIT under its default interpretation ALL_ENV_EXIST_SYS_INIT, which matches
+    gaitopt's (for all env init, exists sys init) when SYSINIT reads only system variables.
+    Raises :class:`InputError` if a name or domain cannot be expressed in the format.
+    """
+    gr1.check(spec)
+    w = _Writer(spec, "spc")
+    out = _header(spec)
+    for sec, owner in (("ENV", "env"), ("SYS", "sys")):
+        decls = [v.name if v.kind == "bool" else f"{v.name} [0,{v.hi}]"
+                 for v in spec.vars if v.owner == owner]
+        out.append(f"{sec}: {' '.join(decls)};")
+    out.append("")
+    for kind, sec in SPC_SECTIONS.items():
+        cl = spec.of_kind(kind)
+        out.append(f"{sec}:")
+        for i, c in enumerate(cl):
+            out += _note_lines(c)
+            out.append(f"# {c.label}")
+            body = w.s(c.formula)
+            if kind.endswith("_safety"):
+                body = f"[]({body})" if not body.startswith("(") else f"[]{body}"
+            elif kind.endswith("_liveness"):
+                body = f"[]<>({body})" if not body.startswith("(") else f"[]<>{body}"
+            elif not body.startswith("("):
+                body = f"({body})"
+            out.append(("  " if i == 0 else "& ") + body)
+        out.append(";")
+        out.append("")
+    return "\n".join(out)
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+@lru_cache(maxsize=1)
+def _slugs_lark() -> Lark:
+    grammar = (resources.files("gaitopt.spec") / "slugs.lark").read_text(encoding="utf-8")
+    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+
+
+class _FormulaReader:
+    def __init__(self, vars: dict[str, Var], file: str, line: int, label: str) -> None:
+        self.vars = vars
+        self.file = file
+        self.line = line
+        self.label = label
+        self.nodes = 0
+
+    def err(self, msg: str, node: object) -> SourceError:
+        col = 0
+        if isinstance(node, Token) and node.column is not None:
+            col = int(node.column)
+        elif isinstance(node, Tree) and not getattr(node.meta, "empty", True):
+            col = int(node.meta.column)
+        return SourceError(msg, self.file, self.line, col, self.label)
+
+    def read(self, node: object, nxt: bool = False, depth: int = 0) -> tuple[Expr, str]:
+        self.nodes += 1
+        if self.nodes > MAX_NODES or depth > MAX_DEPTH:
+            raise self.err("formula too large or nested too deeply", node)
+        if isinstance(node, Token):
+            if node.type == "INT":
+                return Const(int(node)), "int"
+            raise self.err(f"unexpected {str(node)!r}", node)
+        if not isinstance(node, Tree):
+            raise self.err("unexpected input", node)
+        d, ch = node.data, node.children
+        if d == "num":
+            return Const(int(ch[0])), "int"
+        if d == "true":
+            return Const(True), "bool"
+        if d == "false":
+            return Const(False), "bool"
+        if d == "name":
+            name = str(ch[0])
+            primed = len(ch) > 1
+            if primed and nxt:
+                raise self.err(f"{name}' inside next(...)", ch[0])
+            v = self.vars.get(name)
+            if v is None:
+                raise self.err(f"undeclared name {name}", ch[0])
+            return Ref(name, primed or nxt), v.kind
+        if d == "next":
+            if nxt:
+                raise self.err("next inside next", node)
+            return self.read(ch[0], True, depth + 1)
+        if d == "not_":
+            a, t = self.read(ch[1], nxt, depth + 1)
+            self.want(t, "bool", node)
+            return Not(a), "bool"
+        if d in ("and_", "or_", "imp", "iff", "xor"):
+            items = [self.read(c, nxt, depth + 1) for c in ch
+                     if not (isinstance(c, Token) and c.type in _OP_TOKENS)]
+            for _, t in items:
+                self.want(t, "bool", node)
+            args = [a for a, _ in items]
+            if d == "and_":
+                return And(tuple(args)), "bool"
+            if d == "or_":
+                return Or(tuple(args)), "bool"
+            acc = args[0]
+            for a in args[1:]:  # left-associative, as in slugs' grammar
+                if d == "imp":
+                    acc = Implies(acc, a)
+                elif d == "iff":
+                    acc = Iff(acc, a)
+                else:
+                    acc = Not(Iff(acc, a))
+            return acc, "bool"
+        if d == "cmp":
+            (le, lt), (re_, rt) = self.read(ch[0], nxt, depth + 1), self.read(ch[2], nxt,
+                                                                               depth + 1)
+            op = str(ch[1])
+            if lt != rt:
+                raise self.err(f"type error: '{op}' compares an integer with a boolean", ch[1])
+            if lt == "bool" and op not in ("=", "!="):
+                raise self.err(f"type error: '{op}' needs integers", ch[1])
+            for vs, cs in ((le, re_), (re_, le)):
+                if isinstance(vs, Ref) and isinstance(cs, Const) and lt == "int":
+                    var = self.vars[vs.name]
+                    if not var.lo <= int(cs.value) <= var.hi:
+                        raise self.err(f"type error: value {int(cs.value)} out of range "
+                                       f"{var.lo}..{var.hi} of {vs.name}", ch[1])
+            return Cmp(op, le, re_), "bool"  # type: ignore[arg-type]
+        if d in ("sum", "product"):
+            acc, t = self.read(ch[0], nxt, depth + 1)
+            self.want(t, "int", node)
+            for i in range(1, len(ch), 2):
+                rhs, t = self.read(ch[i + 1], nxt, depth + 1)
+                self.want(t, "int", node)
+                acc = Arith(str(ch[i]), acc, rhs)  # type: ignore[arg-type]
+            return acc, "int"
+        raise self.err(f"unsupported construct {d}", node)
+
+    def want(self, got: str, need: str, node: object) -> None:
+        if got != need:
+            raise self.err(f"type error: expected {'a formula' if need == 'bool' else 'a number'}"
+                           f", got {'a number' if got == 'int' else 'a formula'}", node)
+
+
+def _lines(text: str) -> Iterator[tuple[int, str]]:
+    for i, raw in enumerate(text.splitlines(), start=1):
+        yield i, raw
+
+
+def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
+    """Read slugs' ``.structuredslugs`` text into a ground :class:`Spec`.
+
+    Problems raise :class:`SourceError` ``FILE:LINE:COL: message (in clause LABEL)``. Comments
+    written by :func:`to_structuredslugs` restore labels, name, params and declaration order.
+    """
+    if len(text) > MAX_TEXT_CHARS:
+        raise SourceError(f"input too large ({len(text)} characters; limit {MAX_TEXT_CHARS})",
+                          file, 1, 1)
+    name = None
+    params: dict[str, int] = {}
+    order: list[str] | None = None
+    clause_order: list[str] | None = None
+    section: str | None = None
+    vars: dict[str, Var] = {}
+    decl_order: list[str] = []
+    clauses: list[Clause] = []
+    pending_label: str | None = None
+    counts: dict[str, int] = {}
+    labels: set[str] = set()
+    note: list[str] = []
+    for lineno, raw in _lines(text):
+        stripped = raw.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            m = _META.match(stripped)
+            if m:
+                what, rest = m.group(1), m.group(2).strip()
+                if what == "spec":
+                    name = rest or None
+                elif what == "order":
+                    order = rest.split()
+                elif what == "clauses":
+                    clause_order = rest.split()
+                else:
+                    pm = re.fullmatch(r"([A-Za-z_][A-Za-z_0-9]*)\s*=\s*(-?[0-9]{1,19})", rest)
+                    if pm is None:
+                        raise SourceError(f"bad parameter comment {rest!r}", file, lineno, 1)
+                    params[pm.group(1)] = int(pm.group(2))
+                continue
+            lm = _LABEL.match(stripped)
+            if lm:
+                pending_label = lm.group(1)
+            elif stripped.startswith("#   note:"):
+                note.append(stripped[len("#   note:"):].strip())
+            continue
+        body = raw.split("#", 1)[0].rstrip()
+        if stripped.startswith("["):
+            sm = re.fullmatch(r"\[([A-Z_]+)\]", body.strip())
+            if sm is None or (sm.group(1) not in SLUGS_SECTIONS
+                              and sm.group(1) not in ("INPUT", "OUTPUT")):
+                raise SourceError(f"unknown section {body.strip()!r}; sections: [INPUT], "
+                                  f"[OUTPUT], " + ", ".join(f"[{s}]" for s in SLUGS_SECTIONS),
+                                  file, lineno, raw.index("[") + 1)
+            section = sm.group(1)
+            pending_label, note = None, []
+            continue
+        if section is None:
+            raise SourceError("text before the first [SECTION]", file, lineno, 1)
+        col0 = len(raw) - len(raw.lstrip()) + 1
+        if section in ("INPUT", "OUTPUT"):
+            dm = _DECL.fullmatch(body.strip())
+            if dm is None:
+                raise SourceError(f"bad declaration {body.strip()!r} (a name, or name:lo...hi)",
+                                  file, lineno, col0)
+            vname = dm.group(1)
+            if vname in vars:
+                raise SourceError(f"variable {vname} declared twice", file, lineno, col0)
+            owner = "env" if section == "INPUT" else "sys"
+            loc = SourceLoc(file, lineno, col0)
+            if dm.group(2) is None:
+                vars[vname] = Var(vname, owner, "bool", 0, 1, loc)
+            else:
+                lo, hi = int(dm.group(2)), int(dm.group(3))
+                if hi < lo:
+                    raise SourceError(f"empty domain {lo}...{hi} of {vname}", file, lineno, col0)
+                vars[vname] = Var(vname, owner, "int", lo, hi, loc)
+            decl_order.append(vname)
+            continue
+        kind = SLUGS_SECTIONS[section]
+        if pending_label is None:
+            counts[section] = counts.get(section, 0) + 1
+            label = f"{section}_{counts[section]}"
+        else:
+            label = pending_label
+        pending_label = None
+        if label in labels:
+            raise SourceError(f"duplicate clause label {label}", file, lineno, col0, label)
+        labels.add(label)
+        try:
+            tree = _slugs_lark().parse(body)
+        except UnexpectedInput as exc:
+            col = int(getattr(exc, "column", 0) or 0)
+            raise SourceError(f"syntax error in formula: {str(exc).splitlines()[0]}", file,
+                              lineno, col, label) from None
+        reader = _FormulaReader(vars, file, lineno, label)
+        formula, t = reader.read(tree)
+        if t != "bool":
+            raise SourceError("a number is not a formula", file, lineno, col0, label)
+        msg = gr1.clause_problem(kind, formula, vars)
+        if msg:
+            raise SourceError(msg, file, lineno, col0, label)
+        clauses.append(Clause(label, kind, formula, SourceLoc(file, lineno, col0),
+                              " ".join(note), body.strip()))
+        note = []
+    ordered = decl_order
+    if order is not None and sorted(order) == sorted(decl_order):
+        ordered = order
+    if clause_order is not None and sorted(clause_order) == sorted(labels):
+        rank = {lab: i for i, lab in enumerate(clause_order)}
+        clauses.sort(key=lambda c: rank[c.label])
+    spec_name = name or re.sub(r"\.structuredslugs$", "", file.rsplit("/", 1)[-1]) or "spec"
+    return Spec(spec_name, tuple(vars[n] for n in ordered), tuple(clauses), params, file)
+
+
+def normalize_bool_cmp(e: Expr, vars: dict[str, Var]) -> Expr:
+    """``e`` with boolean ``a = b`` / ``a != b`` written as ``a <-> b`` / ``!(a <-> b)`` (what
+    the writers emit), for comparing specs across a round trip."""
+    if isinstance(e, (Const, Ref)):
+        return e
+    if isinstance(e, Not):
+        return Not(normalize_bool_cmp(e.arg, vars))
+    if isinstance(e, And):
+        return And(tuple(normalize_bool_cmp(a, vars) for a in e.args))
+    if isinstance(e, Or):
+        return Or(tuple(normalize_bool_cmp(a, vars) for a in e.args))
+    if isinstance(e, Implies):
+        return Implies(normalize_bool_cmp(e.left, vars), normalize_bool_cmp(e.right, vars))
+    if isinstance(e, Iff):
+        return Iff(normalize_bool_cmp(e.left, vars), normalize_bool_cmp(e.right, vars))
+    if isinstance(e, Cmp):
+        left, right = normalize_bool_cmp(e.left, vars), normalize_bool_cmp(e.right, vars)
+        if gr1.expr_type(e.left, vars) == "bool":
+            iff = Iff(left, right)
+            return iff if e.op == "=" else Not(iff)
+        return Cmp(e.op, left, right)
+    if isinstance(e, Arith):
+        return Arith(e.op, normalize_bool_cmp(e.left, vars), normalize_bool_cmp(e.right, vars))
+    raise TypeError(f"not an expression node: {e!r}")
+
+
+__all__ = [
+    "SLUGS_SECTIONS",
+    "SPC_SECTIONS",
+    "normalize_bool_cmp",
+    "read_structuredslugs",
+    "to_spc",
+    "to_structuredslugs",
+]

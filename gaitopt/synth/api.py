@@ -1,0 +1,88 @@
+"""The public entry point :func:`synthesize` and its result."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from gaitopt.errors import InputError
+from gaitopt.spec.model import Clause, Spec
+from gaitopt.synth.backend import BACKENDS
+from gaitopt.synth.core import minimal_core
+from gaitopt.synth.counter import CounterStrategy, extract_counterstrategy
+from gaitopt.synth.encode import Encoding
+from gaitopt.synth.solver import Game, Solution, solve
+from gaitopt.synth.strategy import Strategy, extract_strategy
+
+
+@dataclass
+class SynthesisResult:
+    """The outcome of :func:`synthesize`.
+
+    ``realizable``; ``strategy`` (explicit minimized Mealy machine, realizable only);
+    ``core`` (minimal unrealizable core, clauses with ``label`` and ``loc``) and
+    ``counterstrategy`` (explicit environment machine), unrealizable only; ``seconds`` the
+    wall-clock time of the whole call; ``timings`` per phase (``encode``, ``solve``,
+    ``strategy``, ``core``, ``counterstrategy``) in seconds; ``backend`` the BDD backend name;
+    ``game``/``solution`` the symbolic objects (for cross-checks).
+    """
+
+    spec: Spec
+    realizable: bool
+    strategy: Strategy | None
+    core: list[Clause] | None
+    counterstrategy: CounterStrategy | None
+    seconds: float
+    backend: str
+    timings: dict[str, float] = field(default_factory=dict)
+    game: Game | None = field(default=None, repr=False)
+    solution: Solution | None = field(default=None, repr=False)
+
+    @property
+    def strategy_states(self) -> int | None:
+        """Number of strategy nodes (None when unrealizable or not extracted)."""
+        return None if self.strategy is None else len(self.strategy)
+
+
+def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core: bool = True,
+               counterstrategy: bool = True, reordering: bool = False, recycle: bool = True,
+               minimize: bool = True) -> SynthesisResult:
+    """Decide realizability of ``spec`` and build the explicit artefacts.
+
+    ``backend``: ``"cudd"`` (default) or ``"autoref"``; ``strategy``/``core``/
+    ``counterstrategy`` switch the extraction steps; ``reordering`` turns BDD dynamic
+    reordering on; ``recycle`` fixpoint recycling; ``minimize`` state merging. Raises
+    :class:`~gaitopt.errors.InputError` for a bad spec or an unknown backend.
+    """
+    if not isinstance(spec, Spec):
+        raise InputError("spec", type(spec).__name__, "expected a gaitopt.spec.model.Spec",
+                         "synthesize")
+    BACKENDS.get(backend, "synthesize(backend=...)")
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    enc = Encoding.build(spec, backend, reordering=reordering)
+    t1 = time.perf_counter()
+    timings["encode"] = t1 - t0
+    game = Game.from_encoding(enc)
+    # early termination only when no counterstrategy needs the exact winning region
+    sol = solve(game, early_stop=not counterstrategy, recycle=recycle)
+    if not sol.realizable and counterstrategy and sol.early:
+        sol = solve(game, early_stop=False, recycle=recycle)
+    t2 = time.perf_counter()
+    timings["solve"] = t2 - t1
+    strat = cs = None
+    cr = None
+    if sol.realizable:
+        if strategy:
+            strat = extract_strategy(game, sol, minimize=minimize)
+        timings["strategy"] = time.perf_counter() - t2
+    else:
+        if counterstrategy:
+            cs = extract_counterstrategy(game, sol.Z, minimize=minimize)
+            timings["counterstrategy"] = time.perf_counter() - t2
+        if core:
+            t3 = time.perf_counter()
+            cr = minimal_core(enc)
+            timings["core"] = time.perf_counter() - t3
+    return SynthesisResult(spec, sol.realizable, strat, cr, cs, time.perf_counter() - t0,
+                           backend, timings, game, sol)

@@ -1,0 +1,320 @@
+"""Bit-level encoding of a ground :class:`~gaitopt.spec.model.Spec` into BDDs.
+
+* A boolean variable ``x`` is one BDD variable ``x``; its next-step copy is ``x'``.
+* An integer variable ``x`` in ``[lo, hi]`` is ``b = ceil(log2(hi - lo + 1))`` bits ``x@b-1 ..
+  x@0`` (most significant first) holding ``x - lo`` in binary, with primed copies ``x@k'``.
+  Bit patterns above ``hi - lo`` are outside the domain; the *domain constraints* ``dom`` (current)
+  and ``dom'`` (next) exclude them, and the solver conjoins them into the initial conditions, the
+  transition relations and every quantification.
+* Variable order: environment variables first, then system variables (declaration order), each
+  current bit immediately followed by its primed copy, so renaming ``x -> x'`` is a shift by one
+  level and the relations stay narrow.
+
+Integer expressions are translated by *value maps*: ``{value: BDD of the states where the
+expression has that value}``. A ``Ref`` to ``t`` in ``[0, 255]`` is 256 cubes; ``(t + 1) % N``
+maps values; a comparison conjoins the matching pairs (sorted prefix unions for ``<``/``<=``, so
+it is linear, not quadratic). This is exact for every operator of the model (Python's ``%``
+included) and fast at the domain sizes of the gait specs (N = 256).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gaitopt.errors import InputError
+from gaitopt.spec.model import (
+    And,
+    Arith,
+    Clause,
+    Cmp,
+    Const,
+    Expr,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Ref,
+    Spec,
+    Var,
+    refs,
+)
+from gaitopt.synth.backend import Backend, Node, make_backend
+
+
+def _nbits(v: Var) -> int:
+    size = v.hi - v.lo + 1
+    return max(1, (size - 1).bit_length())
+
+
+def prime(name: str) -> str:
+    """The BDD name of the next-step copy of bit ``name``."""
+    return name + "'"
+
+
+@dataclass
+class Encoding:
+    """The BDD manager, the bits of every variable and the BDD of every clause of ``spec``.
+
+    Attributes: ``bits[name]`` the current-step BDD variables of spec variable ``name`` (MSB
+    first); ``env_cur``/``sys_cur``/``env_next``/``sys_next`` the bit lists per player and step;
+    ``dom``/``dom_env``/``dom_sys`` (current) and ``dom_env_next``/``dom_sys_next`` the domain
+    constraints; ``clause_bdd[k]`` the BDD of ``spec.clauses[k]``.
+    """
+
+    spec: Spec
+    backend: Backend
+    bits: dict[str, list[str]] = field(default_factory=dict)
+    env_cur: list[str] = field(default_factory=list)
+    sys_cur: list[str] = field(default_factory=list)
+    env_next: list[str] = field(default_factory=list)
+    sys_next: list[str] = field(default_factory=list)
+    clause_bdd: list[Node] = field(default_factory=list)
+    _maps: dict[tuple[str, bool], dict[int, Node]] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def build(cls, spec: Spec, backend: str | Backend = "cudd", reordering: bool = False
+              ) -> Encoding:
+        """Declare the bits of ``spec`` (in a fresh manager of ``backend``) and encode its clauses.
+
+        ``reordering`` turns CUDD's dynamic reordering on while solving (off by default: the
+        interleaved static order is better on the gait specs, see ``gaitopt bench synth``).
+        Raises :class:`~gaitopt.errors.InputError` for clauses that read unknown variables,
+        mix booleans and integers, or read ``next`` where the clause kind forbids it.
+        """
+        be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
+            else backend
+        enc = cls(spec=spec, backend=be)
+        enc._declare()
+        be.set_reordering(False)
+        enc.clause_bdd = [enc._clause(c) for c in spec.clauses]
+        be.set_reordering(reordering)
+        return enc
+
+    def _declare(self) -> None:
+        bdd = self.backend.bdd
+        seen: set[str] = set()
+        order = [v for v in self.spec.vars if v.owner == "env"] + \
+            [v for v in self.spec.vars if v.owner == "sys"]
+        for v in order:
+            if v.name in seen:
+                raise InputError("vars", v.name, "variable declared twice", self.spec.file)
+            seen.add(v.name)
+            if v.kind == "int" and v.hi < v.lo:
+                raise InputError(v.name, (v.lo, v.hi), "empty integer range", self.spec.file)
+            names = [v.name] if v.kind == "bool" else \
+                [f"{v.name}@{k}" for k in reversed(range(_nbits(v)))]
+            self.bits[v.name] = names
+            for b in names:
+                bdd.declare(b, prime(b))
+                (self.env_cur if v.owner == "env" else self.sys_cur).append(b)
+                (self.env_next if v.owner == "env" else self.sys_next).append(prime(b))
+        self.rename_map = {b: prime(b) for b in self.env_cur + self.sys_cur}
+        self.unprime_map = {prime(b): b for b in self.env_cur + self.sys_cur}
+        self.dom_env = self._dom(self.spec.env_vars, False)
+        self.dom_sys = self._dom(self.spec.sys_vars, False)
+        self.dom_env_next = self._dom(self.spec.env_vars, True)
+        self.dom_sys_next = self._dom(self.spec.sys_vars, True)
+        self.dom = self.dom_env & self.dom_sys
+
+    def _dom(self, vars_: tuple[Var, ...], nxt: bool) -> Node:
+        bdd = self.backend.bdd
+        u = bdd.true
+        for v in vars_:
+            if v.kind == "int" and (v.hi - v.lo + 1) != 1 << _nbits(v):
+                # value - lo <= hi - lo over the bits, built as the union of the value cubes
+                w = bdd.false
+                for val in range(v.lo, v.hi + 1):
+                    w |= self.value_cube(v, val, nxt)
+                u &= w
+        return u
+
+    # ------------------------------------------------------------------ cubes and decoding
+    def value_assignment(self, v: Var, value: bool | int, nxt: bool = False) -> dict[str, bool]:
+        """The bit assignment ``{bdd var: bool}`` encoding ``v = value`` (``nxt``: primed bits)."""
+        names = self.bits[v.name]
+        if nxt:
+            names = [prime(b) for b in names]
+        if v.kind == "bool":
+            return {names[0]: bool(value)}
+        code = int(value) - v.lo
+        n = len(names)
+        return {b: bool((code >> (n - 1 - k)) & 1) for k, b in enumerate(names)}
+
+    def value_cube(self, v: Var, value: bool | int, nxt: bool = False) -> Node:
+        """The BDD of ``v = value`` (``nxt``: in the next step)."""
+        return self.backend.bdd.cube(self.value_assignment(v, value, nxt))
+
+    def assignment(self, state: dict[str, bool | int], vars_: tuple[Var, ...] | None = None,
+                   nxt: bool = False) -> dict[str, bool]:
+        """Bit assignment of the valuation ``state`` (``{spec var: value}``) over ``vars_``."""
+        out: dict[str, bool] = {}
+        for v in (self.spec.vars if vars_ is None else vars_):
+            out.update(self.value_assignment(v, state[v.name], nxt))
+        return out
+
+    def decode(self, bits: dict[str, bool], vars_: tuple[Var, ...], nxt: bool = False
+               ) -> dict[str, bool | int]:
+        """Inverse of :meth:`assignment`: the values of ``vars_`` from a bit assignment."""
+        out: dict[str, bool | int] = {}
+        for v in vars_:
+            names = self.bits[v.name]
+            if nxt:
+                names = [prime(b) for b in names]
+            if v.kind == "bool":
+                out[v.name] = bool(bits[names[0]])
+            else:
+                code = 0
+                for b in names:
+                    code = (code << 1) | int(bool(bits[b]))
+                out[v.name] = v.lo + code
+        return out
+
+    def prime(self, u: Node) -> Node:
+        """Rename every current bit of ``u`` to its next copy."""
+        return self.backend.bdd.let(self.rename_map, u)
+
+    # ------------------------------------------------------------------ expressions
+    def _where(self, clause: Clause | None) -> str:
+        if clause is None:
+            return self.spec.file
+        return f"{clause.loc} (clause {clause.label})"
+
+    def _var(self, name: str, clause: Clause | None) -> Var:
+        try:
+            return self.spec.var(name)
+        except KeyError:
+            raise InputError("variable", name, "not declared in the spec",
+                             self._where(clause)) from None
+
+    def _ref_map(self, r: Ref, clause: Clause | None) -> dict[int, Node]:
+        key = (r.name, r.next)
+        if key not in self._maps:
+            v = self._var(r.name, clause)
+            if v.kind != "int":
+                raise InputError("expression", r.name, "boolean variable used as an integer",
+                                 self._where(clause))
+            self._maps[key] = {val: self.value_cube(v, val, r.next) for val in v.values}
+        return self._maps[key]
+
+    def int_map(self, e: Expr, clause: Clause | None = None) -> dict[int, Node]:
+        """The value map ``{value: BDD}`` of the integer expression ``e``."""
+        bdd = self.backend.bdd
+        if isinstance(e, Const):
+            if isinstance(e.value, bool):
+                raise InputError("expression", e.value, "boolean constant used as an integer",
+                                 self._where(clause))
+            return {int(e.value): bdd.true}
+        if isinstance(e, Ref):
+            return self._ref_map(e, clause)
+        if isinstance(e, Arith):
+            lm, rm = self.int_map(e.left, clause), self.int_map(e.right, clause)
+            out: dict[int, Node] = {}
+            for a, ua in lm.items():
+                for b, ub in rm.items():
+                    if e.op == "%" and b == 0:
+                        raise InputError("expression", "% 0", "modulo by zero is possible",
+                                         self._where(clause))
+                    val = a + b if e.op == "+" else a - b if e.op == "-" else \
+                        a * b if e.op == "*" else a % b
+                    w = ua & ub
+                    if w == bdd.false:
+                        continue
+                    out[val] = out[val] | w if val in out else w
+            return out
+        raise InputError("expression", type(e).__name__, "not an integer expression",
+                         self._where(clause))
+
+    def _is_int(self, e: Expr, clause: Clause | None) -> bool:
+        if isinstance(e, Const):
+            return not isinstance(e.value, bool)
+        if isinstance(e, Ref):
+            return self._var(e.name, clause).kind == "int"
+        return isinstance(e, Arith)
+
+    def expr(self, e: Expr, clause: Clause | None = None) -> Node:
+        """The BDD of the boolean expression ``e`` over current and primed bits."""
+        bdd = self.backend.bdd
+        if isinstance(e, Const):
+            if not isinstance(e.value, bool):
+                raise InputError("expression", e.value, "integer constant used as a formula",
+                                 self._where(clause))
+            return bdd.true if e.value else bdd.false
+        if isinstance(e, Ref):
+            v = self._var(e.name, clause)
+            if v.kind != "bool":
+                raise InputError("expression", e.name, "integer variable used as a formula",
+                                 self._where(clause))
+            return bdd.var(prime(e.name) if e.next else e.name)
+        if isinstance(e, Not):
+            return ~self.expr(e.arg, clause)
+        if isinstance(e, And):
+            u = bdd.true
+            for a in e.args:
+                u &= self.expr(a, clause)
+            return u
+        if isinstance(e, Or):
+            u = bdd.false
+            for a in e.args:
+                u |= self.expr(a, clause)
+            return u
+        if isinstance(e, Implies):
+            return ~self.expr(e.left, clause) | self.expr(e.right, clause)
+        if isinstance(e, Iff):
+            return self.expr(e.left, clause).equiv(self.expr(e.right, clause))
+        if isinstance(e, Cmp):
+            li, ri = self._is_int(e.left, clause), self._is_int(e.right, clause)
+            if not li and not ri:
+                if e.op not in ("=", "!="):
+                    raise InputError("expression", e.op, "order comparison of booleans",
+                                     self._where(clause))
+                u = self.expr(e.left, clause).equiv(self.expr(e.right, clause))
+                return u if e.op == "=" else ~u
+            if li != ri:
+                raise InputError("expression", e.op, "compares a boolean with an integer",
+                                 self._where(clause))
+            return self._cmp(e.op, self.int_map(e.left, clause), self.int_map(e.right, clause))
+        if isinstance(e, Arith):
+            raise InputError("expression", e.op, "integer arithmetic used as a formula",
+                             self._where(clause))
+        raise InputError("expression", repr(e), "not an expression node", self._where(clause))
+
+    def _cmp(self, op: str, lm: dict[int, Node], rm: dict[int, Node]) -> Node:
+        bdd = self.backend.bdd
+        if op in ("=", "!="):
+            u = bdd.false
+            for a, ua in lm.items():
+                if a in rm:
+                    u |= ua & rm[a]
+            if op == "=":
+                return u
+            # a != b: some pair of different values
+            return self._cmp("<", lm, rm) | self._cmp(">", lm, rm)
+        if op in (">", ">="):
+            return self._cmp("<" if op == ">" else "<=", rm, lm)
+        strict = op == "<"
+        # left < right: for each right value b, the union of left values below b
+        keys = sorted(set(lm) | set(rm))
+        below = bdd.false
+        u = bdd.false
+        for k in keys:
+            if not strict and k in lm:
+                below |= lm[k]
+            if k in rm and below != bdd.false:
+                u |= rm[k] & below
+            if strict and k in lm:
+                below |= lm[k]
+        return u
+
+    def _clause(self, c: Clause) -> Node:
+        nexts = {name for name, nx in refs(c.formula) if nx}
+        if c.kind in ("env_init", "sys_init", "env_liveness", "sys_liveness") and nexts:
+            raise InputError("formula", sorted(nexts)[0],
+                             f"next() is not allowed in a {c.kind} clause", self._where(c))
+        if c.kind == "env_safety":
+            bad = sorted(n for n in nexts if self._var(n, c).owner == "sys")
+            if bad:
+                raise InputError("formula", f"next({bad[0]})",
+                                 "environment safety may not read the system's next values",
+                                 self._where(c))
+        return self.expr(c.formula, c)

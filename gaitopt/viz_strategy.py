@@ -1,0 +1,120 @@
+"""Drawings of strategies in the style of the paper's Figure 3: DOT text and a PNG.
+
+Each node is labelled by the variables true in it (booleans by name, integers as ``name=value``;
+a variable not shown is false), one per line, with the node id on top. The DOT text is written
+directly (graphviz is not needed); the PNG is drawn with matplotlib on a networkx layout
+(Kamada-Kawai for small strategies, spring layout for large ones). Self-loops (the paper's
+*free manipulation* states) are drawn as small loops above the node.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from gaitopt.errors import InputError
+
+
+def node_label(state: dict[str, Any], order: list[str]) -> list[str]:
+    """The Figure 3 label lines of a valuation: true booleans by name, integers ``name=value``."""
+    out = []
+    for name in order:
+        v = state[name]
+        if isinstance(v, bool):
+            if v:
+                out.append(name)
+        else:
+            out.append(f"{name}={v}")
+    return out
+
+
+def _strategy_dict(strategy: Any) -> dict[str, Any]:
+    d = strategy.to_json() if hasattr(strategy, "to_json") else strategy
+    if not isinstance(d, dict) or "nodes" not in d:
+        raise InputError("strategy", type(strategy).__name__,
+                         "expected a Strategy or a strategy-file dict", "viz_strategy")
+    return d
+
+
+def to_dot(strategy: Any, title: str | None = None) -> str:
+    """DOT text of ``strategy`` (a :class:`~gaitopt.synth.Strategy` or its JSON dict).
+
+    Initial nodes are drawn with a double border; labels are :func:`node_label` lines.
+    """
+    d = _strategy_dict(strategy)
+    order = list(d["env"]) + list(d["sys"])
+    lines = [f'digraph "{title or d["spec"]}" {{', '  node [shape=ellipse, fontsize=10];']
+    for n in d["nodes"]:
+        lab = "\\n".join([str(n["id"]), *node_label(n["state"], order)])
+        shape = ', peripheries=2' if n.get("initial") else ""
+        lines.append(f'  n{n["id"]} [label="{lab}"{shape}];')
+    for n in d["nodes"]:
+        for s in n["succ"]:
+            lines.append(f"  n{n['id']} -> n{s};")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def write_dot(strategy: Any, path: str | Path) -> None:
+    """Write :func:`to_dot` of ``strategy`` to ``path``."""
+    Path(path).write_text(to_dot(strategy))
+
+
+def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: int = 0) -> None:
+    """Draw ``strategy`` to the PNG file ``path`` (matplotlib, Agg backend; no display needed).
+
+    Figure size grows with the node count; ``seed`` fixes the spring layout.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import networkx as nx
+    from matplotlib.patches import FancyArrowPatch
+
+    d = _strategy_dict(strategy)
+    order = list(d["env"]) + list(d["sys"])
+    g = nx.DiGraph()
+    for n in d["nodes"]:
+        g.add_node(n["id"])
+    for n in d["nodes"]:
+        for s in n["succ"]:
+            g.add_edge(n["id"], s)
+    count = max(1, len(d["nodes"]))
+    if count <= 60:
+        und = nx.Graph(g)
+        und.remove_edges_from(nx.selfloop_edges(und))
+        pos = nx.kamada_kawai_layout(und) if count > 1 else {n: (0.0, 0.0) for n in g}
+    else:
+        pos = nx.spring_layout(g, seed=seed, k=2.0 / count ** 0.5)
+    side = min(40.0, 5.0 + 1.1 * count ** 0.5 * 2)
+    fig, ax = plt.subplots(figsize=(side, side * 0.8))
+    ax.set_axis_off()
+    xs = [p[0] for p in pos.values()]
+    ys = [p[1] for p in pos.values()]
+    span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-9)
+    r = 0.035 * span if count > 1 else 0.1
+    for u, v in g.edges():
+        if u == v:
+            x, y = pos[u]
+            loop = FancyArrowPatch((x - r * 0.5, y + r * 0.8), (x + r * 0.5, y + r * 0.8),
+                                   connectionstyle="arc3,rad=-2.2", arrowstyle="-|>",
+                                   mutation_scale=10, lw=0.8, color="0.3")
+            ax.add_patch(loop)
+            continue
+        arrow = FancyArrowPatch(pos[u], pos[v], arrowstyle="-|>", mutation_scale=10, lw=0.7,
+                                color="0.45", shrinkA=14, shrinkB=14,
+                                connectionstyle="arc3,rad=0.08")
+        ax.add_patch(arrow)
+    fontsize = 9 if count <= 30 else 7 if count <= 80 else 5
+    for n in d["nodes"]:
+        x, y = pos[n["id"]]
+        text = "\n".join(node_label(n["state"], order)) or "(all false)"
+        ax.text(x, y, text, ha="center", va="center", fontsize=fontsize,
+                bbox={"boxstyle": "round,pad=0.3", "fc": "#fff7d6" if n.get("initial") else "white",
+                      "ec": "black", "lw": 1.6 if n.get("initial") else 0.8})
+    ax.set_xlim(min(xs) - 3 * r, max(xs) + 3 * r)
+    ax.set_ylim(min(ys) - 3 * r, max(ys) + 4 * r)
+    ax.set_title(title or f"{d['spec']} ({len(d['nodes'])} states)")
+    fig.savefig(str(path), dpi=90, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,257 @@
+"""Hypothesis stateful machines that play the environment against a strategy.
+
+:func:`strategy_machine` builds a :class:`~hypothesis.stateful.RuleBasedStateMachine` whose
+single rule is an environment move drawn among those the assumptions allow from the current
+strategy node; the strategy answers (its unique successor carrying that move); invariants check
+every system safety clause on the transition just taken, and a *bounded-response* check covers
+liveness.
+
+**The response bound.** For a system goal ``g`` let ``B`` be the reachable nodes where ``g``
+is false and ``L_g`` the number of strongly connected components on the longest path of the
+condensation of the subgraph on ``B``. Count, along a goal-free stretch of the play, the
+*rounds* of environment liveness: a round is complete at the step where every
+``env_liveness`` set has been visited since the previous round ended (with no env liveness
+clause, every step completes a round). A round that starts inside a component ``C`` of ``B``
+can complete inside ``C`` only if ``C`` meets every env liveness set; if the strategy is
+correct no non-trivial goal-free component does, so such a round must leave ``C``, and the
+condensation is acyclic: at most one round completes per component visited. Hence, for a
+correct strategy, **at most ``L_g`` rounds complete in any goal-free stretch**: when the
+environment keeps its liveness, ``g`` recurs within ``L_g`` rounds. A strategy with a fair
+goal-free cycle lets the environment complete rounds for ever there, and the check fails.
+
+:func:`assumption_breaking_machine` builds a second machine whose moves may break the
+environment's safety; after the first break the controller has no answer and the system's
+values stay frozen (the paper's stagnation). Each step is fed to a
+:class:`~gaitopt_verify.monitor.Monitor`, and the invariant is that the monitor's first
+violation is exactly the first broken assumption (its label in file order, its step, its time),
+computed here independently from the drawn moves.
+
+Failures raise :class:`MachineViolation` (not ``assert``), carrying the clause.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from typing import Any
+
+import networkx as nx
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import (
+    RuleBasedStateMachine,
+    initialize,
+    invariant,
+    precondition,
+    rule,
+    run_state_machine_as_test,
+)
+
+from gaitopt.spec.model import Spec, evaluate
+
+from .checker import Strategy, env_moves, load_strategy
+from .monitor import Monitor
+
+__all__ = [
+    "MachineViolation",
+    "assumption_breaking_machine",
+    "response_bounds",
+    "run_machine",
+    "strategy_machine",
+]
+
+
+class MachineViolation(Exception):
+    """A stateful machine found the strategy (or the monitor) wrong: ``clause`` and message."""
+
+    def __init__(self, clause: str, message: str) -> None:
+        self.clause = clause
+        super().__init__(f"{clause}: {message}")
+
+
+def _play_graph(st_: Strategy, spec: Spec) -> nx.DiGraph:
+    env = [v.name for v in spec.env_vars]
+    g = nx.DiGraph()
+    todo = [n for n in st_.initial
+            if all(evaluate(c.formula, st_.states[n]) for c in spec.of_kind("env_init"))]
+    g.add_nodes_from(todo)
+    while todo:
+        n = todo.pop()
+        for e in env_moves(spec, st_.states[n]):
+            for m in st_.succ[n]:
+                if all(st_.states[m][k] == e[k] for k in env):
+                    if m not in g:
+                        todo.append(m)
+                    g.add_edge(n, m)
+    return g
+
+
+def response_bounds(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> dict[str, int]:
+    """``{goal label: L_g}``: the most env-liveness rounds a goal-free stretch can complete.
+
+    ``L_g`` is the number of SCCs on the longest path of the condensation of the reachable
+    goal-free subgraph (see the module docstring); 0 when the goal holds at every reachable
+    node.
+    """
+    st_ = strategy if isinstance(strategy, Strategy) else load_strategy(strategy, spec)
+    g = _play_graph(st_, spec)
+    out: dict[str, int] = {}
+    for goal in spec.of_kind("sys_liveness"):
+        free = [n for n in g if not evaluate(goal.formula, st_.states[n])]
+        if not free:
+            out[goal.label] = 0
+            continue
+        cond = nx.condensation(g.subgraph(free))
+        out[goal.label] = nx.dag_longest_path_length(cond) + 1
+    return out
+
+
+def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedStateMachine]:
+    """A machine playing allowed environment moves against ``strategy`` (see module docstring)."""
+    st_ = load_strategy(strategy, spec, "strategy_machine")
+    env = [v.name for v in spec.env_vars]
+    env_init = spec.of_kind("env_init")
+    sys_safety = spec.of_kind("sys_safety")
+    env_live = spec.of_kind("env_liveness")
+    goals = spec.of_kind("sys_liveness")
+    bounds = response_bounds(st_, spec)
+    roots = [n for n in st_.initial
+             if all(evaluate(c.formula, st_.states[n]) for c in env_init)]
+
+    class StrategyMachine(RuleBasedStateMachine):
+        node: Any = None
+        prev: Any = None
+
+        @initialize(data=st.data())
+        def start(self, data: st.DataObject) -> None:
+            if not roots:
+                raise MachineViolation("unanswered_init", "no initial node is allowed")
+            self.node = data.draw(st.sampled_from(roots), label="initial node")
+            self.prev = None
+            self.visited: set[int] = set()
+            self.rounds = {g.label: 0 for g in goals}
+            self._account()
+
+        def _account(self) -> None:
+            s = st_.states[self.node]
+            hit = {k for k, c in enumerate(env_live) if evaluate(c.formula, s)}
+            self.visited |= hit
+            done = len(self.visited) == len(env_live)
+            if done:
+                self.visited = set()
+            for g in goals:
+                if evaluate(g.formula, s):
+                    self.rounds[g.label] = 0
+                elif done:
+                    self.rounds[g.label] += 1
+
+        @precondition(lambda self: self.node is not None)
+        @rule(data=st.data())
+        def env_move(self, data: st.DataObject) -> None:
+            cur = st_.states[self.node]
+            moves = env_moves(spec, cur)
+            if not moves:
+                return  # the environment has no allowed move: it has lost, nothing to check
+            e = data.draw(st.sampled_from(moves), label="env move")
+            answers = [m for m in dict.fromkeys(st_.succ[self.node])
+                       if all(st_.states[m][k] == e[k] for k in env)]
+            if len(answers) != 1:
+                raise MachineViolation("unanswered" if not answers else "nondeterministic",
+                                       f"node {self.node!r}, env move {e}: answers {answers}")
+            self.prev, self.node = self.node, answers[0]
+            self._account()
+
+        @invariant()
+        def sys_safety_holds(self) -> None:
+            if self.prev is None:
+                return
+            cur, nxt = st_.states[self.prev], st_.states[self.node]
+            for c in sys_safety:
+                if not evaluate(c.formula, cur, nxt):
+                    raise MachineViolation(c.label, f"transition {self.prev!r} -> "
+                                           f"{self.node!r} breaks it")
+
+        @invariant()
+        def goals_recur_within_bound(self) -> None:
+            if self.node is None:
+                return
+            for g in goals:
+                if self.rounds[g.label] > bounds[g.label]:
+                    raise MachineViolation(
+                        g.label, f"{self.rounds[g.label]} env-liveness rounds without the goal"
+                        f" (bound {bounds[g.label]})")
+
+    StrategyMachine.__name__ = f"StrategyMachine_{spec.name}"
+    return StrategyMachine
+
+
+def assumption_breaking_machine(strategy: Mapping[str, Any],
+                                spec: Spec) -> type[RuleBasedStateMachine]:
+    """A machine whose environment may break its safety; checks the monitor names the break."""
+    st_ = load_strategy(strategy, spec, "assumption_breaking_machine")
+    env = [v.name for v in spec.env_vars]
+    env_safety = spec.of_kind("env_safety")
+    env_init = spec.of_kind("env_init")
+    all_env = [dict(zip(env, vals, strict=True))
+               for vals in itertools.product(*(v.values for v in spec.env_vars))]
+    roots = [n for n in st_.initial
+             if all(evaluate(c.formula, st_.states[n]) for c in env_init)]
+
+    class BreakingMachine(RuleBasedStateMachine):
+        @initialize(data=st.data())
+        def start(self, data: st.DataObject) -> None:
+            self.node: Any = data.draw(st.sampled_from(roots), label="initial node")
+            self.state: dict[str, Any] = dict(st_.states[self.node])
+            self.time = 0.0
+            self.k = 0
+            self.expected: tuple[str, int, float] | None = None
+            self.monitor = Monitor(spec)
+            self.got = self.monitor.step(self.state, self.time)
+
+        @precondition(lambda self: hasattr(self, "monitor"))
+        @rule(data=st.data(), dt=st.floats(0.0, 2.0, allow_nan=False))
+        def move(self, data: st.DataObject, dt: float) -> None:
+            e = data.draw(st.sampled_from(all_env), label="env move (maybe breaking)")
+            broken = [c.label for c in env_safety if not evaluate(c.formula, self.state, e)]
+            answers = [] if self.node is None else [
+                m for m in st_.succ[self.node] if all(st_.states[m][k] == e[k] for k in env)]
+            if broken and self.expected is None:
+                self.expected = (broken[0], self.k + 1, self.time + dt)
+            if answers and not broken:
+                self.node = answers[0]
+                nxt = dict(st_.states[self.node])
+            else:
+                self.node = None  # off the strategy: the system's values stay as they were
+                nxt = {**self.state, **e}
+            self.state, self.time, self.k = nxt, self.time + dt, self.k + 1
+            self.monitor.step(self.state, self.time)
+
+        @invariant()
+        def monitor_names_the_first_break(self) -> None:
+            if not hasattr(self, "monitor"):
+                return
+            first = next((v for v in self.monitor.violations if v.kind == "assumption"), None)
+            got = None if first is None else (first.clause, first.step, first.time)
+            if got != self.expected:
+                raise MachineViolation(
+                    "monitor", f"expected first assumption violation {self.expected}, got {got}")
+
+    BreakingMachine.__name__ = f"BreakingMachine_{spec.name}"
+    return BreakingMachine
+
+
+def run_machine(machine: type[RuleBasedStateMachine], max_examples: int = 50,
+                steps: int = 50, seed: int | None = 0) -> MachineViolation | None:
+    """Run ``machine`` as a test; return the :class:`MachineViolation` it finds, or None.
+
+    ``seed`` fixes the exploration (``None``: hypothesis's own randomness); no example database
+    is used, so the result depends on the arguments only.
+    """
+    cfg = settings(max_examples=max_examples, stateful_step_count=steps, deadline=None,
+                   database=None, derandomize=seed is not None, print_blob=False,
+                   suppress_health_check=list(HealthCheck))
+    try:
+        run_state_machine_as_test(machine, settings=cfg)
+    except MachineViolation as exc:
+        return exc
+    return None
