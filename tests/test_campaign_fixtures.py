@@ -32,7 +32,7 @@ def deterministic(config: dict[str, Any]) -> dict[str, Any]:
     ours = config.get("primitives", "ours") == "ours"
     need = 20.0 + 40.0 * (ba - 1.0) + (0.0 if ours else 10.0) + 100.0 * (a - 0.07)
     works = mu >= need
-    switches = 4 + int(round(10 * (ba - 1.0))) + (0 if ours else 2)
+    switches = 4 + round(10 * (ba - 1.0)) + (0 if ours else 2)
     rot = (720.0 if works else 180.0 + 3.0 * mu) * (1.0 if ours else 0.8)
     h = int(hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:8], 16)
     return {

@@ -154,7 +154,7 @@ def test_sigkill_mid_run_then_rerun_gives_the_uninterrupted_table(tmp_path: Path
         if proc.stderr is not None:
             proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
-    time.sleep(0.6)  # orphaned workers finish their current run, see EOF and exit
+    time.sleep(0.3)  # the workers die with their parent (PR_SET_PDEATHSIG) or at EOF
     n_kept = _count(db)
     assert 4 <= n_kept < 32, "the kill must land mid-campaign"
     with Store(db) as st:
@@ -225,7 +225,7 @@ def test_gait_runner_without_the_simulator_is_a_clear_error(tmp_path: Path) -> N
     if importlib.util.find_spec("gaitopt.sim.api") is not None:
         pytest.skip("gaitopt.sim.api exists: the gait runner is importable")
     spec = parse_campaign(spec_text("gait"))
-    with pytest.raises(InputError, match="cannot import module 'gaitopt.sim.api'"):
+    with pytest.raises(InputError, match=r"cannot import module 'gaitopt\.sim\.api'"):
         run_campaign(spec, tmp_path / "r.db", progress=False)
 
 
@@ -274,4 +274,30 @@ def test_bad_scheduler_address() -> None:
     from gaitopt.campaign.executors import run_dask
 
     with pytest.raises(InputError, match="cannot connect to the Dask scheduler"):
-        list(run_dask("m:f", [("k", {})], scheduler="tcp://127.0.0.1:9"))
+        list(run_dask("m:f", [("k", {})], scheduler="tcp://127.0.0.1:9", connect_timeout_s=1))
+
+
+def test_gait_runner_passes_the_simulator_what_its_run_config_takes(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    api = pytest.importorskip("gaitopt.sim.api")
+    if not hasattr(api, "RunConfig"):
+        pytest.skip("gaitopt.sim.api has no RunConfig")
+    from gaitopt.campaign.runners import gait_runner
+
+    seen: list[dict[str, object]] = []
+
+    def fake_run_config(d: dict[str, object]) -> dict[str, object]:
+        api.RunConfig.from_dict(dict(d))  # the simulator's own validation accepts it
+        seen.append(dict(d))
+        return {"works": True}
+
+    monkeypatch.setattr(api, "run_config", fake_run_config)
+    out = gait_runner({"mu_deg": 45.0, "a": 0.06, "b_over_a": 1.3, "primitives": "paper",
+                       "plant": "kinematic", "controller": "gait_controller", "M": 3,
+                       "rotation_deg": 720.0, "seed": 0})
+    assert out == {"works": True}
+    (d,) = seen
+    assert d["b"] == pytest.approx(0.078)
+    assert "b_over_a" not in d and "seed" not in d
+    assert d["frames"] is False
+    assert (d["mu_deg"], d["a"], d["primitives"]) == (45.0, 0.06, "paper")

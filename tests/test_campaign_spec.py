@@ -151,7 +151,8 @@ def test_cli_unknown_runner_lists_valid(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(["campaign", str(f), "--db", str(tmp_path / "x.db")]) == 2
     err_text = capsys.readouterr().err.strip()
     assert len(err_text.splitlines()) == 1
-    assert "campaign runner='gaitt': unknown campaign runner; valid: gait" in err_text
+    assert "campaign runner='gaitt': unknown campaign runner; valid: " in err_text
+    assert "gait" in err_text.rsplit("valid: ", 1)[1].split(", ")
 
 
 def test_override_fixes_an_axis() -> None:
@@ -219,7 +220,7 @@ def test_sample_is_reproducible_and_in_range(lo: float, width: float, seed: int,
     again = expand(parse_campaign(text))
     assert [r.key for r in runs] == [r.key for r in again]
     assert len(runs) == n
-    assert all(lo <= r.params["mu_deg"] < hi for r in runs)
+    assert all(lo <= float(r.params["mu_deg"]) < hi for r in runs)
 
 
 @given(st.dictionaries(st.sampled_from(["mu_deg", "a", "b_over_a", "M", "seed"]),

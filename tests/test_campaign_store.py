@@ -18,8 +18,8 @@ from gaitopt.campaign.worker import Outcome
 from gaitopt.errors import InputError
 
 
-def run(i: int, **params: object) -> RunSpec:
-    p = {"mu_deg": 30.0 + i, "primitives": "ours", **params}
+def run(i: int, **params: float | str) -> RunSpec:
+    p: dict[str, float | str] = {"mu_deg": 30.0 + i, "primitives": "ours", **params}
     return RunSpec(i, run_key("gait", p), p)
 
 
@@ -131,7 +131,7 @@ def test_parquet_export_round_trip(tmp_path: Path) -> None:
 
 
 def test_unknown_export_format(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="use FILE.csv or FILE.parquet"):
+    with pytest.raises(InputError, match=r"use FILE\.csv or FILE\.parquet"):
         export(ROWS, tmp_path / "rows.xlsx")
 
 

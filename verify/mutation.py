@@ -24,7 +24,9 @@ The figure printed is caught-by-the-harness (checker or machine) / spec-breaking
 machine's own rate beside it (a random environment may miss a bug deep in the graph; the
 checker is exhaustive).
 
-``python -m gaitopt_verify.mutation [--json] [--seed S] [--per-kind K] [--examples E]``.
+``python -m gaitopt_verify.mutation [--json] [--seed S] [--per-kind K] [--examples E]
+[--steps T] [--spec NAME ...] [--set K=V ...]``; exit 0 when the figure is at least 95%, 1
+below, 2 for bad input.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from gaitopt.errors import GaitoptError, InputError
+from gaitopt.spec.cliargs import add_set_argument, parse_set_args
 from gaitopt.spec.model import And, Clause, Implies, Spec, conj
 
 from .checker import check_strategy, load_strategy
@@ -284,18 +287,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--per-kind", type=int, default=30, help="mutants per kind and spec")
     ap.add_argument("--examples", type=int, default=25, help="stateful examples per mutant")
     ap.add_argument("--steps", type=int, default=40, help="stateful steps per example")
-    ap.add_argument("--set", action="append", default=[], metavar="K=V",
-                    help="spec parameter (M, N)")
+    ap.add_argument("--spec", action="append", default=[], metavar="NAME",
+                    help=f"spec to mutate (repeatable; default {', '.join(PAPER_SPECS)})")
+    add_set_argument(ap)
     args = ap.parse_args(argv)
     try:
-        params = {}
-        for kv in args.set:
-            k, sep, v = kv.partition("=")
-            if not sep or not v.lstrip("-").isdigit():
-                raise InputError("--set", kv, "expected K=V with an integer V", "--set")
-            params[k] = int(v)
+        params = parse_set_args(args.set)
         rep = run_campaign(args.seed, args.per_kind, args.examples, args.steps,
-                           params=params or None)
+                           specs=args.spec or PAPER_SPECS, params=params or None)
     except GaitoptError as err:
         print(f"gaitopt_verify.mutation: error: {err}", file=sys.stderr)
         return err.exit_code

@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import networkx as nx
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import (
     RuleBasedStateMachine,
@@ -244,12 +244,13 @@ def run_machine(machine: type[RuleBasedStateMachine], max_examples: int = 50,
                 steps: int = 50, seed: int | None = 0) -> MachineViolation | None:
     """Run ``machine`` as a test; return the :class:`MachineViolation` it finds, or None.
 
-    ``seed`` fixes the exploration (``None``: hypothesis's own randomness); no example database
-    is used, so the result depends on the arguments only.
+    ``seed`` is not None: derandomized exploration (the same result for the same arguments);
+    ``None``: hypothesis's own randomness. No example database, no shrinking.
     """
+    # no shrinking: the verdict is what is wanted here, not a minimal example
     cfg = settings(max_examples=max_examples, stateful_step_count=steps, deadline=None,
                    database=None, derandomize=seed is not None, print_blob=False,
-                   suppress_health_check=list(HealthCheck))
+                   phases=[Phase.generate], suppress_health_check=list(HealthCheck))
     try:
         run_state_machine_as_test(machine, settings=cfg)
     except MachineViolation as exc:

@@ -6,7 +6,8 @@ and storage are included. The default workload is a CPU-bound synthetic run (sin
 numpy, about --work seconds each, calibrated on this machine first); `--runner gait` uses the
 real closed-loop gait runner on Table II cells with the kinematic plant instead. Target: the
 2-worker throughput is at least 1.7x the 1-worker one on 2 idle cores. The load average is
-printed because other processes on the machine change the figure.
+printed, and the average number of cores the workers actually got (their CPU time over the
+wall time), because other processes on the machine change the figure.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import argparse
 import hashlib
 import json
 import os
+import resource
 import subprocess
 import tempfile
 import time
@@ -94,12 +96,17 @@ def main(args: argparse.Namespace) -> int:
     figures: dict[str, Any] = {"runner": args.runner, "runs": 0, "cpu_count": os.cpu_count(),
                                "loadavg_before": list(os.getloadavg())}
     walls: dict[int, float] = {}
+    cpu: dict[int, float] = {}
     with tempfile.TemporaryDirectory(prefix="gaitopt-bench-") as tmp:
         for k in (1, 2):
+            ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             summary = run_campaign(spec, Path(tmp) / f"w{k}.db", workers=k, progress=False,
                                    log=subprocess.DEVNULL)
             walls[k] = time.perf_counter() - t0
+            ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            # CPU seconds the (reaped) workers got: below k x wall when others share the cores
+            cpu[k] = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
             figures["runs"] = summary.n_runs
             figures[f"failed_{k}"] = summary.n_failed
     n = figures["runs"]
@@ -108,6 +115,8 @@ def main(args: argparse.Namespace) -> int:
         "wall_s_1_worker": walls[1], "wall_s_2_workers": walls[2],
         "runs_per_s_1_worker": n / walls[1], "runs_per_s_2_workers": n / walls[2],
         "speedup_2_vs_1": walls[1] / walls[2], "target": 1.7,
+        "worker_cpu_s_1": cpu[1], "worker_cpu_s_2": cpu[2],
+        "cores_used_1": cpu[1] / walls[1], "cores_used_2": cpu[2] / walls[2],
         "loadavg_after": list(os.getloadavg()),
     })
     if args.json:
@@ -115,7 +124,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(f"campaign throughput, {n} {args.runner} runs per campaign "
           f"({os.cpu_count()} cores, load average before {figures['loadavg_before'][0]:.2f})")
-    print(f"  1 worker : {walls[1]:7.2f} s  {n / walls[1]:6.3f} runs/s")
-    print(f"  2 workers: {walls[2]:7.2f} s  {n / walls[2]:6.3f} runs/s")
+    for k, label in ((1, "1 worker "), (2, "2 workers")):
+        print(f"  {label}: {walls[k]:7.2f} s  {n / walls[k]:6.3f} runs/s  "
+              f"(workers got {cpu[k] / walls[k]:.2f} cores on average)")
     print(f"  speed-up 2 vs 1: {walls[1] / walls[2]:.2f}x (target >= 1.7x)")
     return 0

@@ -34,6 +34,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--omega-timeout", type=float, default=60.0, metavar="S",
                         help="seconds per omega case (default 60)")
     parser.add_argument("--no-omega", action="store_true", help="gaitopt only")
+    parser.add_argument("--repeat", type=int, default=3, metavar="K",
+                        help="gaitopt runs per case, best kept (default 3)")
     parser.add_argument("--backend", default="cudd",
                         help=f"gaitopt BDD backend ({', '.join(BACKENDS.names())})")
     parser.add_argument("--reordering", action="store_true",
@@ -77,14 +79,15 @@ def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, An
         return {"error": f"exit code {proc.exitcode}"}
 
 
-def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: bool
-                ) -> dict[str, Any]:
-    """gaitopt's times (best of 3 for sub-second cases) for one case."""
+def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: bool,
+                repeat: int = 3) -> dict[str, Any]:
+    """gaitopt's times for one case (best of ``repeat`` runs; one run past 1 s)."""
     t0 = time.perf_counter()
     spec = load(name, params)
     t_load = time.perf_counter() - t0
     best: dict[str, Any] | None = None
-    for _ in range(3):
+    row: dict[str, Any]
+    for _ in range(max(1, repeat)):
         r = synthesize(spec, backend=backend, reordering=reordering, core=False,
                        counterstrategy=False)
         row = {"realizable": r.realizable, "real": r.timings["encode"] + r.timings["solve"],
@@ -94,8 +97,7 @@ def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: boo
             best = row
         if r.seconds > 1.0:
             break
-    assert_row: dict[str, Any] = best or {}
-    return assert_row
+    return best or {}
 
 
 def main(args: argparse.Namespace) -> int:
@@ -108,7 +110,7 @@ def main(args: argparse.Namespace) -> int:
               f"{'g.strat':>7} {'states':>6} | {'o.build':>8} {'o.solve':>8} {'o.strat':>8} | "
               f"{'ratio':>7} {'ratio.s':>7}")
     for name, params in cases(args.quick):
-        g = run_gaitopt(name, params, args.backend, args.reordering)
+        g = run_gaitopt(name, params, args.backend, args.reordering, args.repeat)
         o = None if args.no_omega else run_omega(name, params, args.omega_timeout)
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": params.get("N"),
                                "gaitopt": g, "omega": o if o is not None else "timeout"}

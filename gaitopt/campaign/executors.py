@@ -86,12 +86,14 @@ def run_dask(
     timeout_s: float | None = None,
     scheduler: str | None = None,
     local_workers: int | None = None,
+    connect_timeout_s: float = 10.0,
 ) -> Iterator[tuple[str, Outcome]]:
     """Run ``tasks`` on Dask; yield ``(key, outcome)`` as runs end.
 
     Exactly one of ``scheduler`` (address of a running scheduler, e.g. ``tcp://10.0.0.1:8786``;
     its workers need gaitopt installed) and ``local_workers`` (start a LocalCluster with that
-    many single-threaded worker processes) must be given.
+    many single-threaded worker processes) must be given. ``connect_timeout_s``: how long to
+    try reaching the scheduler (seconds).
     """
     if (scheduler is None) == (local_workers is None):
         raise InputError("--scheduler/--dask-local", (scheduler, local_workers),
@@ -112,7 +114,7 @@ def run_dask(
         client = Client(cluster)
     else:
         try:
-            client = Client(scheduler, timeout=10)
+            client = Client(scheduler, timeout=connect_timeout_s)
         except (OSError, TimeoutError) as exc:
             raise InputError("--scheduler", scheduler,
                              f"cannot connect to the Dask scheduler: {exc}") from None

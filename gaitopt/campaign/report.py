@@ -148,12 +148,12 @@ def _table2_section(rows: Sequence[dict[str, Any]], prims: Sequence[str]) -> lis
 def _cell_section(data: ReportData) -> list[str]:
     if not data.cells:
         return []
-    head = [*data.cell_axes] + [f"{p} success" for p in data.primitives]
+    head = [*(data.cell_axes or ["cell"])] + [f"{p} success" for p in data.primitives]
     out = ["## Success rate by cell", "",
            "A run succeeds when it finished and its gait worked; k/n over the runs of a cell "
            "(seeds).", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cell, by_p in sorted(data.cells.items(), key=lambda kv: _sort_key(kv[0])):
-        vals = [_g(v) if isinstance(v, float) else str(v) for v in cell]
+        vals = [_g(v) if isinstance(v, float) else str(v) for v in cell] or ["all runs"]
         for p in data.primitives:
             k, n = _rate(by_p.get(p, []))
             vals.append(f"{k}/{n}" if n else "-")
@@ -164,6 +164,53 @@ def _cell_section(data: ReportData) -> list[str]:
 def _sort_key(cell: tuple[Any, ...]) -> tuple[tuple[int, float, str], ...]:
     return tuple((0, float(v), "") if isinstance(v, int | float) else (1, 0.0, str(v))
                  for v in cell)
+
+
+def friction_thresholds(
+    rows: Sequence[dict[str, Any]],
+) -> dict[tuple[float, float], dict[str, Any]]:
+    """Per (a, b/a) and primitive set, the smallest friction angle (degrees) from which every
+    tried angle up to the largest succeeds (``None``: not even the largest does); all runs of
+    an angle must succeed. ``{(a, b_over_a): {prims: mu_deg | None}}``."""
+    by: dict[tuple[float, float], dict[str, dict[float, list[bool]]]] = {}
+    for r in rows:
+        try:
+            key = (float(r["a"]), float(r["b_over_a"]))
+            mu = float(r["mu_deg"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        p = str(r.get("primitives", "-"))
+        by.setdefault(key, {}).setdefault(p, {}).setdefault(mu, []).append(succeeded(r))
+    out: dict[tuple[float, float], dict[str, Any]] = {}
+    for key, per_p in by.items():
+        out[key] = {}
+        for p, per_mu in per_p.items():
+            best = None
+            for mu in sorted(per_mu, reverse=True):
+                if not all(per_mu[mu]):
+                    break
+                best = mu
+            out[key][p] = best
+    return out
+
+
+def _threshold_section(data: ReportData) -> list[str]:
+    mus = {r.get("mu_deg") for r in data.rows}
+    if len(mus) < 2 or not {"a", "b_over_a"} <= set(data.params):
+        return []
+    th = friction_thresholds(data.rows)
+    head = ["a (m)", "b/a"] + [f"{p}: works from mu (deg)" for p in data.primitives]
+    out = ["## Friction needed", "",
+           "Smallest friction angle from which every larger angle tried also succeeds "
+           "('never': not even the largest).", "",
+           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (a, ba) in sorted(th):
+        vals = [_g(a), _g(ba)]
+        for p in data.primitives:
+            mu = th[(a, ba)].get(p, "-")
+            vals.append("never" if mu is None else (_g(mu) if isinstance(mu, float) else mu))
+        out.append("| " + " | ".join(vals) + " |")
+    return [*out, ""]
 
 
 def _failure_section(data: ReportData) -> list[str]:
@@ -185,15 +232,25 @@ def _failure_section(data: ReportData) -> list[str]:
 
 
 def _reason(row: dict[str, Any]) -> str:
+    """Why a run did not succeed, from what the run recorded (most specific first)."""
     if row["status"] != "ok":
         return f"run failed: {row['reason']}"
+    if row.get("error"):
+        return f"error: {row['error']}"
     if row.get("dropped"):
-        return "object dropped"
+        why = row.get("drop_reason")
+        return f"object dropped ({why})" if why else "object dropped"
     viol = row.get("assumption_violations")
     if viol:
         first = viol[0] if isinstance(viol, list) else viol
         label = first.get("clause", first) if isinstance(first, dict) else first
         return f"assumption violation {label}"
+    stop = row.get("stop_reason")
+    if stop:
+        fails = row.get("primitive_failures")
+        if isinstance(fails, list) and fails and isinstance(fails[0], dict):
+            return f"stopped: {stop} ({fails[0].get('primitive', '?')})"
+        return f"stopped: {stop}"
     return "gait did not work (no drop, no violation recorded)"
 
 
@@ -241,8 +298,7 @@ def _plot_success_map(data: ReportData, path: Path) -> bool:
                 n[y, x] += 1
                 k[y, x] += succeeded(r)
             frac = np.where(n > 0, k / np.maximum(n, 1), np.nan)
-            cmap = plt.get_cmap("RdYlGn").copy()
-            cmap.set_bad("0.8")
+            cmap = plt.get_cmap("RdYlGn").with_extremes(bad="0.8")
             im = ax.imshow(frac, origin="lower", aspect="auto", vmin=0, vmax=1, cmap=cmap,
                            interpolation="nearest")
             ax.set_xticks(xt, [f"{mus[t]:g}" for t in xt], fontsize=7)
@@ -334,9 +390,10 @@ def _plot_net_rotation(data: ReportData, path: Path) -> bool:
 # ----------------------------------------------------------------------------- entry point
 
 
-def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = None) -> Path:
-    """Write ``report.md`` and its plots for the runs in ``db`` (optionally one ``campaign``)
-    into ``out_dir`` (created). Returns the path of ``report.md``."""
+def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = None,
+                 plots: bool = True) -> Path:
+    """Write ``report.md`` and (if ``plots``) its PNG plots for the runs in ``db`` (optionally
+    one ``campaign``) into ``out_dir`` (created). Returns the path of ``report.md``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -377,13 +434,14 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     t2 = _table2_section(rows, data.primitives)
     if t2:
         md += ["## Table II", "", *t2]
-    md += _cell_section(data)
+    md += _threshold_section(data)
     md += _failure_section(data)
-    plots = [("success_map.png", "Success over (mu, b/a) for each a", _plot_success_map),
+    md += _cell_section(data)
+    figures = [("success_map.png", "Success over (mu, b/a) for each a", _plot_success_map),
              ("rotation_per_switch.png", "Rotation per grasp switch, ours against paper",
               _plot_rotation_per_switch),
              ("net_rotation.png", "Net rotation distributions", _plot_net_rotation)]
-    made = [(f, t) for f, t, fn in plots if fn(data, out / f)]
+    made = [(f, t) for f, t, fn in figures if plots and fn(data, out / f)]
     if made:
         md += ["## Plots", ""] + [f"![{t}]({f})" for f, t in made] + [""]
     path = out / "report.md"

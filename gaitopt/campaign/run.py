@@ -17,7 +17,7 @@ from typing import IO, Any
 
 from gaitopt.campaign.executors import run_dask, run_local
 from gaitopt.campaign.expand import RunSpec, expand
-from gaitopt.campaign.runners import import_runner, runner_path
+from gaitopt.campaign.runners import check_runner, runner_path
 from gaitopt.campaign.spec import CampaignSpec
 from gaitopt.campaign.store import Store
 from gaitopt.campaign.worker import Outcome
@@ -70,7 +70,7 @@ def run_campaign(
     if timeout_s is not None and not timeout_s > 0:
         raise InputError("--timeout", timeout_s, "must be > 0 seconds")
     path = runner_path(spec.runner, f"{spec.file}: [campaign] runner")
-    import_runner(path, f"{spec.file}: [campaign] runner")  # fail here, not in every run
+    check_runner(path, f"{spec.file}: [campaign] runner")  # fail here, not in every run
     runs = expand(spec)
     limit = timeout_s if timeout_s is not None else spec.timeout_s
     by_key = {r.key: r for r in runs}

@@ -61,24 +61,49 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
     """One closed-loop gait run (issue 6's ``gaitopt.sim.api.run_config``).
 
     ``config`` holds the campaign axes (``mu_deg`` degrees, ``a`` metres, ``b_over_a``, ``M``,
-    ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``); the
-    semi-major axis ``b = a * b_over_a`` (metres) is added. When the plant is pybullet and
-    ``run_config`` accepts a ``client`` argument, it gets this worker process's DIRECT client
-    (connected once per process, see :func:`gaitopt.campaign.worker.pybullet_client`).
+    ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``). The
+    simulator gets the semi-major axis ``b = a * b_over_a`` (metres) instead of ``b_over_a``,
+    ``frames = False`` (campaigns draw no figures), and only the settings its ``RunConfig``
+    knows (the closed loop is deterministic per configuration and takes no ``seed``; the seed
+    still distinguishes run keys). When the plant is pybullet and ``run_config`` accepts a
+    ``client`` argument, it gets this worker process's DIRECT client (connected once per
+    process, see :func:`gaitopt.campaign.worker.pybullet_client`).
     """
-    from gaitopt.sim.api import run_config  # lazy: the library imports without the simulator
+    import dataclasses
+
+    from gaitopt.sim import api  # lazy: the library imports without the simulator
 
     cfg = dict(config)
     if "a" in cfg and "b_over_a" in cfg and "b" not in cfg:
-        cfg["b"] = float(cfg["a"]) * float(cfg["b_over_a"])
+        cfg["b"] = float(cfg["a"]) * float(cfg.pop("b_over_a"))
+    run_cfg = getattr(api, "RunConfig", None)
+    if run_cfg is not None and dataclasses.is_dataclass(run_cfg):
+        known = {f.name for f in dataclasses.fields(run_cfg)}
+        if "frames" in known:
+            cfg.setdefault("frames", False)
+        cfg = {k: v for k, v in cfg.items() if k in known}
     kwargs: dict[str, Any] = {}
     if cfg.get("plant") == "pybullet":
         try:
-            accepts_client = "client" in inspect.signature(run_config).parameters
+            accepts_client = "client" in inspect.signature(api.run_config).parameters
         except (TypeError, ValueError):
             accepts_client = False
         if accepts_client:
             from gaitopt.campaign.worker import pybullet_client
 
             kwargs["client"] = pybullet_client()
-    return run_config(cfg, **kwargs)
+    return api.run_config(cfg, **kwargs)
+
+
+# checked by the parent before a campaign starts (the import itself is done in the workers)
+gait_runner.requires = "gaitopt.sim.api:run_config"  # type: ignore[attr-defined]
+
+
+def check_runner(path: str, source: str | None = None) -> RunFunction:
+    """Import the run function at ``path`` and what it declares it ``requires`` (a
+    ``module:function`` path), so that a campaign fails before its first run, not in each."""
+    fn = import_runner(path, source)
+    req = getattr(fn, "requires", None)
+    if isinstance(req, str):
+        import_runner(req, source)
+    return fn

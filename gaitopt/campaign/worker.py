@@ -106,8 +106,27 @@ def _serve(proto_in: IO[bytes], proto_out: IO[str]) -> None:
         proto_out.flush()
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel SIGKILL this worker when its parent dies (a SIGKILLed campaign
+    leaves no orphan finishing a long run nobody will store). Elsewhere the worker still stops
+    at the next EOF on its stdin."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    parent = os.environ.get("GAITOPT_WORKER_PARENT")
+    if parent and os.getppid() != int(parent):  # the parent died before prctl took effect
+        os._exit(0)
+
+
 def main() -> None:
     """Entry point of a worker process: serve runs from stdin until EOF."""
+    _die_with_parent()
     proto_out = os.fdopen(os.dup(1), "w", encoding="utf-8")
     os.dup2(2, 1)  # stray prints (Python or C) go to stderr, never into the protocol
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
@@ -128,6 +147,7 @@ def worker_env() -> dict[str, str]:
         env.setdefault(k, v)
     paths = [p for p in sys.path if p and os.path.isdir(p)]
     env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+    env["GAITOPT_WORKER_PARENT"] = str(os.getpid())
     return env
 
 

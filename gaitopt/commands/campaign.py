@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections import defaultdict
 from collections.abc import Callable
@@ -40,8 +41,10 @@ def _positive_int(flag: str) -> Callable[[str], int]:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="campaign file (TOML)")
-    parser.add_argument("--workers", type=_positive_int("--workers"), default=1, metavar="K",
-                        help="local worker processes (default 1)")
+    parser.add_argument("--workers", type=_positive_int("--workers"),
+                        default=os.cpu_count() or 1, metavar="K",
+                        help="local worker processes (default: one per core, here "
+                        f"{os.cpu_count() or 1})")
     dist = parser.add_mutually_exclusive_group()
     dist.add_argument("--scheduler", metavar="ADDRESS",
                       help="run on a running Dask scheduler (e.g. tcp://10.0.0.1:8786)")

@@ -23,10 +23,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="output directory (default: <DB stem>-report)")
     parser.add_argument("--campaign", metavar="NAME", default=None,
                         help="only this campaign of the database (default: all)")
+    parser.add_argument("--no-plots", action="store_true", help="write the Markdown only")
 
 
 def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(args.db).with_name(Path(args.db).stem + "-report")
-    path = write_report(args.db, out, campaign=args.campaign)
+    path = write_report(args.db, out, campaign=args.campaign, plots=not args.no_plots)
     print(f"report written to {path}")
     return 0

@@ -77,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
         return _run(args)
     except BrokenPipeError:
         # the reader (e.g. ``| head``) went away: not an error of ours
-        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silences the flush at exit
+        sys.stdout = open(os.devnull, "w")  # silences the flush at exit
         return 0
 
 

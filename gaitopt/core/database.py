@@ -121,7 +121,9 @@ class GraspDatabase:
         self.n_grid = int(n_grid)
         edges = np.arange(self.N + 1) * (TWO_PI / self.N)
         self.intervals: Array = np.stack([edges[:-1], edges[1:]], axis=-1)
-        self.matrix: NDArray[np.bool_] = certify_rectangles(shape, self.mu_deg, self.N, int(max_depth))
+        self.matrix: NDArray[np.bool_] = certify_rectangles(
+            shape, self.mu_deg, self.N, int(max_depth)
+        )
         self._fc_fraction: float | None = None
 
     def __repr__(self) -> str:
@@ -137,7 +139,7 @@ class GraspDatabase:
         uu = float(u)
         if not math.isfinite(uu):
             raise InputError("u", u, "must be finite", "GraspDatabase.index_of")
-        return int(math.floor((uu % TWO_PI) / self.h)) % self.N
+        return math.floor((uu % TWO_PI) / self.h) % self.N
 
     def target_indices(self, i: int) -> NDArray[np.int64]:
         """Indices (sorted) of the target intervals of start interval ``i``."""

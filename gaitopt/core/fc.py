@@ -42,6 +42,7 @@ from gaitopt.errors import InputError
 __all__ = [
     "check_mu_deg",
     "edge_wrenches",
+    "fc_angle_margin",
     "fc_area_fraction",
     "fc_inequalities",
     "fc_lipschitz",
@@ -60,7 +61,9 @@ def check_mu_deg(mu_deg: float, source: str = "mu_deg") -> float:
     try:
         m = float(mu_deg)
     except (TypeError, ValueError):
-        raise InputError("mu_deg", mu_deg, "friction angle must be a number (degrees)", source) from None
+        raise InputError(
+            "mu_deg", mu_deg, "friction angle must be a number (degrees)", source
+        ) from None
     if not math.isfinite(m) or not 0.0 < m < 90.0:
         raise InputError("mu_deg", mu_deg, "friction angle must be in (0, 90) degrees", source)
     return m
@@ -135,7 +138,7 @@ def fc_region(shape: ConvexShape, mu_deg: float, n: int = 512) -> tuple[Array, N
     nn = int(n)
     if nn < 2:
         raise InputError("n", n, "must be >= 2", "fc_region")
-    u = (np.arange(nn) + 0.5) * (2.0 * np.pi / nn)
+    u = np.asarray((np.arange(nn) + 0.5) * (2.0 * np.pi / nn), dtype=np.float64)
     mask = np.zeros((nn, nn), dtype=bool)
     rows = max(1, 2**18 // nn)
     for s in range(0, nn, rows):
@@ -200,3 +203,19 @@ def is_force_closure_lp(
     """Independent force-closure test (LP, :func:`fc_margin_lp` > ``tol``) for point contacts
     with friction at ``points`` (k, 2) with inward unit ``normals`` (k, 2); ``mu_deg`` degrees."""
     return fc_margin_lp(points, normals, mu_deg) > tol
+
+
+def fc_angle_margin(u1: ArrayLike, u2: ArrayLike, shape: ConvexShape, mu_deg: float) -> Array:
+    """Angular force-closure margin (rad) at ``(u1, u2)`` (rad, broadcast to shape S) -> (S):
+    ``mu - max_i |angle(chord_i, n_i)|`` with ``mu = radians(mu_deg)`` (friction angle,
+    degrees), ``chord_1 = x2 - x1``, ``chord_2 = x1 - x2``. FC (Proposition 1) iff > 0; its value
+    is how far each chord could turn before leaving its friction cone."""
+    m = math.radians(check_mu_deg(mu_deg, "fc_angle_margin"))
+    a1, a2 = np.broadcast_arrays(np.asarray(u1, dtype=float), np.asarray(u2, dtype=float))
+    x1, x2 = shape.point(a1), shape.point(a2)
+    d = x2 - x1
+    ang1 = np.arctan2(np.sum(d * shape.tangent(a1), -1), np.sum(d * shape.normal(a1), -1))
+    ang2 = np.arctan2(np.sum(-d * shape.tangent(a2), -1), np.sum(-d * shape.normal(a2), -1))
+    out = m - np.maximum(np.abs(ang1), np.abs(ang2))
+    # coincident contacts: no chord, no force closure
+    return np.asarray(np.where(np.linalg.norm(d, axis=-1) > 0.0, out, -np.pi))

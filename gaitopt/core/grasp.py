@@ -116,7 +116,8 @@ def hand_jacobian(
     """Hand Jacobian ``J_h`` (2k, 2k) of eq. (3) for the fingers ``contacts`` (k,) with contact
     frames ``g_ocs`` (k x (3, 3), in O), joint angles ``theta`` (M, 2) rad, object pose
     ``pose`` (x, y, phi). Columns follow ``theta[contacts].ravel()``; rows give each fingertip's
-    velocity in its contact frame (m/s)."""
+    velocity in its contact frame (m/s). Each frame's origin must be the fingertip's current
+    contact point (``Ad^-1`` otherwise gives the velocity of another point of the tip body)."""
     th = _check_theta(hand, theta)
     k = len(contacts)
     if len(g_ocs) != k or k == 0:
@@ -196,5 +197,7 @@ def _check_theta(hand: Hand, theta: ArrayLike) -> Array:
 def _check_contacts(hand: Hand, contacts: Sequence[int]) -> list[int]:
     cs = [int(i) for i in contacts]
     if not cs or len(set(cs)) != len(cs) or any(not 0 <= i < hand.M for i in cs):
-        raise InputError("contacts", contacts, f"distinct finger indices in 0..{hand.M - 1}", "grasp")
+        raise InputError(
+            "contacts", contacts, f"need distinct finger indices in 0..{hand.M - 1}", "grasp"
+        )
     return cs

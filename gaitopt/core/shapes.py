@@ -228,12 +228,17 @@ def _eberly_first_quadrant(
     """Closest point on ``(x0/e0)^2 + (x1/e1)^2 = 1`` (e0 >= e1) to ``(y0, y1) >= 0``.
 
     D. Eberly, "Distance from a point to an ellipse" (2013): the same secular function and
-    bracket, solved by bracket-guarded monotone Newton (vectorized) instead of pure bisection. Returns the closest point's coordinates ``(x0, x1)``, both >= 0.
+    bracket, solved by bracket-guarded monotone Newton (vectorized) instead of pure bisection.
+    Returns the closest point's coordinates ``(x0, x1)``, both >= 0.
     """
     x0 = np.empty_like(y0)
     x1 = np.empty_like(y1)
+    # coordinates within 1e-10 of an axis (relative) are put on it: the distance moves by at most
+    # that much and the secular function's pole at s = -1 stays away from rounding
+    y0 = np.where(y0 < 1e-10 * e0, 0.0, y0)
+    y1 = np.where(y1 < 1e-10 * e1, 0.0, y1)
     gen = (y1 > 0) & (y0 > 0)
-    # general position: bisection on s where G(s) = (r0 z0/(s + r0))^2 + (z1/(s + 1))^2 - 1
+    # general position: solve for s where G(s) = (r0 z0/(s + r0))^2 + (z1/(s + 1))^2 - 1
     if np.any(gen):
         z0 = y0[gen] / e0
         z1 = y1[gen] / e1
@@ -242,24 +247,33 @@ def _eberly_first_quadrant(
         n0 = r0 * z0
         s_lo = z1 - 1.0
         s_hi = np.where(gval < 0.0, 0.0, np.hypot(n0, z1) - 1.0)
-        # G is convex and decreasing on (-1, inf), so Newton started left of the root (G > 0)
-        # climbs monotonically to it; the bracket [s_lo, s_hi] guards the first steps.
-        s = s_lo.copy()
+        # G is convex and decreasing on (-1, inf): a Newton step from a point left of the root
+        # (G > 0) lands left of the root again, so the left end ``lo`` of the bracket climbs
+        # monotonically (quadratically near the root). Where Newton is not usable (G infinite
+        # at the pole s = -1 by rounding, or the step leaves the bracket) we bisect instead.
+        lo = s_lo.copy()
+        hi = s_hi.copy()
         for _ in range(iters):
-            d0 = s + r0
-            d1 = s + 1.0
-            ratio0 = n0 / d0
-            ratio1 = z1 / d1
-            gs = ratio0**2 + ratio1**2 - 1.0
-            dg = -2.0 * (ratio0**2 / d0 + ratio1**2 / d1)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = np.where(gs > 0.0, -gs / dg, 0.0)
-            step = np.where(np.isfinite(step), step, 0.0)
-            s_new = np.where(s + step > s_hi, 0.5 * (s + s_hi), s + step)
-            if np.all(np.abs(s_new - s) <= 1e-16 * (1.0 + np.abs(s))):
-                s = s_new
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                d0 = lo + r0
+                d1 = lo + 1.0
+                ratio0 = n0 / d0
+                ratio1 = z1 / d1
+                g_lo = ratio0**2 + ratio1**2 - 1.0
+                dg = -2.0 * (ratio0**2 / d0 + ratio1**2 / d1)
+                cand = lo - g_lo / dg
+            usable = np.isfinite(cand) & (cand > lo) & (cand < hi)
+            cand = np.where(usable, cand, 0.5 * (lo + hi))
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                g_c = (n0 / (cand + r0)) ** 2 + (z1 / (cand + 1.0)) ** 2 - 1.0
+            right = g_c > 0.0
+            new_lo = np.where(right, cand, lo)
+            new_hi = np.where(right, hi, cand)
+            done = (new_lo == lo) & (new_hi == hi) | (new_hi - new_lo <= 1e-16 * (1 + np.abs(lo)))
+            lo, hi = new_lo, new_hi
+            if np.all(done):
                 break
-            s = s_new
+        s = 0.5 * (lo + hi)
         s = np.where(gval == 0.0, 0.0, s)
         x0[gen] = r0 * y0[gen] / (s + r0)
         x1[gen] = y1[gen] / (s + 1.0)

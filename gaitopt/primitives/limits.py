@@ -141,13 +141,14 @@ def rotation_until_limit(
     center: ArrayLike = (0.0, 0.0),
     horizon: float = np.pi,
     step: float = np.radians(2.0),
-    refine: int = 10,
+    refine: int = 6,
 ) -> Array:
     """Rotation (rad, >= 0) in ``direction`` (+1 counter-clockwise, -1 clockwise) from ``phi0``
     until finger ``i`` holding body point ``x(u)`` is limited (combined margin < 0), capped at
     ``horizon``. Broadcast shape ``S`` of (u, phi0, a, b, center) -> (S,). Zero if the finger is
     limited (or cannot reach) at ``phi0``. The first crossing is bracketed on a grid of
-    ``step`` (rad) and then bisected ``refine`` times (resolution ``step / 2**refine``)."""
+    ``step`` (rad), bisected ``refine`` times and finished by one linear interpolation of the
+    margin in the last bracket (of width ``step / 2**refine``)."""
     n = int(np.ceil(horizon / step))
     ks = np.arange(n + 1) * step
     ks = np.minimum(ks, horizon)
@@ -176,14 +177,21 @@ def rotation_until_limit(
         b_s = sel(b)
         cc = np.asarray(center, float)
         c_s = np.stack([sel(cc[..., 0]), sel(cc[..., 1])], axis=-1)
+        m_need = m[idx]  # (n_need, n_steps)
+        m_lo = np.take_along_axis(m_need, (k[idx] - 1)[:, None], axis=-1)[:, 0]
+        m_hi = np.take_along_axis(m_need, k[idx][:, None], axis=-1)[:, 0]
         for _ in range(refine):
             mid = 0.5 * (lo + hi)
             mm = finger_margins(hand, i, elbow, u_s, p_s + d * mid, a_s, b_s, c_s).total
             lim = mm < 0.0
             hi = np.where(lim, mid, hi)
+            m_hi = np.where(lim, mm, m_hi)
             lo = np.where(lim, lo, mid)
+            m_lo = np.where(lim, m_lo, mm)
+        # last bracket: linear interpolation of the margin (regula falsi step)
+        w = np.clip(m_lo / np.maximum(m_lo - m_hi, 1e-300), 0.0, 1.0)
         out = out.copy()
-        out[idx] = lo
+        out[idx] = lo + w * (hi - lo)
     shape = np.broadcast_shapes(np.shape(u), np.shape(phi0), np.shape(a), np.shape(b),
                                 np.shape(center)[:-1])
     return np.asarray(out).reshape(shape)

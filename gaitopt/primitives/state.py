@@ -177,7 +177,11 @@ class Trajectory:
     ``place``, the parking configuration for ``lift``); ``margin``: the clearance margin the
     path was verified with, m; ``min_clearance``: smallest fcl distance between the finger's
     capsules and the object / other fingers along the dense check, m (the excluded fingertip
-    contact not counted); ``info``: solver figures.
+    contact not counted); ``collision_free``: the fcl check passed with ``margin`` (always True
+    for our Finger Move, which returns a failure instead; the paper's returns its straight line
+    regardless, as Algorithm 2 does, and reports the check here); ``info``: solver figures.
+    The path between rows of ``theta`` is the linear interpolation in joint space (that is what
+    the fcl check samples densely).
     """
 
     finger: int
@@ -186,6 +190,7 @@ class Trajectory:
     end: np.ndarray
     margin: float
     min_clearance: float
+    collision_free: bool = True
     info: dict[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

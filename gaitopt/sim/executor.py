@@ -90,7 +90,7 @@ class ExecutorSettings:
     direction: int = 1
     rotation_goal_deg: float = 360.0
     phi_dot: float = 0.8
-    joint_speed: float = 6.0
+    joint_speed: float = 12.0
     settle_s: float = 0.03
     hold_s: float = 0.02
     max_steps: int = 400
@@ -384,6 +384,7 @@ class Executor:
         run.last_t = self.sector(self.phi0)
         self.rec.visited_sectors.append(run.last_t)
         self._frame("start", st)
+        self._monitor(-1, run.node, st, run.last_t if self.strat.has_sectors else None)
         planner2_goals = [1, 3]
         for step in range(cfg.max_steps):
             node_state = self.strat.state(run.node)
@@ -585,31 +586,38 @@ class Executor:
             rotation_deg=math.degrees(float(st.pose[2] - st0.pose[2])), sim_time=st.time,
             wall_time=time.perf_counter() - self._wall0, notes=notes))
 
-    def _monitor(self, step: int, node: int, st: PlantState, t_meas: int | None) -> None:
+    def _feed_monitor(self, state: dict[str, Any], step: int, time_s: float) -> list[Any]:
+        """Give the monitor one abstracted state; record and return the new violations."""
         if self.monitor is None:
-            return
+            return []
+        before = len(self.monitor.violations)
+        self.monitor.step(state, time_s)
+        new = list(self.monitor.violations[before:])
+        for v in new:
+            entry = {"clause": v.clause, "step": step, "time": time_s, "message": v.message}
+            if v.kind == "assumption":
+                self.rec.assumption_violations.append(entry)
+            elif not getattr(v, "excused", False):
+                self.rec.guarantee_violations.append(entry)
+        return new
+
+    def _monitor(self, step: int, node: int, st: PlantState, t_meas: int | None) -> None:
         state = dict(self.strat.state(node))
         if t_meas is not None:
             state["t"] = t_meas
-        v = self.monitor.step(state, st.time)
-        if v is not None:
-            self.rec.assumption_violations.append(
-                {"clause": getattr(v, "clause", None), "step": step, "time": st.time,
-                 "message": getattr(v, "message", str(v))})
+        self._feed_monitor(state, step, st.time)
 
     def _violation(self, step: int, st: PlantState, env: dict[str, bool], run: _Run) -> None:
-        clause = None
+        """No successor carries the measured environment: record the broken assumption."""
         msg = f"no strategy successor of node {run.node} carries env {env}"
-        if self.monitor is not None:
-            state = {**self.strat.state(run.node), **env}
-            v = self.monitor.step(state, st.time)
-            if v is not None:
-                clause = getattr(v, "clause", None)
-                msg = f"{getattr(v, 'message', v)}; {msg}"
-        if clause is None:
-            clause = _guess_clause(self.strat.state(run.node), env, self.M)
-        self.rec.assumption_violations.append({"clause": clause, "step": step, "time": st.time,
-                                               "message": msg})
+        state = {**self.strat.state(run.node), **env}
+        new = [v for v in self._feed_monitor(state, step, st.time) if v.kind == "assumption"]
+        if not new:
+            self.rec.assumption_violations.append(
+                {"clause": _guess_clause(self.strat.state(run.node), env, self.M), "step": step,
+                 "time": st.time, "message": msg})
+        else:
+            self.rec.assumption_violations[-1]["message"] += f"; {msg}"
 
     def _dropped(self, st: PlantState, reason: str) -> None:
         self.rec.dropped = True

@@ -111,7 +111,9 @@ class PlantState:
     ``normal_force`` (M,) total contact normal force on the object from each finger (N; the
     kinematic plant, which has no forces, reports NaN); ``tip_contact`` (M, 2) the contact point
     of each fingertip in the object body frame (m; NaN when not touching); ``time`` simulated
-    time since reset (s).
+    time since reset (s); ``link_contact`` (M,) a finger link touching the object anywhere but
+    at the fingertip (a physical link collision; always False in the kinematic plant, whose
+    links have no thickness).
     """
 
     theta: np.ndarray
@@ -120,10 +122,16 @@ class PlantState:
     normal_force: np.ndarray
     tip_contact: np.ndarray
     time: float
+    link_contact: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.link_contact is None:
+            self.link_contact = np.zeros(self.theta.shape[0], dtype=bool)
 
     def copy(self) -> PlantState:
+        lc = None if self.link_contact is None else self.link_contact.copy()
         return PlantState(self.theta.copy(), self.p.copy(), self.pose.copy(),
-                          self.normal_force.copy(), self.tip_contact.copy(), self.time)
+                          self.normal_force.copy(), self.tip_contact.copy(), self.time, lc)
 
 
 @dataclass
@@ -135,7 +143,10 @@ class Segment:
     ``squeeze`` finger index pairs ``(i, j)`` that press the object with the internal force of
     the pair while the segment runs; ``pose`` (K, 3) the object pose the plan expects (only the
     kinematic plant uses it, as the object's actual motion; NaN or ``None`` when the object is
-    not meant to move); ``kind`` a label ("manipulate", "finger_move", ...) for the record.
+    not meant to move); ``kind`` a label ("manipulate", "finger_move", ...) for the record;
+    ``stop(state) -> bool`` an optional early-stop test on the measured state, checked by the
+    pybullet plant every ``stop_every_s`` of simulated time (the kinematic plant has nothing to
+    stop early for: it follows the plan exactly).
     """
 
     t: np.ndarray
@@ -143,6 +154,8 @@ class Segment:
     squeeze: list[tuple[int, int]] = field(default_factory=list)
     pose: np.ndarray | None = None
     kind: str = "segment"
+    stop: Callable[[PlantState], bool] | None = None
+    stop_every_s: float = 0.01
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)

@@ -44,15 +44,19 @@ class LibraryPrimitives(PrimitiveSet):
     def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float) -> None:
         self.name = name
         self.hand, self.shape, self.mu_deg = hand, shape, mu_deg
-        import gaitopt.primitives as P
+        import importlib
 
-        gs_reg = getattr(P, "GRASP_SELECT", None)
-        fm_reg = getattr(P, "FINGER_MOVE", None)
-        if gs_reg is None or fm_reg is None:
-            raise InputError("primitives", name, "gaitopt.primitives has no GRASP_SELECT / "
-                             "FINGER_MOVE registries yet", "make_primitives")
-        self._gs = gs_reg.get(name, "--primitives")(hand, shape, mu_deg)
-        self._fm = fm_reg.get(name, "--primitives")(hand, shape, mu_deg)
+        from gaitopt.primitives.registry import FINGER_MOVE, GRASP_SELECT
+
+        # the implementations register themselves when imported
+        for mod in ("grasp_select", "finger_move", "paper"):
+            try:
+                importlib.import_module(f"gaitopt.primitives.{mod}")
+            except ModuleNotFoundError as exc:
+                if exc.name != f"gaitopt.primitives.{mod}":
+                    raise
+        self._gs = GRASP_SELECT.get(name, "--primitives")(hand, shape, mu_deg)
+        self._fm = FINGER_MOVE.get(name, "--primitives")(hand, shape)
 
     # ---------------------------------------------------------------- manipulate
     def manipulate(self, hs: HandState, pair: tuple[int, int], direction: int,
@@ -94,17 +98,35 @@ class LibraryPrimitives(PrimitiveSet):
     # ---------------------------------------------------------------- grasp select / move
     def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
                      direction: int) -> GraspChoice | GraspFailure:
-        """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release`` is lifted
-        next); ``direction`` the demanded rotation sign."""
-        return self._gs.select(hs, stay=stay, aux=aux, release=release, direction=direction)
+        """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release``, the other
+        grasping finger, is lifted next); ``direction`` the demanded rotation sign."""
+        return self._gs.select(hs, stay, aux, direction)  # type: ignore[no-any-return]
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
-        """Finger Move: bring ``choice.aux`` onto its target (falls back on the alternatives)."""
-        return self._fm.place(hs, choice)
+        """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the
+        alternatives Grasp Select ranked next (the first failure is returned if all fail)."""
+        first: MoveFailure | None = None
+        for u, elbow in ((choice.u, choice.elbow), *choice.alternatives):
+            got = self._fm.place(hs, choice.aux, float(u), elbow=int(elbow))
+            if not isinstance(got, MoveFailure):
+                return got  # type: ignore[no-any-return]
+            first = first or got
+        return first if first is not None else MoveFailure("solver", "no candidate", choice.aux)
 
     def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
         """Finger Move: lift ``finger`` off the object and park it."""
-        return self._fm.lift(hs, finger)
+        return self._fm.lift(hs, finger)  # type: ignore[no-any-return]
+
+    def targets(self, hs: HandState, stay: int) -> np.ndarray:
+        """Body-frame points (K, 2) (m) of the FC targets of the ``stay`` finger's contact."""
+        from gaitopt.primitives.common import contact_u, target_ranges
+
+        db = getattr(self._gs, "db", None)
+        if db is None or not hs.p[stay]:
+            return np.zeros((0, 2))
+        ranges = target_ranges(db, contact_u(self.shape, self.hand, hs, stay))
+        pts = [self.shape.point(np.linspace(lo, hi, 12)) for lo, hi in ranges]
+        return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
 def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float) -> PrimitiveSet:

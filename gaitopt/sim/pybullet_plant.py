@@ -22,8 +22,10 @@ Model (built in code with ``createMultiBody``; no files are written):
   fingertips and object both get ``sqrt(tan(mu))`` and every finger-object contact has the
   Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Rolling and spinning
   friction are zero.
-* **Control**: the default joint motors are disabled; every physics step applies joint torques
-  ``tau = kp (theta_d - theta) + kd (theta_d' - theta') + J^T f_sq`` clipped to
+* **Control**: fingers that do not squeeze track their joint trajectory with Bullet's implicit
+  position motor (force-limited to ``joint_force_limit``; stiff and stable at any gain).
+  Fingers of a squeezing pair have the motor disabled, and every physics step applies joint
+  torques ``tau = kp (theta_d - theta) + kd (theta_d' - theta') + J^T f_sq`` clipped to
   ``joint_force_limit``, where ``theta_d`` follows the segment's joint trajectory and ``f_sq``
   is the **internal force** of each squeezing pair: magnitude ``squeeze_N`` along the line
   joining the two fingertips, pointing inward (for a force-closure antipodal pair this line
@@ -59,6 +61,8 @@ MESH_VERTICES = 256
 TRACK_BANDWIDTH = 250.0
 #: finger link mass (kg); light aluminium-like links
 LINK_MASS = 0.01
+#: position gain of Bullet's motor for fingers that do not squeeze (dimensionless)
+POSITION_GAIN = 0.3
 #: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
 OBJECT_DAMPING = 0.02
 
@@ -115,6 +119,7 @@ class PybulletPlant:
         self.close()
         self._geo, self._shape, self._cfg = geometry, shape, config
         self._time = 0.0
+        self._modes = {}
         bc = bullet_client.BulletClient(connection_mode=pb.DIRECT)
         self._bc = bc
         bc.resetSimulation()
@@ -185,7 +190,7 @@ class PybulletPlant:
             izz = ixx = iyy = m * span * span / 2.0
         bc.changeDynamics(self._obj, 2, localInertiaDiagonal=[ixx, iyy, izz],
                           lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
-                          spinningFriction=0.0)
+                          spinningFriction=0.0, frictionAnchor=1)
         for link in (0, 1):
             bc.changeDynamics(self._obj, link, localInertiaDiagonal=[tiny * 1e-4] * 3)
         for link in range(3):
@@ -229,7 +234,7 @@ class PybulletPlant:
             bc.changeDynamics(fid, 0, localInertiaDiagonal=[i1, i1, i1])
             bc.changeDynamics(fid, 1, localInertiaDiagonal=[i2, i2, i2],
                               lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
-                              spinningFriction=0.0)
+                              spinningFriction=0.0, frictionAnchor=1)
             bc.changeDynamics(fid, 0, lateralFriction=float(np.sqrt(mu_c)))
             bc.setJointMotorControlArray(fid, [0, 1], pb.VELOCITY_CONTROL,
                                          targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
@@ -274,20 +279,22 @@ class PybulletPlant:
         js = bc.getJointStates(self._obj, [0, 1, 2])
         return np.array([js[0][1], js[1][1], js[2][1]])
 
-    def contacts(self) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Per finger: touching flag (M,) and total normal force (M,) N; and whether a finger
-        link touches the object anywhere but at the fingertip cap (a link collision).
+    def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per finger (M,): fingertip touching, total normal force (N), and a link touching
+        the object anywhere but at the fingertip (a physical link collision).
 
-        Touching is geometric (closest distance of the fingertip cap within
-        ``CONTACT_DIST_M``), so it is also right before the first physics step; the forces are
-        those of the last step's contact manifold.
+        Touching is geometric (closest distance of the fingertip region, the end cap and the
+        last quarter of link 2, within ``CONTACT_DIST_M``), so it is also right before the
+        first physics step; the forces are those of the last step's contact manifold.
         """
         bc, geo = self._require()
         th, _ = self.joint_state()
         p = np.zeros(geo.M, dtype=bool)
         fn = np.zeros(geo.M)
-        link_hit = False
-        cap_tol = geo.radius + 1e-4
+        link_hit = np.zeros(geo.M, dtype=bool)
+        # the fingertip region: the end cap and the last quarter of link 2 (a finger arriving
+        # at a shallow angle touches with the side of its capsule just behind the tip)
+        cap_tol = geo.radius + 0.25 * geo.len2
         for i, fid in enumerate(self._fingers):
             tip = geo.fingertip(th[i], i)
             for c in bc.getClosestPoints(fid, self._obj, CONTACT_DIST_M, linkIndexB=2):
@@ -295,7 +302,7 @@ class PybulletPlant:
                 if at_tip:
                     p[i] = True
                 elif c[8] < 0.0:
-                    link_hit = True
+                    link_hit[i] = True
             for c in bc.getContactPoints(bodyA=fid, bodyB=self._obj, linkIndexA=1):
                 if c[8] <= CONTACT_DIST_M:
                     fn[i] += float(c[9])
@@ -306,11 +313,11 @@ class PybulletPlant:
         _, geo = self._require()
         th, _ = self.joint_state()
         pose = self.object_pose()
-        p, fn, _ = self.contacts()
+        p, fn, hit = self.contacts()
         tips = np.array([geo.fingertip(th[i], i) for i in range(geo.M)])
         body = transform(g_inv(g(float(pose[0]), float(pose[1]), float(pose[2]))), tips)
         pts = np.where(p[:, None], body, np.nan)
-        return PlantState(th, p, pose, fn, pts, self._time)
+        return PlantState(th, p, pose, fn, pts, self._time, hit)
 
     # ------------------------------------------------------------------ acting
     def squeeze_torques(self, theta: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
@@ -349,6 +356,11 @@ class PybulletPlant:
         else:
             dth_seg = np.zeros((0, th_d.shape[1]))
         limit = self._cfg.joint_force_limit
+        squeezing = sorted({f for pair in segment.squeeze for f in pair})
+        free = [i for i in range(geo.M) if i not in squeezing]
+        for i in squeezing:
+            self._set_mode(i, "torque")
+        check_every = max(1, round(segment.stop_every_s / dt))
         for k in range(1, n_steps + 1):
             tk = min(k * dt, segment.duration)
             if ts.size > 1:
@@ -360,18 +372,41 @@ class PybulletPlant:
                 target, rate = th_d[0], np.zeros_like(th_d[0])
             target = target.reshape(geo.M, 2)
             rate = rate.reshape(geo.M, 2)
-            th, dth = self.joint_state()
-            tau = self._kp * (target - th) + self._kd * (rate - dth)
-            tau += self.squeeze_torques(th, segment.squeeze)
-            tau = np.clip(tau, -limit, limit)
-            for i, fid in enumerate(self._fingers):
-                bc.setJointMotorControlArray(fid, [0, 1], pb.TORQUE_CONTROL,
-                                             forces=[float(tau[i, 0]), float(tau[i, 1])])
+            if squeezing:
+                th, dth = self.joint_state()
+                tau = self._kp * (target - th) + self._kd * (rate - dth)
+                tau += self.squeeze_torques(th, segment.squeeze)
+                tau = np.clip(tau, -limit, limit)
+                for i in squeezing:
+                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
+                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
+            for i in free:
+                # free fingers: Bullet's implicit position motor (stiff and stable), force-limited
+                self._set_mode(i, "position")
+                bc.setJointMotorControlArray(
+                    self._fingers[i], [0, 1], pb.POSITION_CONTROL,
+                    targetPositions=[float(target[i, 0]), float(target[i, 1])],
+                    targetVelocities=[float(rate[i, 0]), float(rate[i, 1])],
+                    forces=[limit, limit], positionGains=[POSITION_GAIN] * 2,
+                    velocityGains=[1.0, 1.0])
             for hook in self.step_hooks:
                 hook(self, k)
             bc.stepSimulation()
             self._time += dt
+            if segment.stop is not None and k % check_every == 0 and k < n_steps:
+                st = self.state()
+                if segment.stop(st):
+                    return st
         return self.state()
+
+    def _set_mode(self, i: int, mode: str) -> None:
+        """Switch finger ``i`` between torque control (motor off) and the position motor."""
+        if self._modes.get(i) == mode:
+            return
+        if mode == "torque":
+            self._bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.VELOCITY_CONTROL,
+                                               targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
+        self._modes[i] = mode
 
     def apply_object_force(self, force_xy: np.ndarray, torque_z: float = 0.0) -> None:
         """Apply an external force (2,) N at the object centre and a torque N m for one step."""
@@ -390,7 +425,7 @@ class PybulletPlant:
 
     def link_collision(self) -> bool:
         """True when a finger link other than the tip is touching the object."""
-        return self.contacts()[2]
+        return bool(np.any(self.contacts()[2]))
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""

@@ -90,6 +90,7 @@ class RunRecord:
     frames: list[Frame] = field(default_factory=list)
     trace: list[dict[str, Any]] = field(default_factory=list)
     assumption_violations: list[dict[str, Any]] = field(default_factory=list)
+    guarantee_violations: list[dict[str, Any]] = field(default_factory=list)
     t_mismatches: list[dict[str, Any]] = field(default_factory=list)
     primitive_failures: list[dict[str, Any]] = field(default_factory=list)
     phi0: float = 0.0
@@ -135,7 +136,7 @@ class RunRecord:
         """The run reached its goal, nothing was dropped, no assumption was violated, no
         error occurred."""
         return (self.goal_reached and not self.dropped and not self.assumption_violations
-                and self.error is None)
+                and not self.guarantee_violations and self.error is None)
 
     def summary(self) -> dict[str, Any]:
         """The ``gaitopt run --json`` payload (JSON-safe)."""
@@ -150,6 +151,7 @@ class RunRecord:
             "wall_seconds": self.wall_seconds,
             "sim_seconds": self.sim_seconds,
             "assumption_violations": self.assumption_violations,
+            "guarantee_violations": self.guarantee_violations,
             "t_mismatches": len(self.t_mismatches),
             "primitive_failures": self.primitive_failures,
             "steps": len(self.steps),

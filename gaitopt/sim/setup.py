@@ -5,8 +5,9 @@ but does not say where. We choose, over a 2-degree grid of contact parameters ``
 elbow branches, the force-closure pair (Proposition 1 at the run's friction angle) whose
 *smaller* free rotation in the demanded direction (rotation until either finger is limited,
 ``gaitopt.primitives.limits.rotation_until_limit``) is largest, so the first Manipulate is a
-long one, as after any of our Grasp Selects. Free fingers are parked where their links are
-farthest outside the disc the turning object sweeps (radius ``r_max`` about its centre).
+long one, as after any of our Grasp Selects. Free fingers are parked by
+``gaitopt.primitives.common.park_configuration`` (links farthest outside the disc the turning
+object sweeps), where Finger Move parks a lifted finger.
 """
 
 from __future__ import annotations
@@ -18,28 +19,11 @@ import numpy as np
 
 from gaitopt.core.fc import is_force_closure
 from gaitopt.errors import InputError
+from gaitopt.primitives.common import park_configuration
 from gaitopt.primitives.limits import finger_margins, rotation_until_limit
 
 #: grid of contact parameters (rad)
 U_GRID = np.radians(np.arange(0.0, 360.0, 2.0))
-
-
-def park_theta(hand: Any, shape: Any, i: int, center: np.ndarray) -> np.ndarray:
-    """Joint angles (2,) rad of finger ``i`` with its links farthest outside the disc of
-    radius ``shape.r_max`` about ``center`` (2,) (m), within the workspace limits."""
-    best, best_val = None, -np.inf
-    t2s = np.concatenate([np.linspace(hand.theta_preset + 0.1, hand.theta2_max - 0.1, 12),
-                          -np.linspace(hand.theta_preset + 0.1, hand.theta2_max - 0.1, 12)])
-    for t1 in np.linspace(-math.pi, math.pi, 72, endpoint=False):
-        for t2 in t2s:
-            th = np.array([t1, t2])
-            pts = hand.link_points(th, i, 4)
-            val = float(np.min(np.linalg.norm(pts - center, axis=1))) - float(shape.r_max)
-            if val > best_val:
-                best, best_val = th, val
-    if best is None:
-        raise InputError("finger", i, "no parking pose found", "park_theta")
-    return best
 
 
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
@@ -81,5 +65,5 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     theta[on[0]], theta[on[1]] = best[1], best[2]
     for i in range(hand.M):
         if i not in on:
-            theta[i] = park_theta(hand, shape, i, center)
+            theta[i] = park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
     return theta

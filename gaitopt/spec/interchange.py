@@ -39,6 +39,7 @@ import re
 from collections.abc import Iterator
 from functools import lru_cache
 from importlib import resources
+from typing import Literal
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedInput
@@ -64,7 +65,7 @@ from gaitopt.spec.model import (
     evaluate,
     walk,
 )
-from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_TEXT_CHARS
+from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_SLUGS_CHARS
 
 #: structuredslugs section -> clause kind (INPUT/OUTPUT are declarations)
 SLUGS_SECTIONS: dict[str, ClauseKind] = {
@@ -196,7 +197,7 @@ class _Writer:
                 return iff if e.op == "=" else "!" + iff
             if not _native(e, self.vars, self.fmt):
                 return self.paren(_lower_cmp(e, self.vars, self.fmt))
-            left, op, right = e.left, e.op, e.right
+            left, op, right = e.left, str(e.op), e.right
             if self.fmt == "spc" and isinstance(left, Const):
                 left, op, right = right, _MIRROR[op], left
             return f"({self.s(left)} {op} {self.s(right)})"
@@ -338,7 +339,7 @@ class _FormulaReader:
             raise self.err("unexpected input", node)
         d, ch = node.data, node.children
         if d == "num":
-            return Const(int(ch[0])), "int"
+            return Const(int(str(ch[0]))), "int"
         if d == "true":
             return Const(True), "bool"
         if d == "false":
@@ -411,8 +412,7 @@ class _FormulaReader:
 
 
 def _lines(text: str) -> Iterator[tuple[int, str]]:
-    for i, raw in enumerate(text.splitlines(), start=1):
-        yield i, raw
+    yield from enumerate(text.splitlines(), start=1)
 
 
 def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
@@ -421,8 +421,8 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
     Problems raise :class:`SourceError` ``FILE:LINE:COL: message (in clause LABEL)``. Comments
     written by :func:`to_structuredslugs` restore labels, name, params and declaration order.
     """
-    if len(text) > MAX_TEXT_CHARS:
-        raise SourceError(f"input too large ({len(text)} characters; limit {MAX_TEXT_CHARS})",
+    if len(text) > MAX_SLUGS_CHARS:
+        raise SourceError(f"input too large ({len(text)} characters; limit {MAX_SLUGS_CHARS})",
                           file, 1, 1)
     name = None
     params: dict[str, int] = {}
@@ -484,7 +484,7 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
             vname = dm.group(1)
             if vname in vars:
                 raise SourceError(f"variable {vname} declared twice", file, lineno, col0)
-            owner = "env" if section == "INPUT" else "sys"
+            owner: Literal["env", "sys"] = "env" if section == "INPUT" else "sys"
             loc = SourceLoc(file, lineno, col0)
             if dm.group(2) is None:
                 vars[vname] = Var(vname, owner, "bool", 0, 1, loc)

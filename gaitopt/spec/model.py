@@ -137,7 +137,7 @@ class Arith:
     right: Expr
 
 
-Expr = Union[Const, Ref, Not, And, Or, Implies, Iff, Cmp, Arith]
+Expr = Union[Const, Ref, Not, And, Or, Implies, Iff, Cmp, Arith]  # noqa: UP007
 
 TRUE = Const(True)
 FALSE = Const(False)

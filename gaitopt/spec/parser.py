@@ -42,17 +42,18 @@ from gaitopt.spec.model import (
     SourceLoc,
     Spec,
     Var,
-    walk,
 )
 
-#: the largest spec text accepted, in characters
-MAX_TEXT_CHARS = 1_000_000
+#: the largest spec text accepted, in characters (the paper's specs are about 5 000)
+MAX_TEXT_CHARS = 100_000
+#: the largest .structuredslugs text accepted (machine-written, one formula per line)
+MAX_SLUGS_CHARS = 4_000_000
 #: the deepest parse tree accepted (operators nested in one another)
 MAX_DEPTH = 150
 #: the deepest expansion accepted (nesting after ``define`` bodies are inlined)
 MAX_EXPANSION_DEPTH = 300
 #: the largest total number of ground expression nodes one spec may expand to
-MAX_NODES = 1_000_000
+MAX_NODES = 500_000
 #: the longest array (``boolean[K]``) accepted
 MAX_ARRAY = 4096
 #: the widest integer domain (``Int(lo..hi)``: hi - lo + 1) accepted
@@ -104,7 +105,7 @@ def _fmt_expected(expected: Any) -> str:
         "KIND": "'asm'/'gar'", "OWNER": "'env'/'sys'", "QUANT": "'forall'/'exists'",
         "TEMP": "'G'/'GF'", "$END": "end of input",
     }
-    shown = sorted({pretty.get(n, n.lower() if n.startswith("__") is False else "an operator")
+    shown = sorted({pretty.get(n, "an operator" if n.startswith("__") else f"'{n.lower()}'")
                     for n in names})
     if len(shown) > 8:
         shown = [*shown[:8], "..."]
@@ -306,6 +307,7 @@ class _Elaborator:
         self.ref_locs: dict[tuple[str, bool], SourceLoc] = {}
         self.depth = 0
         self.define_stack: list[str] = []
+        self.memo: dict[tuple[Any, ...], tuple[Expr, Type, int]] = {}
         self.lines = text.splitlines()
 
     # -- errors
@@ -610,8 +612,17 @@ class _Elaborator:
                 op = str(ch[i])
                 rhs_node = ch[i + 1]
                 rhs = self.want(rhs_node, self.ex(rhs_node, scope, nxt), "int", f"'{op}'")
-                if op == "%" and isinstance(rhs, Const) and int(rhs.value) == 0:
-                    raise self.err("modulo by zero", rhs_node)
+                if op in ("%", "/") and isinstance(rhs, Const) and int(rhs.value) == 0:
+                    raise self.err("division by zero" if op == "/" else "modulo by zero",
+                                   rhs_node)
+                if op == "/":
+                    # floor division exists for constant expressions only (parameters,
+                    # indices): the ground model has no division
+                    if not isinstance(acc, Const) or not isinstance(rhs, Const):
+                        raise self.err("'/' is only for constant expressions (parameters, "
+                                       "quantified variables)", ch[i])
+                    acc = Const(int(acc.value) // int(rhs.value))
+                    continue
                 acc = mk_arith(op, acc, rhs)
                 if isinstance(acc, Const):
                     _check_int(int(acc.value), self.loc(node), self.clause)
@@ -696,11 +707,26 @@ class _Elaborator:
         for a, n in zip(d.args, arg_nodes, strict=True):
             e, t = self.ex(n, scope, nxt)
             inner[a] = _Bound(e, t, nxt)
+        # Expansions with constant arguments are memoized (the ground tree is shared) and
+        # charged their full size again at each use, so define chains that double the formula
+        # hit MAX_NODES at once instead of after minutes of work.
+        key = None
+        consts = [b.expr for b in inner.values() if isinstance(b.expr, Const)]
+        if len(consts) == len(inner):
+            key = (d.name, nxt, tuple((c.value, type(c.value)) for c in consts))
+            hit = self.memo.get(key)
+            if hit is not None:
+                self.count(where, hit[2])
+                return hit[0], hit[1]
         self.define_stack.append(d.name)
+        before = self.nodes
         try:
-            return self.ex(d.body, inner, nxt)
+            e, t = self.ex(d.body, inner, nxt)
         finally:
             self.define_stack.pop()
+        if key is not None:
+            self.memo[key] = (e, t, self.nodes - before)
+        return e, t
 
     def ex_cmp(self, node: Tree, scope: dict[str, _Bound], nxt: bool) -> tuple[Expr, Type]:
         ln, op_tok, rn = node.children
@@ -838,7 +864,7 @@ def load(path_or_name: str | Path, params: Mapping[str, int] | None = None) -> S
         raw = path.read_bytes()
     except OSError as exc:
         raise InputError("spec", str(path), f"cannot read: {exc.strerror}", "spec.load") from None
-    if len(raw) > MAX_TEXT_CHARS * 4:
+    if len(raw) > MAX_SLUGS_CHARS * 4:
         raise SourceError(f"spec file too large ({len(raw)} bytes)", str(path), 1, 1)
     try:
         text = raw.decode("utf-8")

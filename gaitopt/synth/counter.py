@@ -51,8 +51,8 @@ class CounterStrategy(Strategy):
         d["player"] = "env"
         return d
 
-    def step(self, node_id: int, sys_values: Mapping[str, Any]) -> int:  # type: ignore[override]
-        """The successor of ``node_id`` after the system answers ``sys_values`` (its next values)."""
+    def step(self, node_id: int, sys_values: Mapping[str, Any]) -> int:
+        """The successor of ``node_id`` after the system answers ``sys_values`` (next values)."""
         n = self.node(node_id)
         missing = [v for v in self.sys if v not in sys_values]
         if missing:

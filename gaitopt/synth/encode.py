@@ -82,6 +82,7 @@ class Encoding:
         Raises :class:`~gaitopt.errors.InputError` for clauses that read unknown variables,
         mix booleans and integers, or read ``next`` where the clause kind forbids it.
         """
+        validate(spec)  # before any BDD exists: no manager is left in a traceback
         be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
             else backend
         enc = cls(spec=spec, backend=be)
@@ -307,14 +308,119 @@ class Encoding:
         return u
 
     def _clause(self, c: Clause) -> Node:
+        # typing and next() placement were checked by validate() before the manager existed
+        return self.expr(c.formula, c)
+
+
+# ---------------------------------------------------------------------------- validation
+
+
+def _where(spec: Spec, c: Clause) -> str:
+    return f"{c.loc} (clause {c.label})"
+
+
+def validate(spec: Spec) -> None:
+    """Check the clauses of ``spec`` without BDDs: declared variables, boolean/integer typing,
+    ``next`` only where the clause kind allows it, no modulo by a divisor that can be zero.
+
+    Raises :class:`~gaitopt.errors.InputError` naming the clause (label and file:line).
+    """
+    names: set[str] = set()
+    for v in spec.vars:
+        if v.name in names:
+            raise InputError("vars", v.name, "variable declared twice", spec.file)
+        names.add(v.name)
+        if v.kind == "int" and v.hi < v.lo:
+            raise InputError(v.name, (v.lo, v.hi), "empty integer range", spec.file)
+    kinds = {v.name: v for v in spec.vars}
+    for c in spec.clauses:
+        where = _where(spec, c)
+
+        def var(name: str, where: str = where) -> Var:
+            if name not in kinds:
+                raise InputError("variable", name, "not declared in the spec", where)
+            return kinds[name]
+
+        def rng(e: Expr, where: str = where) -> tuple[int, int]:
+            """Type-check the integer expression ``e`` and bound its value."""
+            if isinstance(e, Const):
+                if isinstance(e.value, bool):
+                    raise InputError("expression", e.value, "boolean constant used as an integer",
+                                     where)
+                return int(e.value), int(e.value)
+            if isinstance(e, Ref):
+                v = var(e.name)
+                if v.kind != "int":
+                    raise InputError("expression", e.name, "boolean variable used as an integer",
+                                     where)
+                return v.lo, v.hi
+            if isinstance(e, Arith):
+                (a, b), (p, q) = rng(e.left), rng(e.right)
+                if e.op == "+":
+                    return a + p, b + q
+                if e.op == "-":
+                    return a - q, b - p
+                if e.op == "*":
+                    ps = [a * p, a * q, b * p, b * q]
+                    return min(ps), max(ps)
+                if p <= 0 <= q:
+                    raise InputError("expression", "% 0", "modulo by a divisor that can be zero",
+                                     where)
+                return (0, q - 1) if p > 0 else (p + 1, 0)
+            raise InputError("expression", type(e).__name__, "not an integer expression", where)
+
+        def is_int(e: Expr) -> bool:
+            if isinstance(e, Const):
+                return not isinstance(e.value, bool)
+            if isinstance(e, Ref):
+                return var(e.name).kind == "int"
+            return isinstance(e, Arith)
+
+        def check(e: Expr, where: str = where) -> None:
+            """Type-check the boolean expression ``e``."""
+            if isinstance(e, Const):
+                if not isinstance(e.value, bool):
+                    raise InputError("expression", e.value, "integer constant used as a formula",
+                                     where)
+            elif isinstance(e, Ref):
+                if var(e.name).kind != "bool":
+                    raise InputError("expression", e.name, "integer variable used as a formula",
+                                     where)
+            elif isinstance(e, Not):
+                check(e.arg)
+            elif isinstance(e, (And, Or)):
+                for a in e.args:
+                    check(a)
+            elif isinstance(e, (Implies, Iff)):
+                check(e.left)
+                check(e.right)
+            elif isinstance(e, Cmp):
+                li, ri = is_int(e.left), is_int(e.right)
+                if li != ri:
+                    raise InputError("expression", e.op, "compares a boolean with an integer",
+                                     where)
+                if li:
+                    rng(e.left)
+                    rng(e.right)
+                else:
+                    if e.op not in ("=", "!="):
+                        raise InputError("expression", e.op, "order comparison of booleans",
+                                         where)
+                    check(e.left)
+                    check(e.right)
+            elif isinstance(e, Arith):
+                raise InputError("expression", e.op, "integer arithmetic used as a formula", where)
+            else:
+                raise InputError("expression", repr(e), "not an expression node", where)
+
+        check(c.formula)
         nexts = {name for name, nx in refs(c.formula) if nx}
         if c.kind in ("env_init", "sys_init", "env_liveness", "sys_liveness") and nexts:
             raise InputError("formula", sorted(nexts)[0],
-                             f"next() is not allowed in a {c.kind} clause", self._where(c))
+                             f"next() is not allowed in a {c.kind} clause", where)
         if c.kind == "env_safety":
-            bad = sorted(n for n in nexts if self._var(n, c).owner == "sys")
+            bad = sorted(n for n in nexts if kinds[n].owner == "sys")
             if bad:
                 raise InputError("formula", f"next({bad[0]})",
                                  "environment safety may not read the system's next values",
-                                 self._where(c))
-        return self.expr(c.formula, c)
+                                 where)

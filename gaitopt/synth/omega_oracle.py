@@ -109,7 +109,16 @@ def omega_solve(spec: Spec, winning_region: bool = False, states: bool = True,
         from omega.symbolic import temporal as trl
     except ImportError as exc:  # pragma: no cover - test-only dependency
         raise GaitoptError(f"omega is not installed ({exc}); pip install omega==0.4.0") from None
-    sys.setrecursionlimit(max(sys.getrecursionlimit(), 100_000))
+    old_limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old_limit, 100_000))
+    try:
+        return _omega_solve(gr1, trl, spec, winning_region, states, transducer)
+    finally:
+        sys.setrecursionlimit(old_limit)
+
+
+def _omega_solve(gr1: Any, trl: Any, spec: Spec, winning_region: bool, states: bool,
+                 transducer: bool) -> OmegaResult:
     t0 = time.perf_counter()
     aut = trl.Automaton()
     aut.declare_variables(**{v.name: ("bool" if v.kind == "bool" else (v.lo, v.hi))

@@ -90,12 +90,12 @@ class Game:
 
     # ------------------------------------------------------------------ predecessors
     def cpre(self, Z: Node) -> Node:
-        """System controllable predecessor (Mealy): ``forall e'. rho_e -> exists s'. rho_s & Z'``."""
+        """Controllable predecessor (Mealy): ``forall e'. rho_e -> exists s'. rho_s & Z'``."""
         enc = self.enc
         ae = enc.backend.and_exists
-        u = ae(self.rho_s, enc.prime(Z), enc.sys_next)
-        v = ae(self.rho_e, ~u, enc.env_next)
-        return ~v & enc.dom
+        bdd = enc.backend.bdd
+        u = bdd.forall(enc.env_next, ~self.rho_e | (self.rho_s & enc.prime(Z)))
+        return bdd.exist(enc.sys_next, u) & enc.dom
 
     def epre(self, Z: Node) -> Node:
         """Environment forcing predecessor: ``exists e'. rho_e & forall s'. rho_s -> Z'``.

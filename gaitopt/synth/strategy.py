@@ -29,7 +29,7 @@ from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from gaitopt.errors import GaitoptError, InputError
 from gaitopt.synth.backend import Node
@@ -37,6 +37,7 @@ from gaitopt.synth.encode import Encoding
 from gaitopt.synth.solver import Game, Solution
 
 Value = bool | int
+S = TypeVar("S", bound="Strategy")
 
 
 @dataclass
@@ -71,8 +72,8 @@ class Strategy:
     def node(self, node_id: int) -> StrategyNode:
         """The node with id ``node_id`` (ids are 0..len-1)."""
         if not isinstance(node_id, int) or not 0 <= node_id < len(self.nodes):
-            raise InputError("node_id", node_id, f"no such strategy node (0..{len(self.nodes) - 1})",
-                             "Strategy.node")
+            raise InputError("node_id", node_id,
+                             f"no such strategy node (0..{len(self.nodes) - 1})", "Strategy.node")
         return self.nodes[node_id]
 
     def _env_key(self, values: Mapping[str, Any], source: str) -> tuple[Value, ...]:
@@ -148,7 +149,8 @@ class Strategy:
             miss = [n for n in names if n not in nd["state"]]
             if miss:
                 raise InputError(f"nodes[{k}].state", nd["state"], f"missing {miss}", source)
-            bad = [s for s in nd["succ"] if not (isinstance(s, int) and 0 <= s < len(data["nodes"]))]
+            count = len(data["nodes"])
+            bad = [s for s in nd["succ"] if not (isinstance(s, int) and 0 <= s < count)]
             if bad:
                 raise InputError(f"nodes[{k}].succ", bad, "unknown node ids", source)
             nodes.append(StrategyNode(int(nd["id"]), {n: _norm(nd["state"][n]) for n in names},
@@ -309,7 +311,7 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
     return minimize_machine(strat) if minimize else renumber(strat)
 
 
-def minimize_machine(strat: Strategy) -> Strategy:
+def minimize_machine(strat: S) -> S:
     """Merge equivalent nodes (same valuation, equivalent successors) by partition refinement.
 
     Returns a new strategy with nodes renumbered breadth-first from the initial ones.
@@ -336,7 +338,7 @@ def minimize_machine(strat: Strategy) -> Strategy:
     return renumber(type(strat)(strat.spec, strat.params, strat.env, strat.sys, merged))
 
 
-def renumber(strat: Strategy) -> Strategy:
+def renumber(strat: S) -> S:
     """Renumber nodes breadth-first from the initial nodes (unreachable nodes dropped)."""
     seen: dict[int, int] = {}
     queue: deque[int] = deque()

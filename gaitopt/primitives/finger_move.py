@@ -1,0 +1,332 @@
+"""FINGER_MOVE, ours: joint-path optimization with casadi (IPOPT), verified with python-fcl.
+
+For one finger, ``K`` knots ``theta_0 .. theta_{K-1}`` (each ``[theta_1, theta_2]``, rad) with
+linear interpolation in joint space between them. Two NLPs per finger, each built once with
+``casadi.Opti`` parameters and re-solved with new values:
+
+* ``place``: ``theta_0`` = current angles, ``theta_{K-2}`` = IK of the *approach point*
+  ``x + d_app n_out`` (``d_app = link_radius + 2 mm`` outside the target contact ``x`` along
+  the outward normal), ``theta_{K-1}`` = IK of the contact; the last interval is the approach;
+* ``lift``: ``theta_0`` = current angles (tip on the contact), ``theta_1`` = IK of the approach
+  point (the retreat along the normal), ``theta_{K-1}`` = the finger's parking configuration
+  (:func:`gaitopt.primitives.common.park_configuration`: clear of the disc the turning object
+  sweeps, with ``|theta_2|`` well inside the WS limits).
+
+Constraints on the free knots: ``|theta_2| <= theta2_max`` (fold-back limit);
+clearance from the object for 8 points per knot (4 along each link, the elbow and the tip
+included) with the smooth conservative surrogate ``d(p) = (rho(p) - 1) min(a, b) >= r + m``,
+``rho = sqrt((x/a)^2 + (y/b)^2)`` in the body frame (a lower bound on the true distance, see
+:func:`gaitopt.primitives.common.surrogate_distance`); clearance from the other fingers' links
+(parameters: their segments) for 4 points per knot with the squared point-to-segment distance
+``>= (2 r + m)^2`` (clamped projection, ``fmin``/``fmax``). Objective: the squared second
+differences (smoothness) plus ``1e-2`` times the squared first differences (length).
+
+Every solution is checked with :func:`gaitopt.primitives.verify.verify_path` (fcl capsules
+against an fcl ellipsoid, dense sampling, tip contact excluded on the approach segment only). If
+IPOPT fails or fcl finds contact closer than the stated ``margin``, the NLP is re-solved with the
+next larger clearance ``m`` in ``nlp_margins`` and other initial guesses (the short and the long
+way round in ``theta_1``); if none passes, a :class:`MoveFailure` says why.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from gaitopt.core import se2
+from gaitopt.core.hand import Hand
+from gaitopt.core.shapes import Ellipse
+from gaitopt.errors import InputError
+from gaitopt.primitives.collision import FclScene
+from gaitopt.primitives.common import contact_u, elbow_of, park_configuration
+from gaitopt.primitives.registry import FINGER_MOVE
+from gaitopt.primitives.state import HandState, MoveFailure, Trajectory
+from gaitopt.primitives.verify import verify_path
+
+__all__ = ["MoveNLP", "OursFingerMove", "approach_configs"]
+
+_SRC = "FingerMove(ours)"
+
+
+def _wrap_near(t: np.ndarray, ref: float) -> np.ndarray:
+    """``t`` (2,) with ``theta_1`` shifted by a multiple of 2 pi to within pi of ``ref``."""
+    out = np.array(t, float)
+    out[0] = ref + math.atan2(math.sin(out[0] - ref), math.cos(out[0] - ref))
+    out[1] = math.atan2(math.sin(out[1]), math.cos(out[1]))
+    return out
+
+
+def approach_configs(hand: Hand, shape: Ellipse, finger: int, pose: np.ndarray, u: float,
+                     elbow: int, d_app: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Joint angles (2,) at the contact ``x(u)`` and at the approach point ``d_app`` (m)
+    outside it along the outward normal, object at ``pose``; ``None`` if either is out of
+    reach on branch ``elbow``."""
+    g_po = se2.g(*(float(v) for v in pose))
+    x = se2.transform(g_po, shape.point(u))
+    n_out = -se2.transform_vector(g_po, shape.normal(u))
+    th_c = hand.ik(x, finger, elbow)
+    th_a = hand.ik(x + d_app * n_out, finger, elbow)
+    if th_c is None or th_a is None:
+        return None
+    return th_c, th_a
+
+
+class MoveNLP:
+    """The trajectory NLP of one finger and one kind (``"place"`` / ``"lift"``), built once.
+
+    ``solve(th0, via, thK, pose, static, margin, guess)``: ``th0, via, thK`` (2,) rad;
+    ``pose`` (3,) object pose; ``static`` (S, 2, 2) other fingers' link segments in P (m);
+    ``margin`` (m); ``guess`` (K, 2) rad. Returns ``(path (K, 2) | None, status, ms)``.
+    """
+
+    def __init__(self, hand: Hand, shape: Ellipse, finger: int, kind: str, K: int,
+                 n_static: int) -> None:
+        if kind not in ("place", "lift"):
+            raise InputError("kind", kind, "must be 'place' or 'lift'", "MoveNLP")
+        self.K, self.kind, self.n_static = K, kind, n_static
+        opti = ca.Opti()
+        X = opti.variable(K, 2)
+        self.X = X
+        self.p_th0 = opti.parameter(2)
+        self.p_via = opti.parameter(2)
+        self.p_thK = opti.parameter(2)
+        self.p_pose = opti.parameter(3)
+        self.p_margin = opti.parameter()
+        self.p_static = opti.parameter(max(n_static, 1), 4)
+        opti.subject_to(X[0, :].T == self.p_th0)
+        opti.subject_to(X[K - 1, :].T == self.p_thK)
+        if kind == "place":
+            opti.subject_to(X[K - 2, :].T == self.p_via)
+            free = list(range(1, K - 2))
+        else:
+            opti.subject_to(X[1, :].T == self.p_via)
+            free = list(range(2, K - 1))
+        Xf = X[free, :]
+        opti.subject_to(opti.bounded(-hand.theta2_max, Xf[:, 1], hand.theta2_max))
+        g = hand.bases[finger]
+        ox, oy = float(g[0, 2]), float(g[1, 2])
+        c0, s0 = float(g[0, 0]), float(g[1, 0])
+        l1, l2 = hand.len1, hand.len2
+        t1 = Xf[:, 0]
+        t12 = Xf[:, 0] + Xf[:, 1]
+        # elbow and tip in P (vectors over free knots)
+        ex_s, ey_s = l1 * ca.cos(t1), l1 * ca.sin(t1)
+        fx_s, fy_s = ex_s + l2 * ca.cos(t12), ey_s + l2 * ca.sin(t12)
+
+        def to_p(xs: ca.MX, ys: ca.MX) -> tuple[ca.MX, ca.MX]:
+            return ox + c0 * xs - s0 * ys, oy + s0 * xs + c0 * ys
+
+        ex, ey = to_p(ex_s, ey_s)
+        fx, fy = to_p(fx_s, fy_s)
+        pts = []
+        for s in (0.25, 0.5, 0.75, 1.0):  # link 1 (base excluded: it is outside by design)
+            pts.append((ox + s * (ex - ox), oy + s * (ey - oy)))
+        for s in (0.25, 0.5, 0.75, 1.0):  # link 2
+            pts.append((ex + s * (fx - ex), ey + s * (fy - ey)))
+        cx, cy, ph = self.p_pose[0], self.p_pose[1], self.p_pose[2]
+        cp, sp = ca.cos(ph), ca.sin(ph)
+        rmin = min(shape.a, shape.b)
+        r = hand.link_radius
+        for px, py in pts:
+            bx = cp * (px - cx) + sp * (py - cy)
+            by = -sp * (px - cx) + cp * (py - cy)
+            rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
+            opti.subject_to((rho - 1.0) * rmin >= r + self.p_margin)
+        if n_static > 0:
+            fpts = [pts[1], pts[3], pts[5], pts[7]]  # mid link 1, elbow, mid link 2, tip
+            for q in range(n_static):
+                ax, ay = self.p_static[q, 0], self.p_static[q, 1]
+                bx_, by_ = self.p_static[q, 2], self.p_static[q, 3]
+                dx, dy = bx_ - ax, by_ - ay
+                den = dx * dx + dy * dy + 1e-12
+                for px, py in fpts:
+                    tt = ((px - ax) * dx + (py - ay) * dy) / den
+                    tt = ca.fmin(ca.fmax(tt, 0.0), 1.0)
+                    qx, qy = px - ax - tt * dx, py - ay - tt * dy
+                    opti.subject_to(qx * qx + qy * qy >= (2 * r + self.p_margin) ** 2)
+        acc = X[2:, :] - 2 * X[1:-1, :] + X[:-2, :]
+        vel = X[1:, :] - X[:-1, :]
+        opti.minimize(ca.sumsqr(acc) + 1e-2 * ca.sumsqr(vel))
+        opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
+                    {"print_level": 0, "sb": "yes", "max_iter": 200, "tol": 1e-6,
+                     "acceptable_tol": 1e-4})
+        self.opti = opti
+
+    def solve(self, th0: np.ndarray, via: np.ndarray, thK: np.ndarray, pose: np.ndarray,
+              static: np.ndarray, margin: float,
+              guess: np.ndarray) -> tuple[np.ndarray | None, str, float]:
+        o = self.opti
+        o.set_value(self.p_th0, th0)
+        o.set_value(self.p_via, via)
+        o.set_value(self.p_thK, thK)
+        o.set_value(self.p_pose, pose)
+        o.set_value(self.p_margin, margin)
+        st = np.full((max(self.n_static, 1), 4), 1e3)  # far away when absent
+        if self.n_static:
+            st[: len(static)] = np.asarray(static, float).reshape(-1, 4)
+        o.set_value(self.p_static, st)
+        o.set_initial(self.X, guess)
+        t0 = time.perf_counter()
+        sol = o.solve()
+        ms = (time.perf_counter() - t0) * 1e3
+        stats = o.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if not stats.get("success", False):
+            return None, status, ms
+        return np.asarray(sol.value(self.X), float).reshape(self.K, 2), status, ms
+
+
+def _guess(th0: np.ndarray, via: np.ndarray, thK: np.ndarray, K: int, kind: str) -> np.ndarray:
+    if kind == "place":
+        s = np.linspace(0.0, 1.0, K - 1)[:, None]
+        return np.vstack([th0 + s * (via - th0), thK[None]])
+    s = np.linspace(0.0, 1.0, K - 1)[:, None]
+    return np.vstack([th0[None], via + s * (thK - via)])
+
+
+class OursFingerMove:
+    """Our Finger Move for one hand and object. Options: ``K`` knots; ``margin`` (m) the stated
+    clearance every returned path has under the fcl check; ``nlp_margins`` (m) the clearances
+    tried in the NLP, in order; ``d_app`` (m) approach distance (default ``r + 2 mm``)."""
+
+    def __init__(self, hand: Hand, shape: Ellipse, K: int = 20, margin: float = 5e-4,
+                 nlp_margins: tuple[float, ...] = (1e-3, 2e-3, 3.5e-3),
+                 d_app: float | None = None, **_: object) -> None:
+        if not isinstance(shape, Ellipse):
+            raise InputError("shape", shape, "Finger Move supports Ellipse objects", _SRC)
+        if int(K) != K or K < 5:
+            raise InputError("K", K, "must be an integer >= 5", _SRC)
+        if not (math.isfinite(margin) and margin >= 0):
+            raise InputError("margin", margin, "must be >= 0 (m)", _SRC)
+        self.hand, self.shape, self.K = hand, shape, int(K)
+        self.margin = float(margin)
+        self.nlp_margins = tuple(float(m) for m in nlp_margins)
+        self.d_app = hand.link_radius + 2e-3 if d_app is None else float(d_app)
+        self.scene = FclScene(shape.a, shape.b, hand.link_radius)
+        self._nlps: dict[tuple[int, str], MoveNLP] = {}
+        self._park: dict[int, np.ndarray] = {}
+
+    def park(self, finger: int, center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """Parking configuration (2,) rad of ``finger`` (cached)."""
+        if finger not in self._park:
+            self._park[finger] = park_configuration(self.hand, self.shape, finger, center)
+        return self._park[finger]
+
+    def _nlp(self, finger: int, kind: str) -> MoveNLP:
+        key = (finger, kind)
+        if key not in self._nlps:
+            self._nlps[key] = MoveNLP(self.hand, self.shape, finger, kind, self.K,
+                                      2 * (self.hand.M - 1))
+        return self._nlps[key]
+
+    def _check_finger(self, state: HandState, finger: int) -> None:
+        if state.M != self.hand.M:
+            raise InputError("state.theta", state.theta.shape, f"hand has {self.hand.M} fingers",
+                             _SRC)
+        if not (isinstance(finger, int | np.integer) and 0 <= int(finger) < self.hand.M):
+            raise InputError("finger", finger, f"must be in 0..{self.hand.M - 1}", _SRC)
+
+    def _run(self, state: HandState, finger: int, kind: str, th0: np.ndarray,
+             via: np.ndarray, thK: np.ndarray) -> Trajectory | MoveFailure:
+        pose = np.asarray(state.pose, float)
+        others = [k for k in range(self.hand.M) if k != finger]
+        static = np.concatenate([self.hand.capsules(state.theta[k], k) for k in others])
+        statics = [(k, np.asarray(state.theta[k])) for k in others]
+        nlp = self._nlp(finger, kind)
+        via = _wrap_near(via, float(th0[0]))
+        thK = _wrap_near(thK, float(via[0]))
+        ends = [(via, thK)]
+        # the long way round in theta_1 as an alternative homotopy class
+        alt_via = via.copy()
+        alt_thK = thK.copy()
+        if kind == "place":
+            shift = -2 * math.pi * math.copysign(1.0, via[0] - th0[0])
+            alt_via[0] += shift
+            alt_thK[0] += shift
+        else:
+            alt_thK[0] += -2 * math.pi * math.copysign(1.0, thK[0] - via[0])
+        ends.append((alt_via, alt_thK))
+        total_ms = 0.0
+        solves = 0
+        statuses: list[str] = []
+        n_collide = 0
+        for m in self.nlp_margins:
+            for v, tK in ends:
+                guess = _guess(th0, v, tK, self.K, kind)
+                path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess)
+                total_ms += ms
+                solves += 1
+                statuses.append(status)
+                if path is None:
+                    continue
+                chk = verify_path(self.hand, self.shape, self.scene, finger, path, pose,
+                                  statics, kind, self.margin)
+                if chk.ok:
+                    return Trajectory(
+                        finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]
+                        min(chk.min_object, chk.min_fingers), True,
+                        {"solve_ms": total_ms, "solves": solves, "nlp_margin": m,
+                         "status": status, "fcl_samples": chk.samples},
+                    )
+                n_collide += 1
+        if n_collide:
+            return MoveFailure("collides",
+                               f"{n_collide} IPOPT solution(s) for finger {finger} failed the fcl "
+                               f"check at margin {self.margin} m (statuses {statuses})", finger)
+        return MoveFailure("infeasible",
+                           f"IPOPT found no clear {kind} path for finger {finger} at clearances "
+                           f"{self.nlp_margins} m (statuses {statuses})", finger)
+
+    def place(self, state: HandState, finger: int, target_u: float,
+              elbow: int | None = None) -> Trajectory | MoveFailure:
+        """Path (K, 2) rad putting ``finger``'s tip on the body point ``x(target_u)``
+        (``target_u`` rad) at the current object pose, arriving along the normal; elbow branch
+        ``elbow`` (+1/-1), or both tried (the current one first) when ``None``."""
+        self._check_finger(state, finger)
+        if not math.isfinite(target_u):
+            raise InputError("target_u", target_u, "must be finite (rad)", _SRC)
+        if elbow not in (None, 1, -1):
+            raise InputError("elbow", elbow, "must be +1, -1 or None", _SRC)
+        pose = np.asarray(state.pose, float)
+        th0 = np.asarray(state.theta[finger], float)
+        branches = [elbow] if elbow is not None else [elbow_of(th0), -elbow_of(th0)]
+        last: MoveFailure | None = None
+        for e in branches:
+            cfg = approach_configs(self.hand, self.shape, finger, pose, target_u, int(e),
+                                   self.d_app)
+            if cfg is None:
+                last = MoveFailure("unreachable", f"finger {finger} cannot reach u = "
+                                   f"{target_u:.4f} rad (or its approach point) on elbow {e}",
+                                   finger)
+                continue
+            th_c, th_a = cfg
+            res = self._run(state, finger, "place", th0, th_a, th_c)
+            if isinstance(res, Trajectory):
+                return res
+            last = res
+        return last if last is not None else MoveFailure("unreachable", "no branch", finger)
+
+    def lift(self, state: HandState, finger: int) -> Trajectory | MoveFailure:
+        """Path (K, 2) rad lifting ``finger`` off its contact along the normal and parking it
+        (:meth:`park`)."""
+        self._check_finger(state, finger)
+        if not state.p[finger]:
+            raise InputError("finger", finger, "must be in contact to be lifted", _SRC)
+        pose = np.asarray(state.pose, float)
+        th0 = np.asarray(state.theta[finger], float)
+        u = contact_u(self.shape, self.hand, state, finger)
+        cfg = approach_configs(self.hand, self.shape, finger, pose, u, elbow_of(th0), self.d_app)
+        if cfg is None:
+            return MoveFailure("unreachable", f"finger {finger} cannot retreat from u = {u:.4f}",
+                               finger)
+        _, th_a = cfg
+        park = self.park(finger, (float(pose[0]), float(pose[1])))
+        return self._run(state, finger, "lift", th0, th_a, park)
+
+
+@FINGER_MOVE.register("ours")
+def _make_ours(hand: Hand, shape: Ellipse, **options: object) -> OursFingerMove:
+    return OursFingerMove(hand, shape, **options)  # type: ignore[arg-type]

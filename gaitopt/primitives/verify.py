@@ -1,0 +1,109 @@
+"""fcl verification of a finger's joint path (used by both Finger Moves and the tests).
+
+The path between knots is the linear interpolation in joint space; it is sampled so that no
+point of the finger moves more than ``step`` between checked configurations (a point's
+displacement is at most ``|d theta_1| (len1 + len2) + |d theta_2| len2``).
+
+The fingertip contact is excluded by design: on the *approach segment* (the last knot interval
+of a ``place``, the first of a ``lift``, where the tip travels along the normal between the
+contact and a point ``d_app`` outside it), link 2 is checked as a capsule shortened by
+``tip_exclusion`` (default ``2 link_radius``) at the tip and only for non-contact (distance >= 0),
+and the tip point itself must not be inside the object (``Omega >= -1e-9``). Everywhere else
+every capsule must clear the object and the other fingers by ``margin``. Link 1 and the finger
+clearance are checked with ``margin`` on the whole path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitopt.core import se2
+from gaitopt.core.hand import Hand
+from gaitopt.core.shapes import Ellipse
+from gaitopt.primitives.collision import FclScene
+
+__all__ = ["PathCheck", "densify", "verify_path"]
+
+
+@dataclass(frozen=True)
+class PathCheck:
+    """Result of :func:`verify_path`: ``ok``; ``min_object`` / ``min_fingers`` smallest fcl
+    distances (m; the excluded tip region not counted); ``samples`` checked configurations;
+    ``first_bad`` index of the first failing sample (-1 if none)."""
+
+    ok: bool
+    min_object: float
+    min_fingers: float
+    samples: int
+    first_bad: int
+
+
+def densify(path: np.ndarray, hand: Hand, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample the joint-space polyline ``path`` (K, 2) rad so that finger points move at most
+    ``step`` (m) between samples. Returns ``(theta (N, 2), seg (N,))`` with ``seg[n]`` the knot
+    interval a sample belongs to (the last knot gets ``K - 2``)."""
+    th = np.asarray(path, float)
+    out = [th[:1]]
+    segs = [np.array([0])]
+    for k in range(len(th) - 1):
+        d = th[k + 1] - th[k]
+        disp = abs(d[0]) * (hand.len1 + hand.len2) + abs(d[1]) * hand.len2
+        n = max(1, math.ceil(disp / step))
+        s = np.arange(1, n + 1)[:, None] / n
+        out.append(th[k] + s * d)
+        segs.append(np.full(n, k))
+    return np.vstack(out), np.concatenate(segs)
+
+
+def verify_path(
+    hand: Hand,
+    shape: Ellipse,
+    scene: FclScene,
+    finger: int,
+    path: np.ndarray,
+    pose: np.ndarray,
+    static_fingers: list[tuple[int, np.ndarray]],
+    kind: str,
+    margin: float,
+    step: float | None = None,
+    tip_exclusion: float | None = None,
+) -> PathCheck:
+    """Check the path (K, 2) of ``finger`` against the object at ``pose`` (x, y, phi) and the
+    fingers ``static_fingers`` [(index, theta (2,)), ...] with python-fcl. ``kind`` is
+    ``"place"`` (approach segment last), ``"lift"`` (approach segment first) or ``"free"``
+    (no contact at either end). ``margin`` (m) as in the module docstring."""
+    r = hand.link_radius
+    step = 0.25 * r if step is None else step
+    ex = 2.0 * r if tip_exclusion is None else tip_exclusion
+    th, seg = densify(path, hand, step)
+    K = len(path)
+    approach = {"place": K - 2, "lift": 0}.get(kind, -1)
+    scene.set_object_pose(pose)
+    statics = [hand.capsules(t, k) for k, t in static_fingers]
+    scene.set_static(np.concatenate(statics) if statics else np.zeros((0, 2, 2)))
+    g_op = se2.g_inv(se2.g(*(float(v) for v in pose)))
+    min_obj, min_fin = math.inf, math.inf
+    first_bad = -1
+    for n in range(len(th)):
+        caps = hand.capsules(th[n], finger)
+        in_approach = seg[n] == approach
+        if in_approach:
+            l2 = caps[1].copy()
+            l2[1] = l2[0] + (l2[1] - l2[0]) * (1.0 - ex / hand.len2)
+            d1, f1 = scene.clearance(caps[:1])
+            d2, f2 = scene.clearance(l2[None])
+            tip_b = se2.transform(g_op, caps[1, 1])
+            ok = (d1 >= margin and d2 >= 0.0 and float(shape.omega(tip_b)) >= -1e-9
+                  and min(f1, f2) >= margin)
+            d_obj, d_fin = min(d1, d2), min(f1, f2)
+        else:
+            d_obj, d_fin = scene.clearance(caps)
+            ok = d_obj >= margin and d_fin >= margin
+        min_obj = min(min_obj, d_obj)
+        min_fin = min(min_fin, d_fin)
+        if not ok and first_bad < 0:
+            first_bad = n
+    return PathCheck(first_bad < 0, min_obj, min_fin, len(th), first_bad)

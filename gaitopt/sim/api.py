@@ -1,0 +1,242 @@
+"""Public run API: hand, object, strategy, plant, run.
+
+The whole closed loop in a few lines::
+
+    from gaitopt.sim.api import RunConfig, run
+    rec = run(RunConfig(controller="gait_controller", a=0.06, b=0.078, mu_deg=45,
+                        plant="pybullet", primitives="ours", rotation_deg=360))
+    print(rec.summary()["net_rotation_deg"], rec.works)
+
+or, piece by piece (what :func:`run` does)::
+
+    shape = Ellipse(a, b); hand = default_hand(shape)            # gaitopt.core
+    strategy = strategy_table("gait_controller", M=3)            # synthesized, cached
+    plant = make_plant("pybullet"); prims = make_primitives("ours", hand, shape, mu_deg)
+    theta0 = initial_configuration(hand, shape, mu_deg, on=[0, 1])
+    plant.reset(hand_geometry(hand), shape, PlantConfig(mu_deg=mu_deg), theta0, (0, 0, 0))
+    record = Executor(hand, shape, strategy, load_mapping(), plant, prims, settings,
+                      RunRecord(config)).run()
+
+:func:`run_config` takes and returns plain dicts (the ``gaitopt run --json`` payload), for
+worker processes (the campaign runner): it builds everything from the dict, so it is picklable
+and deterministic per configuration (the synthesized strategy is cached per process; synthesis
+itself is deterministic).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from gaitopt.core.hand import default_hand
+from gaitopt.core.shapes import Ellipse
+from gaitopt.errors import InputError
+from gaitopt.sim.executor import ExecutorSettings, Executor
+from gaitopt.sim.mapping import load_mapping
+from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
+from gaitopt.sim.record import RunRecord
+from gaitopt.sim.setup import initial_configuration
+from gaitopt.sim.strategy import StrategyTable
+
+CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
+
+
+@dataclass
+class RunConfig:
+    """One run. Units: metres, degrees (``mu_deg``, ``rotation_deg``), rad/s (``phi_dot``).
+
+    ``controller``: one of :data:`CONTROLLERS`; ``a``, ``b``: ellipse semi-axes (body x, y);
+    ``mu_deg``: friction angle; ``plant``: ``pybullet`` | ``kinematic``; ``primitives``:
+    ``ours`` | ``paper``; ``rotation_deg``: the Gait Controller's goal (sign = direction);
+    ``M`` fingers, ``N`` sectors (planners); ``alternations``: Gait Planner 2's goal count;
+    ``strategy_file``: a strategy JSON to use instead of synthesizing; ``jsonl``: write every
+    step to this JSON-lines file as it happens; ``plant_settings``: overrides of
+    :class:`~gaitopt.sim.plant.PlantConfig` fields.
+    """
+
+    controller: str = "gait_controller"
+    a: float = 0.06
+    b: float = 0.078
+    mu_deg: float = 45.0
+    plant: str = "pybullet"
+    primitives: str = "ours"
+    rotation_deg: float = 360.0
+    M: int = 3
+    N: int = 8
+    alternations: int = 10
+    max_steps: int = 600
+    phi_dot: float = 0.8
+    drift_bound_m: float = 0.005
+    strategy_file: str | None = None
+    jsonl: str | None = None
+    frames: bool = True
+    plant_settings: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
+        """Build from a dict; an unknown key raises :class:`InputError` naming it."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        for k in d:
+            if k not in names:
+                raise InputError(k, d[k], f"unknown run setting; valid: {', '.join(sorted(names))}",
+                                 source)
+        cfg = cls(**d)
+        cfg.validate(source)
+        return cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def validate(self, source: str = "RunConfig") -> None:
+        if self.controller not in CONTROLLERS:
+            raise InputError("controller", self.controller, f"valid: {', '.join(CONTROLLERS)}",
+                             source)
+        for name in ("a", "b"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(name, v, "must be a positive finite length (m)", source)
+        if not (math.isfinite(self.mu_deg) and 0 < self.mu_deg < 90):
+            raise InputError("mu_deg", self.mu_deg, "friction angle must be in (0, 90) deg",
+                             source)
+        if self.plant not in ("pybullet", "kinematic"):
+            raise InputError("plant", self.plant, "valid: kinematic, pybullet", source)
+        if self.primitives not in ("ours", "paper"):
+            raise InputError("primitives", self.primitives, "valid: ours, paper", source)
+        if not (math.isfinite(self.rotation_deg) and self.rotation_deg != 0):
+            raise InputError("rotation_deg", self.rotation_deg, "must be finite and non-zero",
+                             source)
+        if int(self.M) != self.M or self.M < 3:
+            raise InputError("M", self.M, "must be an integer >= 3", source)
+        if int(self.N) != self.N or self.N < 3:
+            raise InputError("N", self.N, "must be an integer >= 3", source)
+        if not (math.isfinite(self.phi_dot) and self.phi_dot > 0):
+            raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
+        if self.max_steps < 1 or self.alternations < 1:
+            raise InputError("max_steps/alternations", (self.max_steps, self.alternations),
+                             "must be >= 1", source)
+
+
+# ---------------------------------------------------------------------------- strategies
+
+
+@functools.lru_cache(maxsize=16)
+def _synthesized(controller: str, M: int, N: int) -> str:
+    from gaitopt.spec import load
+    from gaitopt.synth import synthesize
+
+    params = {"M": M} if controller == "gait_controller" else {"M": M, "N": N}
+    spec = load(controller, params)
+    res = synthesize(spec, counterstrategy=False, core=False)
+    if not res.realizable or res.strategy is None:
+        raise InputError("controller", controller, f"spec is unrealizable with {params}",
+                         "gaitopt.sim.api")
+    return json.dumps(res.strategy.to_json())
+
+
+def strategy_table(controller: str, M: int = 3, N: int = 8,
+                   strategy_file: str | None = None) -> StrategyTable:
+    """The strategy to run: ``strategy_file`` if given, else the synthesized strategy of the
+    spec ``specs/<controller>.gr1`` at ``M`` fingers (and ``N`` sectors for the planners)."""
+    if strategy_file:
+        return StrategyTable.load(strategy_file)
+    return StrategyTable(json.loads(_synthesized(controller, int(M), int(N))),
+                         f"synthesized {controller} (M={M}, N={N})")
+
+
+def _monitor(controller: str, M: int, N: int) -> Any:
+    try:
+        from gaitopt.spec import load
+        from gaitopt_verify.monitor import Monitor
+    except ImportError:
+        return None
+    params = {"M": M} if controller == "gait_controller" else {"M": M, "N": N}
+    return Monitor(load(controller, params))
+
+
+# ---------------------------------------------------------------------------- Table II
+
+
+@functools.lru_cache(maxsize=1)
+def table2() -> list[dict[str, Any]]:
+    """The rows of ``gaitopt/sim/table2.json`` (see its ``doc``)."""
+    data = json.loads(resources.files("gaitopt.sim").joinpath("table2.json").read_text())
+    return list(data["rows"])
+
+
+def row_cells(row: str) -> list[dict[str, Any]]:
+    """The cells of ``--row K`` (every friction angle of row K) or ``--row K.J`` (the J-th):
+    ``[{"row", "cell", "a", "b", "mu_deg", "paper": {...}}]``."""
+    text = str(row).strip()
+    k_s, _, j_s = text.partition(".")
+    rows = table2()
+    try:
+        k = int(k_s)
+        j = int(j_s) if j_s else None
+    except ValueError:
+        raise InputError("--row", row, "must be K or K.J (integers)", "gaitopt run") from None
+    if not 1 <= k <= len(rows):
+        raise InputError("--row", row, f"Table II has rows 1..{len(rows)}", "gaitopt run")
+    r = rows[k - 1]
+    cells = r["cells"]
+    if j is not None and not 1 <= j <= len(cells):
+        raise InputError("--row", row, f"row {k} has friction cells 1..{len(cells)}",
+                         "gaitopt run")
+    out = []
+    for n, c in enumerate(cells, start=1):
+        if j is not None and n != j:
+            continue
+        out.append({"row": k, "cell": n, "a": r["a"], "b": round(r["a"] * r["b_over_a"], 6),
+                    "mu_deg": float(c["mu_deg"]), "paper": c})
+    return out
+
+
+# ---------------------------------------------------------------------------- running
+
+
+def run(config: RunConfig, env_override: Any = None) -> RunRecord:
+    """Run one closed-loop gait (module docstring); returns the record even when the run
+    fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
+    :class:`InputError` before anything runs."""
+    config.validate()
+    from gaitopt.sim.prims import make_primitives
+
+    shape = Ellipse(config.a, config.b)
+    hand = default_hand(shape, M=int(config.M))
+    strategy = strategy_table(config.controller, int(config.M), int(config.N),
+                              config.strategy_file)
+    mapping = load_mapping()
+    prims = make_primitives(config.primitives, hand, shape, config.mu_deg)
+    direction = 1 if config.rotation_deg > 0 else -1
+    init = strategy.initial({n: False for n in strategy.env})
+    on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
+    theta0 = initial_configuration(hand, shape, config.mu_deg, on, direction)
+    pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
+    plant = make_plant(config.plant, "--plant")
+    record = RunRecord(config=config.to_dict(), jsonl_path=config.jsonl)
+    try:
+        plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
+        settings = ExecutorSettings(
+            direction=direction, rotation_goal_deg=abs(config.rotation_deg),
+            phi_dot=config.phi_dot, max_steps=int(config.max_steps),
+            alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
+            mu_deg=config.mu_deg, N=int(config.N), frames=config.frames)
+        tol = 1e-6 if config.plant == "kinematic" else 2e-4
+        ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
+                      monitor=_monitor(config.controller, int(config.M), int(config.N)),
+                      env_override=env_override, collision_tol=tol)
+        ex.run()
+    finally:
+        plant.close()
+    return record
+
+
+def run_config(d: dict[str, Any]) -> dict[str, Any]:
+    """``run(RunConfig.from_dict(d)).summary()``: the ``gaitopt run --json`` payload."""
+    return run(RunConfig.from_dict(dict(d))).summary()

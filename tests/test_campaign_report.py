@@ -1,0 +1,131 @@
+"""Reports: Markdown summary (headline, Table II, success by cell, failures) and plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import test_campaign_fixtures as fx
+
+from gaitopt.campaign.expand import expand
+from gaitopt.campaign.report import write_report
+from gaitopt.campaign.run import run_campaign
+from gaitopt.campaign.spec import override, parse_campaign
+from gaitopt.campaign.table2 import TABLE2
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MAP = """
+[campaign]
+name = "map"
+runner = "test_campaign_fixtures:deterministic"
+
+[fixed]
+plant = "kinematic"
+
+[grid]
+mu_deg = [15, 25, 35, 45]
+a = [0.05, 0.07]
+b_over_a = [1.0, 1.2, 1.4]
+primitives = ["ours", "paper"]
+"""
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A database with the Table II campaign and a small map, both run with the fixture."""
+    path = tmp_path_factory.mktemp("report") / "r.db"
+    text = (ROOT / "sims" / "table2.toml").read_text().replace(
+        'runner = "gait"', 'runner = "test_campaign_fixtures:deterministic"')
+    t2 = override(parse_campaign(text, "table2.toml"), ["plant=kinematic"])
+    run_campaign(t2, path, workers=2, progress=False)
+    run_campaign(parse_campaign(MAP), path, workers=2, progress=False)
+    return path
+
+
+def ref(**params: object) -> dict[str, object]:
+    base = {"seed": 0, "controller": "gait_controller", "plant": "kinematic", "M": 3,
+            "rotation_deg": 720.0}
+    return fx.deterministic({**base, **params})
+
+
+def test_table2_in_the_papers_format(db: Path, tmp_path: Path) -> None:
+    md = write_report(db, tmp_path / "out", campaign="table2", plots=False).read_text()
+    assert "## Table II" in md and "plant `kinematic`" in md
+    lines = [ln for ln in md.splitlines() if ln.startswith("| 45, 35 | 0.065 | 1.25a |")]
+    assert len(lines) == 1
+    cols = [c.strip() for c in lines[0].strip("|").split("|")]
+    want: list[str] = []
+    for p in ("ours", "paper"):
+        rs = [ref(mu_deg=mu, a=0.065, b_over_a=1.25, primitives=p) for mu in (45.0, 35.0)]
+        want += [", ".join(f"{r['net_rotation_deg']:.1f}" for r in rs),
+                 ", ".join(f"{r['sim_seconds']:.1f}" if r["works"] else "n/a" for r in rs),
+                 ", ".join("Yes" if r["works"] else "No" for r in rs)]
+    want += ["628.5, 234.9", "28.3, n/a", "Yes, No"]  # the paper's row
+    assert cols[3:] == want
+    body = [ln for ln in md.splitlines() if ln[:3] in ("| 2", "| 3", "| 4")
+            and "a |" in ln]
+    assert len(body) == len(TABLE2)  # one line per paper row
+
+
+def test_headline_and_cell_rates_match_an_independent_count(db: Path, tmp_path: Path) -> None:
+    md = write_report(db, tmp_path / "out", campaign="map", plots=False).read_text()
+    spec = parse_campaign(MAP)
+    runs = expand(spec)
+    for p in ("ours", "paper"):
+        n = sum(r.params["primitives"] == p for r in runs)
+        k = sum(fx.deterministic(dict(r.params))["works"] for r in runs
+                if r.params["primitives"] == p)
+        assert f"| {p} | {n} | {k} | {k / n:.3f} |" in md
+    # one line per (mu, a, b/a) cell, ours and paper side by side
+    r_ours = fx.deterministic({"seed": 0, "plant": "kinematic", "mu_deg": 25.0, "a": 0.05,
+                               "b_over_a": 1.2, "primitives": "ours"})
+    r_paper = fx.deterministic({"seed": 0, "plant": "kinematic", "mu_deg": 25.0, "a": 0.05,
+                                "b_over_a": 1.2, "primitives": "paper"})
+    assert f"| 25 | 0.05 | 1.2 | {int(r_ours['works'])}/1 | {int(r_paper['works'])}/1 |" in md
+    assert "## Where runs fail" in md and "assumption violation A4" in md
+
+
+def test_plots_are_written_and_not_blank(db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    md = write_report(db, out, campaign="map").read_text()
+    for name in ("success_map.png", "rotation_per_switch.png", "net_rotation.png"):
+        assert f"]({name})" in md
+        img = mpimg.imread(out / name)
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+        assert float(np.std(img[..., :3])) > 0.05  # drawn on, not an empty canvas
+
+
+def test_report_cli(db: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from gaitopt.cli import main
+
+    assert main(["report", str(db), "--out", str(tmp_path / "cli"), "--no-plots"]) == 0
+    assert (tmp_path / "cli" / "report.md").exists()
+    assert not list((tmp_path / "cli").glob("*.png"))
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "no.db")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no such result database" in err
+
+
+def test_friction_thresholds_against_brute_force(db: Path, tmp_path: Path) -> None:
+    from gaitopt.campaign.report import friction_thresholds
+    from gaitopt.campaign.store import Store
+
+    with Store(db) as st:
+        rows = [r for r in st.rows() if r["campaign"] == "map"]
+    th = friction_thresholds(rows)
+    mus = [15.0, 25.0, 35.0, 45.0]
+    for a in (0.05, 0.07):
+        for ba in (1.0, 1.2, 1.4):
+            for p in ("ours", "paper"):
+                works = {mu: fx.deterministic({"seed": 0, "plant": "kinematic", "mu_deg": mu,
+                                               "a": a, "b_over_a": ba, "primitives": p})["works"]
+                         for mu in mus}
+                # brute force: the smallest mu such that all mu' >= mu work
+                want = next((mu for mu in mus if all(works[m] for m in mus if m >= mu)), None)
+                assert th[(a, ba)][p] == want
+    md = write_report(db, tmp_path / "o", campaign="map", plots=False).read_text()
+    assert "## Friction needed" in md

@@ -1,0 +1,93 @@
+"""`gaitopt grasps`: the JSON document, the Figure 2 plot, and one-line errors for bad input."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gaitopt import cli
+from gaitopt.core.database import GraspDatabase
+from gaitopt.core.shapes import Ellipse
+
+
+def test_json_document_matches_the_issue_and_the_library(capsys):
+    rc = cli.main(["grasps", "--a", "0.06", "--b", "0.078", "--mu", "45", "--N", "32", "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"a", "b", "mu_deg", "N", "intervals", "coverage"}
+    assert (doc["a"], doc["b"], doc["mu_deg"], doc["N"]) == (0.06, 0.078, 45.0, 32)
+    assert len(doc["intervals"]) == 32
+    db = GraspDatabase(Ellipse(0.06, 0.078), 45.0, 32)
+    for i, item in enumerate(doc["intervals"]):
+        assert set(item) == {"index", "u", "targets"}
+        assert item["index"] == i
+        assert item["u"] == pytest.approx([2 * math.pi * i / 32, 2 * math.pi * (i + 1) / 32])
+        assert item["targets"] == [list(t) for t in db.targets(i)]
+        for lo, hi in item["targets"]:
+            assert 0.0 <= lo < hi <= 2 * math.pi + 1e-12
+    assert 0.5 < doc["coverage"] <= 1.0
+
+
+def test_default_run_prints_a_summary(capsys):
+    assert cli.main(["grasps"]) == 0
+    out = capsys.readouterr().out
+    assert "a=0.06 m, b=0.078 m" in out and "coverage" in out and "N=64" in out
+
+
+def test_plot_writes_a_png(tmp_path, capsys):
+    out = tmp_path / "fig2.png"
+    rc = cli.main(["grasps", "--N", "32", "--plot", str(out), "--interval", "5"])
+    assert rc == 0
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(out)
+    red = (img[..., 0] > 0.7) & (img[..., 1] < 0.45) & (img[..., 2] < 0.45)
+    assert red.mean() > 0.01  # the red rectangles are drawn
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--a", "0"], "a=0.0"),
+        (["--a", "-0.06"], "a=-0.06"),
+        (["--b", "nan"], "b=nan"),
+        (["--a", "inf"], "a=inf"),
+        (["--mu", "90"], "mu_deg=90.0"),
+        (["--mu", "0"], "mu_deg=0.0"),
+        (["--mu", "nan"], "mu_deg=nan"),
+        (["--N", "2"], "N=2"),
+        (["--a", "0.03", "--b", "0.09"], "unreachable"),
+        (["--interval", "64"], "interval=64"),
+        (["--plot", "fig.jpg"], "plot='fig.jpg'"),
+    ],
+)
+def test_bad_input_one_line_exit_2(argv, needle, capsys):
+    rc = cli.main(["grasps", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_bad_input_in_a_subprocess_has_no_traceback():
+    r = subprocess.run(
+        [sys.executable, "-m", "gaitopt.cli", "grasps", "--a", "-1"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert r.returncode == 2
+    assert r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "a=-1.0" in lines[0] and "--a" in lines[0]
+
+
+def test_skip_hand_check_builds_database_for_unreachable_object(capsys):
+    rc = cli.main(["grasps", "--a", "0.03", "--b", "0.09", "--N", "16", "--json",
+                   "--skip-hand-check"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["N"] == 16 and np.isfinite(doc["coverage"])

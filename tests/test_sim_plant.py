@@ -1,0 +1,220 @@
+"""The plants: pybullet DIRECT (planarity, friction, squeeze grasp, determinism) and kinematic."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from gaitopt.core.hand import Hand
+from gaitopt.core.se2 import g
+from gaitopt.core.shapes import Ellipse
+from gaitopt.errors import InputError, UnknownNameError
+from gaitopt.sim.plant import PlantConfig, Segment, hand_geometry, make_plant
+
+A, B = 0.06, 0.078
+SHAPE = Ellipse(A, B)
+
+
+def _pinch_hand() -> Hand:
+    """Two fingers facing each other across the ellipse's x axis, tips reaching (+-a, 0), and a
+    third parked above."""
+    R = A + 0.022
+    return Hand(np.stack([g(R, 0.0, math.pi), g(-R, 0.0, 0.0), g(0.0, B + 0.03, -math.pi / 2)]))
+
+
+def _pinch_theta(hand: Hand) -> np.ndarray:
+    th0 = hand.ik(np.array([A, 0.0]), 0, elbow=1)
+    th1 = hand.ik(np.array([-A, 0.0]), 1, elbow=1)
+    assert th0 is not None and th1 is not None
+    return np.stack([th0, th1, np.array([math.pi, 1.0])])
+
+
+def _hold(theta: np.ndarray, dur: float, squeeze: list[tuple[int, int]]) -> Segment:
+    return Segment(np.array([0.0, dur]), np.stack([theta, theta]), squeeze=squeeze)
+
+
+def _pybullet(mu_deg: float = 45.0, **kw: float):  # type: ignore[no-untyped-def]
+    hand = _pinch_hand()
+    theta = _pinch_theta(hand)
+    plant = make_plant("pybullet")
+    st = plant.reset(hand_geometry(hand), SHAPE, PlantConfig(mu_deg=mu_deg, **kw), theta,
+                     np.zeros(3))
+    return plant, hand, theta, st
+
+
+def test_registry_names_and_unknown():
+    with pytest.raises(UnknownNameError, match="kinematic, pybullet"):
+        make_plant("mujoco")
+
+
+def test_hand_geometry_matches_hand_fk():
+    hand = _pinch_hand()
+    geo = hand_geometry(hand)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        th = rng.uniform(-math.pi, math.pi, 2)
+        i = int(rng.integers(0, 3))
+        np.testing.assert_allclose(geo.fingertip(th, i), hand.fk(th, i), atol=1e-12)
+        # tip Jacobian against central finite differences of fk
+        h = 1e-7
+        J = np.column_stack([(hand.fk(th + h * e, i) - hand.fk(th - h * e, i)) / (2 * h)
+                             for e in np.eye(2)])
+        np.testing.assert_allclose(geo.tip_jacobian(th, i), J, atol=1e-7)
+
+
+def test_initial_contacts_are_geometric_and_exact():
+    plant, _, _, st = _pybullet()
+    try:
+        assert st.p.tolist() == [True, True, False]
+        # the fingertip points are on the true ellipse (the mesh is offset by the link radius)
+        np.testing.assert_allclose(st.tip_contact[0], [A, 0.0], atol=1e-9)
+        np.testing.assert_allclose(st.tip_contact[1], [-A, 0.0], atol=1e-9)
+    finally:
+        plant.close()
+
+
+def test_friction_coefficient_is_tan_mu():
+    for mu in (20.0, 45.0):
+        plant, _, _, _ = _pybullet(mu)
+        try:
+            f_obj, f_tip = plant.friction_coefficients()  # type: ignore[attr-defined]
+            # Bullet multiplies the two bodies' coefficients
+            assert f_obj * f_tip == pytest.approx(math.tan(math.radians(mu)), rel=1e-6)
+        finally:
+            plant.close()
+
+
+def test_squeeze_sets_normal_force():
+    plant, _, theta, _ = _pybullet(squeeze_N=1.5)
+    try:
+        st = plant.execute(_hold(theta, 0.3, [(0, 1)]))
+        assert st.p.tolist() == [True, True, False]
+        np.testing.assert_allclose(st.normal_force[:2], [1.5, 1.5], rtol=0.05)
+        assert st.normal_force[2] == 0.0
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("mu_deg", [30.0, 45.0])
+def test_force_above_the_friction_limit_pulls_the_object_out(mu_deg):
+    """An external force along the contact tangents (y) above 2 tan(mu) F_squeeze cannot be
+    resisted by friction: the object slides through the grasp (tens of mm in 0.3 s), while a
+    tenth of it is held (below 2 mm). Bullet's static friction creeps a little under load, so
+    the holding side is checked with a margin, not at the exact limit."""
+    limit = 2.0 * math.tan(math.radians(mu_deg)) * 1.0
+    moved = {}
+    for frac in (0.1, 1.5):
+        plant, _, theta, _ = _pybullet(mu_deg, squeeze_N=1.0, joint_force_limit=1.0)
+        try:
+            st0 = plant.execute(_hold(theta, 0.1, [(0, 1)]))
+            force = np.array([0.0, frac * limit])
+            plant.step_hooks.append(  # type: ignore[attr-defined]
+                lambda pl, k, f=force: pl.apply_object_force(f))
+            st = plant.execute(_hold(theta, 0.3, [(0, 1)]))
+            moved[frac] = float(np.hypot(*(st.pose[:2] - st0.pose[:2])))
+        finally:
+            plant.close()
+    assert moved[0.1] < 2e-3, moved
+    assert moved[1.5] > 2e-2, moved
+
+
+def test_squeezed_grasp_holds_object_still_against_small_disturbance():
+    plant, _, theta, _ = _pybullet(45.0, squeeze_N=1.0)
+    try:
+        st0 = plant.execute(_hold(theta, 0.1, [(0, 1)]))
+        plant.step_hooks.append(  # type: ignore[attr-defined]
+            lambda pl, k: pl.apply_object_force(np.array([0.05, 0.1]), 1e-3))
+        st = plant.execute(_hold(theta, 0.5, [(0, 1)]))
+        assert float(np.hypot(*(st.pose[:2] - st0.pose[:2]))) < 1e-3
+        assert abs(st.pose[2] - st0.pose[2]) < math.radians(1.0)
+        assert st.p[:2].all()
+    finally:
+        plant.close()
+
+
+def test_object_stays_planar_under_out_of_plane_loads():
+    plant, _, theta, _ = _pybullet()
+    try:
+        bc, obj = plant._bc, plant._obj  # type: ignore[attr-defined]
+
+        def push(pl, k):  # type: ignore[no-untyped-def]
+            bc.applyExternalForce(obj, 2, [0.05, 0.02, 5.0], [0.0, 0.0, 0.0], pb.WORLD_FRAME)
+            bc.applyExternalTorque(obj, 2, [0.3, -0.2, 0.0], pb.WORLD_FRAME)
+
+        plant.step_hooks.append(push)  # type: ignore[attr-defined]
+        plant.execute(_hold(theta, 0.2, [(0, 1)]))
+        pos, orn = bc.getLinkState(obj, 2)[4:6]
+        assert abs(pos[2]) < 1e-6
+        assert abs(orn[0]) < 1e-6 and abs(orn[1]) < 1e-6
+    finally:
+        plant.close()
+
+
+def test_rotation_by_tracking_a_planned_trajectory():
+    """Track the exact body-fixed-contact joint path of a 10 deg turn: the object follows."""
+    plant, hand, theta, st = _pybullet(mu_deg=40.0)
+    try:
+        plant.execute(_hold(theta, 0.1, [(0, 1)]))
+        phis = np.radians(np.linspace(0.0, 10.0, 41))
+        traj = np.repeat(theta[None], phis.size, axis=0)
+        for k, ph in enumerate(phis):
+            for i, xb in ((0, [A, 0.0]), (1, [-A, 0.0])):
+                p = g(0.0, 0.0, ph) @ np.array([*xb, 1.0])
+                traj[k, i] = hand.ik(p[:2], i, elbow=1)
+        st = plant.execute(Segment(np.linspace(0.0, 0.5, phis.size), traj, squeeze=[(0, 1)]))
+        assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=1.0)
+        assert float(np.hypot(*st.pose[:2])) < 1e-3
+        assert st.p[:2].all()
+    finally:
+        plant.close()
+
+
+def test_pybullet_is_deterministic():
+    outs = []
+    for _ in range(2):
+        plant, _, theta, _ = _pybullet(mu_deg=35.0)
+        try:
+            theta2 = theta.copy()
+            theta2[2] = [math.pi / 2, 0.8]
+            seg = Segment(np.array([0.0, 0.2, 0.4]), np.stack([theta, theta2, theta]),
+                          squeeze=[(0, 1)])
+            st = plant.execute(seg)
+            outs.append((st.theta.copy(), st.pose.copy(), st.normal_force.copy()))
+        finally:
+            plant.close()
+    for x, y in zip(outs[0], outs[1], strict=True):
+        assert np.array_equal(x, y)
+
+
+def test_kinematic_plant_follows_segments_exactly():
+    hand = _pinch_hand()
+    theta = _pinch_theta(hand)
+    plant = make_plant("kinematic")
+    st = plant.reset(hand_geometry(hand), SHAPE, PlantConfig(), theta, np.zeros(3))
+    assert st.p.tolist() == [True, True, False]
+    assert np.all(np.isnan(st.normal_force))
+    lifted = theta.copy()
+    lifted[0] = [0.0, 1.0]
+    pose = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2]])
+    st = plant.execute(Segment(np.array([0.0, 0.7]), np.stack([theta, lifted]), pose=pose))
+    np.testing.assert_array_equal(st.theta, lifted)
+    np.testing.assert_array_equal(st.pose, pose[-1])
+    assert st.time == pytest.approx(0.7)
+    assert not st.p[0]
+
+
+def test_bad_inputs_raise_project_errors():
+    hand = _pinch_hand()
+    plant = make_plant("kinematic")
+    with pytest.raises(InputError, match="mu_deg"):
+        plant.reset(hand_geometry(hand), SHAPE, PlantConfig(mu_deg=95.0), _pinch_theta(hand),
+                    np.zeros(3))
+    with pytest.raises(InputError, match="theta0"):
+        plant.reset(hand_geometry(hand), SHAPE, PlantConfig(), np.zeros((2, 2)), np.zeros(3))
+    with pytest.raises(InputError, match="Segment.t"):
+        Segment(np.array([0.0, 0.0]), np.zeros((2, 3, 2)))
+    with pytest.raises(InputError, match="Segment.theta"):
+        Segment(np.array([0.0, 1.0]), np.zeros((2, 3)))

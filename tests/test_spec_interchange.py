@@ -1,0 +1,274 @@
+"""Interchange: .structuredslugs round trip (structural equality of ground formulas), formulas the
+targets cannot say directly (semantic equality over all states), gr1c .spc output."""
+
+from __future__ import annotations
+
+import itertools
+import re
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gaitopt.errors import InputError, SourceError
+from gaitopt.spec import load
+from gaitopt.spec.interchange import (
+    normalize_bool_cmp,
+    read_structuredslugs,
+    to_spc,
+    to_structuredslugs,
+)
+from gaitopt.spec.model import (
+    CLAUSE_KINDS,
+    And,
+    Arith,
+    Clause,
+    Cmp,
+    Const,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Ref,
+    Spec,
+    Var,
+    evaluate,
+)
+
+PAPER = ["gait_controller", "gait_planner_1", "gait_planner_2"]
+
+
+@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("params", [None, {"N": 4}, {"N": 64}, {"M": 4, "N": 16}])
+def test_paper_specs_round_trip(name, params):
+    if name == "gait_controller" and params and "N" in params:
+        params = {"M": params["M"]} if "M" in params else None
+    spec = load(name, params)
+    text = to_structuredslugs(spec)
+    back = read_structuredslugs(text, file="rt.structuredslugs")
+    assert back == spec  # name, params, variables, labels, kinds, ground formulas
+    # and the labels really sit in the file, one before each formula line
+    for c in spec.clauses:
+        assert f"\n# {c.label}\n" in text
+
+
+def test_reads_plain_structuredslugs():
+    text = """# an LTLMoP-style file
+[INPUT]
+r
+x:0...3
+
+[OUTPUT]
+g
+y:1...4
+
+[ENV_INIT]
+!r
+
+[SYS_INIT]
+# I_sys
+!g & y = 1
+
+[ENV_TRANS]
+x' = x | x' = x + 1
+
+[SYS_TRANS]
+# S1
+r' -> g'
+(y' = x' + 1)
+
+[SYS_LIVENESS]
+# goal
+g
+"""
+    spec = read_structuredslugs(text, file="demo.structuredslugs")
+    assert spec.name == "demo"
+    assert [(v.name, v.owner, v.kind, v.lo, v.hi) for v in spec.vars] == [
+        ("r", "env", "bool", 0, 1), ("x", "env", "int", 0, 3),
+        ("g", "sys", "bool", 0, 1), ("y", "sys", "int", 1, 4)]
+    assert spec.labels == ["ENV_INIT_1", "I_sys", "ENV_TRANS_1", "S1", "SYS_TRANS_1", "goal"]
+    assert spec.clause("S1").formula == Implies(Ref("r", True), Ref("g", True))
+    assert spec.clause("S1").loc.line == 22
+    env = spec.clause("ENV_TRANS_1").formula
+    assert env == Or((Cmp("=", Ref("x", True), Ref("x")),
+                      Cmp("=", Ref("x", True), Arith("+", Ref("x"), Const(1)))))
+    assert spec.clause("goal").kind == "sys_liveness"
+
+
+@pytest.mark.parametrize(("text", "line", "words"), [
+    ("[INPUT]\na\n[ENV_TRANS]\nb'\n", 4, "undeclared name b"),
+    ("[INPUT]\na\n[OUTPUT]\nb\n[ENV_TRANS]\n# E\nb'\n", 7, "system's next value next(b)"),
+    ("[INPUT]\na\n[ENV_INIT]\na'\n", 4, "initial condition"),
+    ("[INPUT]\na\n[SYS_LIVENESS]\n(a &\n", 4, "syntax error"),
+    ("[INPUT]\nx:0...3\n[ENV_INIT]\nx = 9\n", 4, "value 9 out of range 0..3"),
+    ("[INPUT]\na\n[BOGUS]\n", 3, "unknown section"),
+    ("a\n", 1, "before the first [SECTION]"),
+])
+def test_structuredslugs_errors(text, line, words):
+    with pytest.raises(SourceError) as info:
+        read_structuredslugs(text, file="e.structuredslugs")
+    assert info.value.file == "e.structuredslugs" and info.value.line == line
+    assert words in str(info.value)
+
+
+# ----------------------------------------------------------------------------- hypothesis
+
+ENV = [Var("e0", "env"), Var("e1", "env"), Var("n", "env", "int", 0, 3)]
+SYS = [Var("s0", "sys"), Var("s1", "sys"), Var("k", "sys", "int", 0, 2)]
+VARS = {v.name: v for v in ENV + SYS}
+
+
+def _leaves(kind, *, arith_ops=("+",)):
+    """Atomic formulas allowed in a clause of ``kind``."""
+    cur_ok = [v for v in ENV + SYS if kind != "env_init" or v.owner == "env"]
+    nxt_ok = [] if kind.endswith(("_init", "_liveness")) else \
+        [v for v in ENV + SYS if kind == "sys_safety" or v.owner == "env"]
+    refs = [Ref(v.name) for v in cur_ok] + [Ref(v.name, True) for v in nxt_ok]
+    bools = [r for r in refs if VARS[r.name].kind == "bool"]
+    ints = [r for r in refs if VARS[r.name].kind == "int"]
+    int_term = st.one_of(
+        st.sampled_from(ints),
+        st.builds(lambda r, op, c: Arith(op, r, Const(c)), st.sampled_from(ints),
+                  st.sampled_from(arith_ops), st.integers(1, 3)),
+    )
+    cmp = st.builds(lambda op, a, b: Cmp(op, a, b),
+                    st.sampled_from(["=", "!=", "<", "<=", ">", ">="]),
+                    int_term, st.one_of(st.integers(0, 2).map(Const), st.sampled_from(ints)))
+    return st.one_of(st.sampled_from(bools), cmp, st.sampled_from([Const(True), Const(False)]))
+
+
+def _formula(kind, **kw):
+    return st.recursive(
+        _leaves(kind, **kw),
+        lambda sub: st.one_of(
+            sub.map(Not),
+            st.lists(sub, min_size=2, max_size=3).map(lambda xs: And(tuple(xs))),
+            st.lists(sub, min_size=2, max_size=3).map(lambda xs: Or(tuple(xs))),
+            st.builds(Implies, sub, sub),
+            st.builds(Iff, sub, sub),
+        ),
+        max_leaves=8,
+    )
+
+
+@st.composite
+def specs(draw, **kw):
+    kinds = draw(st.lists(st.sampled_from(CLAUSE_KINDS), min_size=1, max_size=6))
+    clauses = tuple(Clause(f"C{i}", kind, draw(_formula(kind, **kw)))
+                    for i, kind in enumerate(kinds))
+    return Spec("h", tuple(ENV + SYS), clauses, {"P": draw(st.integers(0, 9))})
+
+
+@given(specs())
+def test_round_trip_generated_specs_structurally(spec):
+    back = read_structuredslugs(to_structuredslugs(spec), file="h.structuredslugs")
+    assert back == spec
+
+
+def _all_pairs():
+    names = [v.name for v in ENV + SYS]
+    domains = [v.values for v in ENV + SYS]
+    vals = [dict(zip(names, c, strict=True)) for c in itertools.product(*domains)]
+    rng = __import__("random").Random(7)  # a fixed sample of next states keeps this fast
+    for s in vals:
+        for n in rng.sample(vals, 3):
+            yield s, n
+
+
+PAIRS = list(_all_pairs())
+
+
+def _same_semantics(a, b):
+    for ca, cb in zip(a.clauses, b.clauses, strict=True):
+        assert (ca.label, ca.kind) == (cb.label, cb.kind)
+        for s, n in PAIRS:
+            assert bool(evaluate(ca.formula, s, n)) == bool(evaluate(cb.formula, s, n)), ca.label
+
+
+@given(specs(arith_ops=("+", "-", "*", "%")))
+def test_round_trip_with_rewritten_arithmetic_is_semantically_equal(spec):
+    # slugs has no '-', '*' or '%': those comparisons are rewritten over the finite domains
+    back = read_structuredslugs(to_structuredslugs(spec), file="h.structuredslugs")
+    _same_semantics(spec, back)
+
+
+def test_boolean_equality_round_trips_as_iff():
+    spec = Spec("b", tuple(ENV + SYS), (Clause("C", "sys_safety",
+                                                Cmp("!=", Ref("s0", True), Ref("e1"))),))
+    back = read_structuredslugs(to_structuredslugs(spec))
+    assert back.clause("C").formula == Not(Iff(Ref("s0", True), Ref("e1")))
+    assert normalize_bool_cmp(spec.clause("C").formula, VARS) == back.clause("C").formula
+
+
+# ----------------------------------------------------------------------------- gr1c
+
+
+def _spc_sections(text):
+    body = "\n".join(line.split("#", 1)[0] for line in text.splitlines())
+    return {m.group(1): m.group(2).strip()
+            for m in re.finditer(r"\b([A-Z]+):(.*?);", body, flags=re.S)}
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_spc_output_says_the_same(name):
+    """Each gr1c section, read back with the slugs formula reader (same operators), evaluates
+    like the clauses it came from."""
+    spec = load(name, {"N": 4} if name != "gait_controller" else None)
+    text = to_spc(spec)
+    sec = _spc_sections(text)
+    env_decl = sec["ENV"].split()
+    assert env_decl == [v.name for v in spec.env_vars]
+    if name != "gait_controller":
+        assert sec["SYS"].endswith("t [0,3]")
+    for c in spec.clauses:
+        assert f"# {c.label}" in text
+    kinds = {"ENVINIT": "env_init", "SYSINIT": "sys_init", "ENVTRANS": "env_safety",
+             "SYSTRANS": "sys_safety", "ENVGOAL": "env_liveness", "SYSGOAL": "sys_liveness"}
+    import random
+
+    rng = random.Random(3)
+    names = [v.name for v in spec.vars]
+    for key, kind in kinds.items():
+        body = sec[key].replace("[]<>", "").replace("[]", "")
+        body = body.replace("True", "TRUE").replace("False", "FALSE") or "TRUE"
+        decl = "\n".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}"
+                         for v in spec.env_vars)
+        sdecl = "\n".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}"
+                          for v in spec.sys_vars)
+        section = {"env_init": "ENV_INIT", "sys_init": "SYS_INIT", "env_safety": "ENV_TRANS",
+                   "sys_safety": "SYS_TRANS", "env_liveness": "ENV_LIVENESS",
+                   "sys_liveness": "SYS_LIVENESS"}[kind]
+        if kind.endswith("_liveness"):
+            goals = [g.strip() for g in body.split("\n&") if g.strip()]
+        else:
+            goals = [" ".join(body.split())]
+        got = read_structuredslugs(f"[INPUT]\n{decl}\n[OUTPUT]\n{sdecl}\n[{section}]\n"
+                                   + "\n".join(" ".join(g.split()) for g in goals))
+        want = spec.of_kind(kind)
+        for _ in range(300):
+            s = {v.name: rng.choice(v.values) for v in spec.vars}
+            n = {v.name: rng.choice(v.values) for v in spec.vars}
+            lhs = all(evaluate(c.formula, s, n) for c in got.clauses)
+            rhs = all(evaluate(c.formula, s, n) for c in want)
+            assert lhs == rhs, (key, names)
+
+
+def test_spc_lowers_variable_comparisons():
+    spec = Spec("v", tuple(ENV + SYS), (Clause("C", "sys_safety",
+                                                Cmp("<", Ref("k", True), Ref("n"))),))
+    text = to_spc(spec)
+    assert "k' = 0" in text and "n = 1" in text and "k' < n" not in text
+
+
+def test_writers_reject_what_the_format_cannot_hold():
+    neg = Spec("x", (Var("z", "sys", "int", -1, 2),), ())
+    with pytest.raises(InputError, match="gr1c supports only"):
+        to_spc(neg)
+    with pytest.raises(InputError, match="non-negative"):
+        to_structuredslugs(neg)
+    reserved = Spec("x", (Var("X", "sys"),), ())
+    with pytest.raises(InputError, match="reserved word"):
+        to_structuredslugs(reserved)
+    bad = Spec("x", (Var("a", "sys"),), (Clause("C", "env_safety", Ref("a", True)),))
+    with pytest.raises(SourceError, match="system's next value"):
+        to_structuredslugs(bad)

@@ -1,0 +1,89 @@
+"""``gaitopt synth`` (exit codes, JSON, files), the drawings and ``gaitopt bench synth``."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from gaitopt.cli import main
+from gaitopt.spec import load
+from gaitopt.synth import load_strategy, synthesize
+from gaitopt.viz_strategy import draw_png, node_label, to_dot
+from gaitopt_verify.checker import check_strategy
+
+
+def test_synth_realizable_writes_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, dot, png = tmp_path / "s.json", tmp_path / "s.dot", tmp_path / "s.png"
+    rc = main(["synth", "gait_controller", "--set", "M=4", "--out", str(out), "--dot", str(dot),
+               "--png", str(png), "--json"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["realizable"] is True and summary["backend"] == "cudd"
+    assert summary["params"]["M"] == 4 and summary["spec"] == "gait_controller"
+    strat = load_strategy(out)
+    assert summary["strategy_states"] == len(strat)
+    assert check_strategy(strat.to_json(), load("gait_controller", {"M": 4})).ok
+    assert dot.read_text().count("->") == sum(len(n.succ) for n in strat.nodes)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_synth_unrealizable_exit_3_and_core(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    spec = tmp_path / "p2_t4.gr1"
+    text = (Path(__file__).parents[1] / "specs" / "gait_planner_2.gr1").read_text()
+    spec.write_text(text + "\ngar G_t4: GF t = 4;\n")
+    out = tmp_path / "counter.json"
+    rc = main(["synth", str(spec), "--json", "--out", str(out), "--backend", "autoref"])
+    assert rc == 3
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["realizable"] is False and summary["strategy_states"] is None
+    assert summary["core"] == ["GP8", "G_t4"]
+    assert all(re.search(r"p2_t4\.gr1:\d+", loc) for loc in summary["core_locations"])
+    assert json.loads(out.read_text())["player"] == "env"
+    rc = main(["synth", str(spec)])
+    text_out = capsys.readouterr().out
+    assert rc == 3 and "UNREALIZABLE" in text_out and "GP8" in text_out
+
+
+@pytest.mark.parametrize("argv", [
+    ["synth", "no_such_spec"],
+    ["synth", "gait_controller", "--backend", "sylvan"],
+    ["synth", "gait_controller", "--set", "M=x"],
+    ["synth", "gait_controller", "--set", "Q=3"],
+])
+def test_synth_bad_input_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gaitopt: error:") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_dot_and_labels_follow_figure_3() -> None:
+    strat = synthesize(load("gait_controller")).strategy
+    dot = to_dot(strat)
+    assert dot.startswith('digraph "gait_controller"')
+    assert len(re.findall(r"^  n\d+ \[label=", dot, flags=re.M)) == len(strat)
+    for n in strat.nodes:
+        lab = node_label(n.state, strat.env + strat.sys)
+        assert lab == [k for k in strat.env + strat.sys if n.state[k]]
+    p = synthesize(load("gait_planner_1")).strategy.nodes[0]
+    assert "t=0" in node_label(p.state, list(p.state))
+
+
+def test_png_drawn(tmp_path: Path) -> None:
+    strat = synthesize(load("gait_controller")).strategy
+    path = tmp_path / "fig3.png"
+    draw_png(strat, path)
+    assert path.stat().st_size > 10_000
+
+
+def test_bench_synth_prints_table(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "synth", "--quick", "--no-omega", "--repeat", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    names = {(r["spec"], r["N"]) for r in rows}
+    assert ("gait_planner_2", 256) in names and ("gait_controller", None) in names
+    assert all(r["gaitopt"]["realizable"] for r in rows)
+    assert all(r["gaitopt"]["states"] > 0 for r in rows)
