@@ -62,7 +62,7 @@ def _draw(ax: Any, hand: Any, shape: Ellipse, fr: Frame, caption: str) -> None:
         ax.annotate(str(i), (xs[0], ys[0]), textcoords="offset points", xytext=(3, 3),
                     fontsize=7)
     ax.set_aspect("equal")
-    r = float(np.max(np.linalg.norm(hand.bases[:, :2, 2], axis=1))) + 0.01
+    r = float(np.max(np.linalg.norm(hand.bases[:, :2, 2], axis=1))) + hand.len1 + hand.len2
     ax.set_xlim(pose[0] - r, pose[0] + r)
     ax.set_ylim(pose[1] - r, pose[1] + r)
     ax.set_xticks([])
@@ -92,7 +92,7 @@ def draw_frames(record: RunRecord, path: str | Path) -> Path:
     frames = pick_frames(record.frames)
     n = max(1, len(frames))
     cols = min(3, n)
-    rows = int(math.ceil(n / cols))
+    rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.3 * rows), squeeze=False)
     for k, ax in enumerate(axes.flat):
         if k < len(frames):

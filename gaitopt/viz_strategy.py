@@ -3,8 +3,9 @@
 Each node is labelled by the variables true in it (booleans by name, integers as ``name=value``;
 a variable not shown is false), one per line, with the node id on top. The DOT text is written
 directly (graphviz is not needed); the PNG is drawn with matplotlib on a networkx layout
-(Kamada-Kawai for small strategies, spring layout for large ones). Self-loops (the paper's
-*free manipulation* states) are drawn as small loops above the node.
+(Kamada-Kawai for small strategies, spring layout for large ones; strategies with an integer
+variable, the planners' sector ``t``, are drawn in one column per value with one-line labels).
+Self-loops (the paper's *free manipulation* states) are drawn as small loops above the node.
 """
 
 from __future__ import annotations
@@ -55,6 +56,20 @@ def to_dot(strategy: Any, title: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _columns(nodes: list[dict[str, Any]], key: str) -> dict[int, tuple[float, float]]:
+    """Layered layout: one column per value of the integer variable ``key`` (the sector ``t``
+    of the planners), nodes stacked by id inside a column."""
+    values = sorted({n["state"][key] for n in nodes})
+    col = {v: i for i, v in enumerate(values)}
+    rows: dict[Any, int] = {}
+    pos: dict[int, tuple[float, float]] = {}
+    for n in nodes:
+        v = n["state"][key]
+        pos[n["id"]] = (float(col[v]) * 4.0, -float(rows.get(v, 0)))
+        rows[v] = rows.get(v, 0) + 1
+    return pos
+
+
 def write_dot(strategy: Any, path: str | Path) -> None:
     """Write :func:`to_dot` of ``strategy`` to ``path``."""
     Path(path).write_text(to_dot(strategy))
@@ -81,19 +96,27 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
         for s in n["succ"]:
             g.add_edge(n["id"], s)
     count = max(1, len(d["nodes"]))
-    if count <= 60:
+    ints = [k for k in order if d["nodes"] and not isinstance(d["nodes"][0]["state"][k], bool)]
+    if ints and count > 12:
+        pos = _columns(d["nodes"], ints[0])
+    elif count <= 60:
         und = nx.Graph(g)
         und.remove_edges_from(nx.selfloop_edges(und))
         pos = nx.kamada_kawai_layout(und) if count > 1 else {n: (0.0, 0.0) for n in g}
     else:
         pos = nx.spring_layout(g, seed=seed, k=2.0 / count ** 0.5)
-    side = min(40.0, 5.0 + 1.1 * count ** 0.5 * 2)
-    fig, ax = plt.subplots(figsize=(side, side * 0.8))
-    ax.set_axis_off()
     xs = [p[0] for p in pos.values()]
     ys = [p[1] for p in pos.values()]
+    layered = bool(ints) and count > 12
+    if layered:
+        fig, ax = plt.subplots(figsize=(min(80.0, 2.0 + 2.6 * len(set(xs))),
+                                        min(80.0, 2.0 + 0.32 * (max(ys) - min(ys) + 1))))
+    else:
+        side = min(40.0, 5.0 + 1.1 * count ** 0.5 * 2)
+        fig, ax = plt.subplots(figsize=(side, side * 0.8))
+    ax.set_axis_off()
     span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-9)
-    r = 0.035 * span if count > 1 else 0.1
+    r = (0.3 if layered else 0.035 * span) if count > 1 else 0.1
     for u, v in g.edges():
         if u == v:
             x, y = pos[u]
@@ -102,18 +125,19 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
                                    mutation_scale=10, lw=0.8, color="0.3")
             ax.add_patch(loop)
             continue
-        arrow = FancyArrowPatch(pos[u], pos[v], arrowstyle="-|>", mutation_scale=10, lw=0.7,
-                                color="0.45", shrinkA=14, shrinkB=14,
-                                connectionstyle="arc3,rad=0.08")
+        arrow = FancyArrowPatch(pos[u], pos[v], arrowstyle="-|>", mutation_scale=10,
+                                lw=0.4 if layered else 0.7, color="0.45", shrinkA=14,
+                                shrinkB=14, connectionstyle="arc3,rad=0.08",
+                                alpha=0.6 if layered else 1.0)
         ax.add_patch(arrow)
-    fontsize = 9 if count <= 30 else 7 if count <= 80 else 5
+    fontsize = 7 if layered else 9 if count <= 30 else 7 if count <= 80 else 5
     for n in d["nodes"]:
         x, y = pos[n["id"]]
-        text = "\n".join(node_label(n["state"], order)) or "(all false)"
+        text = (" " if layered else "\n").join(node_label(n["state"], order)) or "(all false)"
         ax.text(x, y, text, ha="center", va="center", fontsize=fontsize,
                 bbox={"boxstyle": "round,pad=0.3", "fc": "#fff7d6" if n.get("initial") else "white",
                       "ec": "black", "lw": 1.6 if n.get("initial") else 0.8})
-    ax.set_xlim(min(xs) - 3 * r, max(xs) + 3 * r)
+    ax.set_xlim(min(xs) - (2.0 if layered else 3 * r), max(xs) + (2.0 if layered else 3 * r))
     ax.set_ylim(min(ys) - 3 * r, max(ys) + 4 * r)
     ax.set_title(title or f"{d['spec']} ({len(d['nodes'])} states)")
     fig.savefig(str(path), dpi=90, bbox_inches="tight")

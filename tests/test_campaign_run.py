@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 import test_campaign_fixtures as fx
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitopt.campaign.expand import expand
 from gaitopt.campaign.run import run_campaign
@@ -301,3 +303,46 @@ def test_gait_runner_passes_the_simulator_what_its_run_config_takes(
     assert "b_over_a" not in d and "seed" not in d
     assert d["frames"] is False
     assert (d["mu_deg"], d["a"], d["primitives"]) == (45.0, 0.06, "paper")
+
+
+_EXPECT = {11.0: "ValueError: fixture failure at mu=11", 12.0: "worker process died (exit code 3)",
+           13.0: "worker process died (SIGKILL)", 16.0: "runner returned list, not a dict",
+           30.0: None, 40.0: None}
+
+
+@settings(max_examples=6)
+@given(mus=st.lists(st.sampled_from(sorted(_EXPECT)), min_size=1, max_size=7),
+       workers=st.integers(1, 3))
+def test_every_task_gets_exactly_one_outcome(mus: list[float], workers: int) -> None:
+    from gaitopt.campaign.executors import run_local
+
+    tasks = [(f"k{i}", {"mu_deg": mu}) for i, mu in enumerate(mus)]
+    got = list(run_local("test_campaign_fixtures:crashy", tasks, workers=workers,
+                         log=subprocess.DEVNULL))
+    assert sorted(k for k, _ in got) == sorted(k for k, _ in tasks)
+    by_key = dict(got)
+    for key, cfg in tasks:
+        out = by_key[key]
+        assert out.reason == _EXPECT[cfg["mu_deg"]]
+        assert (out.status == "ok") == (out.reason is None)
+        if out.status == "ok":
+            assert out.result == fx.deterministic(cfg)
+
+
+def test_dry_run_lists_runs_and_what_is_stored(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from gaitopt.cli import main
+
+    f = tmp_path / "c.toml"
+    f.write_text(spec_text(mus="[20, 30]"))
+    db = tmp_path / "r.db"
+    assert main(["campaign", str(f), "--db", str(db), "--dry-run", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)["runs"]
+    spec = parse_campaign(spec_text(mus="[20, 30]"))
+    assert [r["key"] for r in listed] == [r.key for r in expand(spec)]
+    assert not any(r["stored"] for r in listed) and not db.exists()
+    half = CampaignSpec(**{**spec.__dict__, "grid": {**spec.grid, "mu_deg": (20.0,)}})
+    run_campaign(half, db, progress=False)
+    assert main(["campaign", str(f), "--db", str(db), "--dry-run", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)["runs"]
+    assert [r["stored"] for r in listed] == [r["mu_deg"] == 20.0 for r in listed]

@@ -91,3 +91,11 @@ def test_skip_hand_check_builds_database_for_unreachable_object(capsys):
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["N"] == 16 and np.isfinite(doc["coverage"])
+
+
+def test_sweep_prints_rising_coverage(capsys):
+    assert cli.main(["grasps", "--sweep"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()]
+    table = {int(r[0]): float(r[3]) for r in rows if r and r[0].isdigit()}
+    assert sorted(table) == [32, 64, 128, 256]
+    assert table[32] < table[64] < table[128] < table[256] and table[256] >= 0.95

@@ -1,5 +1,6 @@
 """The FC grasp database: soundness by dense sampling, merged targets, coverage."""
 
+import itertools
 import math
 
 import numpy as np
@@ -74,7 +75,7 @@ def test_targets_merge_exactly_the_rows():
             covered |= set(range(first, last + 1))
         assert covered == idx
         # maximal: consecutive ranges do not touch (except across the 2 pi split)
-        for (_, hi), (lo2, _) in zip(ranges, ranges[1:], strict=False):
+        for (_, hi), (lo2, _) in itertools.pairwise(ranges):
             assert lo2 > hi + 1e-12
         # every interval of the paper's ellipse has targets for mu = 45 deg
         assert ranges
@@ -127,3 +128,14 @@ def test_dense_check_catches_an_unsound_certificate(monkeypatch):
     bad = GraspDatabase(E, 45.0, 64, max_depth=0, n_grid=256)
     with pytest.raises(AssertionError):
         _dense_check(bad, per_side=9, n_random=0)
+
+
+@pytest.mark.parametrize("mu", [20.0, 35.0, 45.0])
+def test_fc_area_of_a_circle_is_analytic(mu):
+    # circle: FC iff |u2 - u1 - pi| < 2 mu (mod 2 pi), so the FC fraction of the torus is
+    # 4 mu / (2 pi) with mu in radians; rectangles never exceed it
+    db = GraspDatabase(Ellipse(0.08, 0.08), mu, 128, n_grid=1024)
+    exact = 4 * math.radians(mu) / (2 * math.pi)
+    assert db.fc_fraction == pytest.approx(exact, abs=2e-3)
+    assert db.rectangle_fraction <= exact
+    assert db.rectangle_fraction / exact > 0.9

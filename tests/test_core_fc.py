@@ -46,10 +46,10 @@ def test_lp_agrees_on_a_grid_with_both_outcomes():
             g = fc_inequalities(u1, u2, E, 30.0)
             if np.min(np.abs(g)) < 1e-5:
                 continue
-            a = is_force_closure(u1, u2, E, 30.0)
+            a = bool(is_force_closure(u1, u2, E, 30.0))
             assert a == is_force_closure_lp(E.point([u1, u2]), E.normal([u1, u2]), 30.0)
-            n_fc += a
-            n_not += not a
+            n_fc += int(a)
+            n_not += int(not a)
     assert n_fc > 50 and n_not > 50
 
 

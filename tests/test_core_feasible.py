@@ -25,7 +25,6 @@ def test_table_ii_objects_have_a_holdable_fc_grasp(a, k, mu):
         g = find_fc_grasp(hand, E, mu, pose, n_u=90)
         assert g is not None, f"no FC grasp at phi={math.degrees(phi)}"
         assert g.margin > math.radians(0.5)
-        i, j = g.fingers
         # independently: the LP says FC, and the joint angles put the tips on the points
         u = np.array(g.u)
         assert is_force_closure_lp(E.point(u), E.normal(u), mu)
@@ -63,3 +62,23 @@ def test_low_friction_has_no_grasp_for_a_fixed_pair_far_apart():
     E = Ellipse(0.08, 0.08)
     hand = default_hand(E)
     assert find_fc_grasp(hand, E, 2.0, fingers=(0, 1), n_u=90) is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("a", [0.06, 0.07, 0.08])
+@pytest.mark.parametrize("k", [1.0, 1.1, 1.2, 1.3])
+def test_table_ii_box_at_25_degrees_every_orientation(a, k):
+    # the documented extent of the default hand: mu >= 25 deg over the whole box
+    E = Ellipse(a, k * a)
+    hand = default_hand(E)
+    for phi in np.radians(np.arange(0.0, 61.0, 5.0)):
+        g = find_fc_grasp(hand, E, 25.0, (0.0, 0.0, phi), n_u=120)
+        assert g is not None and g.margin > 0.0
+
+
+@pytest.mark.slow
+def test_documented_failure_at_20_degrees_for_b_13a():
+    E = Ellipse(0.08, 0.104)
+    hand = default_hand(E)
+    phis = np.radians(np.arange(0.0, 61.0, 5.0))
+    assert any(find_fc_grasp(hand, E, 20.0, (0.0, 0.0, p), n_u=120) is None for p in phis)

@@ -160,3 +160,33 @@ def test_singular_finger_raises_and_bad_input():
 def test_pose_rate():
     np.testing.assert_allclose(pose_rate((1, 2, math.pi / 2), [1.0, 0.0, 0.3]), [0, 1, 0.3],
                                atol=1e-15)
+
+
+def test_default_hand_manipulates_until_a_limit_and_sticks():
+    # from a holdable FC grasp, integrate eq. (4) until WS_LIMIT or COLLISION_DETECT fires
+    hand = default_hand(E)
+    g = find_fc_grasp(hand, E, 45.0, (0.0, 0.0, 0.0), n_u=90)
+    assert g is not None
+    fingers = list(g.fingers)
+    theta0 = np.zeros((3, 2))
+    theta0[:] = [0.3, 1.0]
+    for f, th in zip(g.fingers, g.theta, strict=True):
+        theta0[f] = th
+    body = [E.point(u) for u in g.u]
+
+    def rhs(t, y):
+        td, pd = manipulation_rate(hand, y[:6].reshape(3, 2), fingers, E, y[6:], [0, 0, 1.0])
+        return np.concatenate([td.ravel(), pd])
+
+    def limit(t, y):
+        th = y[:6].reshape(3, 2)
+        return min(abs(th[f, 1]) for f in fingers) - hand.theta_preset
+
+    limit.terminal = True  # type: ignore[attr-defined]
+    sol = solve_ivp(rhs, [0, math.radians(40)], np.concatenate([theta0.ravel(), [0, 0, 0]]),
+                    rtol=1e-10, atol=1e-12, events=limit)
+    y = sol.y[:, -1]
+    assert math.degrees(y[8]) > 2.0  # it did rotate
+    g_op = se2.g_inv(se2.g(*y[6:]))
+    for f, c in zip(fingers, body, strict=True):
+        assert np.linalg.norm(se2.transform(g_op, hand.fk(y[:6].reshape(3, 2)[f], f)) - c) < 1e-6

@@ -56,8 +56,11 @@ def test_ik_inverts_fk_on_both_branches(t1, t2abs, i):
 
 def test_ik_out_of_reach_and_bad_elbow():
     base = H.base_positions[0]
-    assert H.ik(base + [0.0, 0.0305], 0) is None or not H.reachable(base + [0.0, 0.0305], 0)
-    assert H.ik(base + [0.0, 0.005], 0) is None
+    far = base + np.array([0.0, 0.0305])
+    near = base + np.array([0.0, 0.005])
+    assert H.ik(far, 0) is None and not H.reachable(far, 0)
+    assert H.ik(near, 0) is None and not H.reachable(near, 0)
+    assert H.reachable(base + np.array([0.0, 0.02]), 0)
     with pytest.raises(InputError, match="elbow"):
         H.ik(base, 0, elbow=0)
     with pytest.raises(InputError, match="i=5"):
@@ -146,3 +149,11 @@ def test_unreachable_objects_and_bad_hands_raise():
         Hand(np.zeros((3, 2, 2)))
     with pytest.raises(InputError, match="theta_preset"):
         Hand(H.bases, theta_preset=float("nan"))
+
+
+def test_explicit_base_radius_must_be_in_window():
+    lo, hi = base_radius_window(E)
+    hand = default_hand(E, R=lo)
+    np.testing.assert_allclose(np.linalg.norm(hand.base_positions, axis=1), lo)
+    with pytest.raises(InputError, match="R="):
+        default_hand(E, R=hi + 0.001)

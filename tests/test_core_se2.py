@@ -31,7 +31,8 @@ def test_inverse_composition_and_adjoint_homomorphism(x1, y1, t1, x2, y2, t2):
 def test_transform_point_and_pose_roundtrip():
     G = se2.g(1.0, 2.0, np.pi / 2)
     np.testing.assert_allclose(se2.transform(G, [1.0, 0.0]), [1.0, 3.0], atol=1e-15)
-    np.testing.assert_allclose(se2.transform(G, [[1.0, 0.0], [0.0, 1.0]]), [[1, 3], [0, 2]], atol=1e-15)
+    pts = se2.transform(G, [[1.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_allclose(pts, [[1, 3], [0, 2]], atol=1e-15)
     np.testing.assert_allclose(se2.transform_vector(G, [1.0, 0.0]), [0.0, 1.0], atol=1e-15)
     assert se2.pose_of(G) == pytest.approx((1.0, 2.0, np.pi / 2))
     np.testing.assert_allclose(se2.vee(se2.hat([1, 2, 3])), [1, 2, 3])

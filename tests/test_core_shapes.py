@@ -70,9 +70,8 @@ def test_frame_tangent_normal(u):
     np.testing.assert_allclose(fd / np.linalg.norm(fd), t, atol=1e-8)
     assert E.point(u) @ n < 0.0  # inward
     assert E.omega(E.point(u)) == pytest.approx(0.0, abs=1e-14)
-    assert E.param_of(E.point(u)) == pytest.approx(u % (2 * math.pi), abs=1e-12) or abs(
-        E.param_of(E.point(u)) - u % (2 * math.pi)
-    ) == pytest.approx(2 * math.pi, abs=1e-9)
+    du = float(E.param_of(E.point(u))) - u
+    assert math.cos(du) == pytest.approx(1.0) and math.sin(du) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_relative_location_and_omega():
@@ -82,7 +81,7 @@ def test_relative_location_and_omega():
     assert E.relative_location([0.06, 0.0]) == "on"
     assert E.omega([0.06, 0.0]) == 0.0
     np.testing.assert_array_equal(
-        E.relative_location([[0, 0], [0.06, 0.0], [1, 1]]), ["inside", "on", "outside"]
+        E.relative_location(np.array([[0, 0], [0.06, 0.0], [1, 1]])), ["inside", "on", "outside"]
     )
     assert isinstance(E, ConvexShape)
     assert E.r_max == 0.078 and E.r_min == 0.06

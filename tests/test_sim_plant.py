@@ -154,7 +154,8 @@ def test_object_stays_planar_under_out_of_plane_loads():
 
 
 def test_rotation_by_tracking_a_planned_trajectory():
-    """Track the exact body-fixed-contact joint path of a 10 deg turn: the object follows."""
+    """Track a 10 deg turn (the exact body-fixed-contact joint path and the planned object
+    pose): the object follows, its centre stays put, both tips keep contact."""
     plant, hand, theta, st = _pybullet(mu_deg=40.0)
     try:
         plant.execute(_hold(theta, 0.1, [(0, 1)]))
@@ -164,9 +165,11 @@ def test_rotation_by_tracking_a_planned_trajectory():
             for i, xb in ((0, [A, 0.0]), (1, [-A, 0.0])):
                 p = g(0.0, 0.0, ph) @ np.array([*xb, 1.0])
                 traj[k, i] = hand.ik(p[:2], i, elbow=1)
-        st = plant.execute(Segment(np.linspace(0.0, 0.5, phis.size), traj, squeeze=[(0, 1)]))
-        assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=1.0)
-        assert float(np.hypot(*st.pose[:2])) < 1e-3
+        pose = np.column_stack([np.zeros(phis.size), np.zeros(phis.size), phis])
+        st = plant.execute(Segment(np.linspace(0.0, 0.5, phis.size), traj, squeeze=[(0, 1)],
+                                   pose=pose))
+        assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=0.5)
+        assert float(np.hypot(*st.pose[:2])) < 5e-4
         assert st.p[:2].all()
     finally:
         plant.close()
@@ -214,7 +217,7 @@ def test_bad_inputs_raise_project_errors():
                     np.zeros(3))
     with pytest.raises(InputError, match="theta0"):
         plant.reset(hand_geometry(hand), SHAPE, PlantConfig(), np.zeros((2, 2)), np.zeros(3))
-    with pytest.raises(InputError, match="Segment.t"):
+    with pytest.raises(InputError, match=r"Segment\.t"):
         Segment(np.array([0.0, 0.0]), np.zeros((2, 3, 2)))
-    with pytest.raises(InputError, match="Segment.theta"):
+    with pytest.raises(InputError, match=r"Segment\.theta"):
         Segment(np.array([0.0, 1.0]), np.zeros((2, 3)))

@@ -22,12 +22,12 @@ LABELS = {
 @pytest.mark.parametrize("name", sorted(LABELS))
 @pytest.mark.parametrize("N", [4, 8, 16, 64])
 def test_json_lists_every_clause_with_its_label(name, N, capsys):
-    args = ["spec", name, "--json"] + ([] if name == "gait_controller" else ["--set", f"N={N}"])
+    args = ["spec", name, "--json", "--set", f"N={N}"]
     assert main(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert [c["label"] for c in out["clauses"]] == LABELS[name]
     assert out["spec"] == name
-    spec = load(name, None if name == "gait_controller" else {"N": N})
+    spec = load(name, {"N": N})
     assert out["params"] == dict(spec.params)
     assert [v["name"] for v in out["vars"]] == [v.name for v in spec.vars]
     assert out["by_kind"]["env_safety"][:4] == ["A1", "A2", "A3", "A4"]

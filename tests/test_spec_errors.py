@@ -102,10 +102,13 @@ def test_set_args_errors(item):
         parse_set_args(["M=1", "M=2"])
 
 
-def test_unknown_spec_name_lists_shipped():
+def test_unknown_spec_name_lists_shipped(tmp_path):
     with pytest.raises(UnknownNameError) as info:
         load("gait_contoller")
-    assert "gait_controller" in str(info.value)
+    assert "gait_controller" in str(info.value) and "variants/gait_controller_no_place" in str(
+        info.value)
+    with pytest.raises(InputError, match="no such file"):
+        load(tmp_path / "missing.gr1")
 
 
 # ----------------------------------------------------------------------------- limits

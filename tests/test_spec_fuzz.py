@@ -69,3 +69,15 @@ def test_structuredslugs_random_text(text):
         read_structuredslugs(text, file="f.structuredslugs")
     except SourceError as err:
         assert str(err).startswith("f.structuredslugs:")
+
+
+@given(st.lists(st.sampled_from(["!", "(", "next(", "G ", "forall i in 0..1 . ", "-"]),
+                min_size=1, max_size=400))
+def test_deep_nesting_fails_cleanly(prefix):
+    """Arbitrarily deep prefixes: a Spec, or a one-line SourceError (nesting, GR(1), types,
+    syntax), never a RecursionError or a crash."""
+    opened = sum(p.count("(") for p in prefix)
+    text = "sys boolean a;\ngar ini X: " + "".join(prefix) + "a" + ")" * opened + ";"
+    spec = _outcome(text)
+    if spec is not None:
+        assert spec.labels == ["X"]

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gaitopt.errors import InputError, SourceError
-from gaitopt.spec import load
+from gaitopt.spec import load, resolve
 from gaitopt.spec.interchange import (
     normalize_bool_cmp,
     read_structuredslugs,
@@ -41,8 +41,6 @@ PAPER = ["gait_controller", "gait_planner_1", "gait_planner_2"]
 @pytest.mark.parametrize("name", PAPER)
 @pytest.mark.parametrize("params", [None, {"N": 4}, {"N": 64}, {"M": 4, "N": 16}])
 def test_paper_specs_round_trip(name, params):
-    if name == "gait_controller" and params and "N" in params:
-        params = {"M": params["M"]} if "M" in params else None
     spec = load(name, params)
     text = to_structuredslugs(spec)
     back = read_structuredslugs(text, file="rt.structuredslugs")
@@ -103,6 +101,8 @@ g
     ("[INPUT]\nx:0...3\n[ENV_INIT]\nx = 9\n", 4, "value 9 out of range 0..3"),
     ("[INPUT]\na\n[BOGUS]\n", 3, "unknown section"),
     ("a\n", 1, "before the first [SECTION]"),
+    ("[INPUT]\na\n[ENV_INIT]\n" + "a & " * 70_000 + "a\n", 4, "formula line too long"),
+    ("[INPUT]\na\n[ENV_INIT]\n" + "!" * 200 + "a\n", 4, "nested too deeply"),
 ])
 def test_structuredslugs_errors(text, line, words):
     with pytest.raises(SourceError) as info:
@@ -151,10 +151,14 @@ def _formula(kind, **kw):
     )
 
 
+_FORMULAS = {ops: {kind: _formula(kind, arith_ops=ops) for kind in CLAUSE_KINDS}
+             for ops in (("+",), ("+", "-", "*", "%"))}
+
+
 @st.composite
-def specs(draw, **kw):
+def specs(draw, arith_ops=("+",)):
     kinds = draw(st.lists(st.sampled_from(CLAUSE_KINDS), min_size=1, max_size=6))
-    clauses = tuple(Clause(f"C{i}", kind, draw(_formula(kind, **kw)))
+    clauses = tuple(Clause(f"C{i}", kind, draw(_FORMULAS[arith_ops][kind]))
                     for i, kind in enumerate(kinds))
     return Spec("h", tuple(ENV + SYS), clauses, {"P": draw(st.integers(0, 9))})
 
@@ -209,48 +213,69 @@ def _spc_sections(text):
             for m in re.finditer(r"\b([A-Z]+):(.*?);", body, flags=re.S)}
 
 
+_SPC_KINDS = {"ENVINIT": "env_init", "SYSINIT": "sys_init", "ENVTRANS": "env_safety",
+              "SYSTRANS": "sys_safety", "ENVGOAL": "env_liveness", "SYSGOAL": "sys_liveness"}
+_SLUGS_OF = {"env_init": "ENV_INIT", "sys_init": "SYS_INIT", "env_safety": "ENV_TRANS",
+             "sys_safety": "SYS_TRANS", "env_liveness": "ENV_LIVENESS",
+             "sys_liveness": "SYS_LIVENESS"}
+
+
+def _spc_back(spec, text):
+    """Each gr1c section of ``text`` as clauses, read with the slugs formula reader (gr1c's
+    operators are a subset of slugs'): ``{kind: [formula, ...]}``."""
+    sec = _spc_sections(text)
+
+    def decl(vs):
+        return "\n".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}" for v in vs)
+
+    out = {}
+    for key, kind in _SPC_KINDS.items():
+        body = sec[key].replace("[]<>", "").replace("[]", "")
+        body = body.replace("True", "TRUE").replace("False", "FALSE")
+        goals = [g for g in (" ".join(x.split()) for x in body.split("\n&")) if g] \
+            if kind.endswith("_liveness") else [" ".join(body.split()) or "TRUE"]
+        got = read_structuredslugs(f"[INPUT]\n{decl(spec.env_vars)}\n[OUTPUT]\n"
+                                   f"{decl(spec.sys_vars)}\n[{_SLUGS_OF[kind]}]\n"
+                                   + "\n".join(goals))
+        out[kind] = [c.formula for c in got.clauses]
+    return out
+
+
 @pytest.mark.parametrize("name", PAPER)
 def test_spc_output_says_the_same(name):
-    """Each gr1c section, read back with the slugs formula reader (same operators), evaluates
-    like the clauses it came from."""
-    spec = load(name, {"N": 4} if name != "gait_controller" else None)
+    """Each gr1c section evaluates like the conjunction of the clauses it came from."""
+    import random
+
+    spec = load(name, {"N": 4})
     text = to_spc(spec)
     sec = _spc_sections(text)
-    env_decl = sec["ENV"].split()
-    assert env_decl == [v.name for v in spec.env_vars]
+    assert sec["ENV"].split() == [v.name for v in spec.env_vars]
     if name != "gait_controller":
         assert sec["SYS"].endswith("t [0,3]")
     for c in spec.clauses:
         assert f"# {c.label}" in text
-    kinds = {"ENVINIT": "env_init", "SYSINIT": "sys_init", "ENVTRANS": "env_safety",
-             "SYSTRANS": "sys_safety", "ENVGOAL": "env_liveness", "SYSGOAL": "sys_liveness"}
-    import random
-
+    back = _spc_back(spec, text)
     rng = random.Random(3)
-    names = [v.name for v in spec.vars]
-    for key, kind in kinds.items():
-        body = sec[key].replace("[]<>", "").replace("[]", "")
-        body = body.replace("True", "TRUE").replace("False", "FALSE") or "TRUE"
-        decl = "\n".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}"
-                         for v in spec.env_vars)
-        sdecl = "\n".join(v.name if v.kind == "bool" else f"{v.name}:{v.lo}...{v.hi}"
-                          for v in spec.sys_vars)
-        section = {"env_init": "ENV_INIT", "sys_init": "SYS_INIT", "env_safety": "ENV_TRANS",
-                   "sys_safety": "SYS_TRANS", "env_liveness": "ENV_LIVENESS",
-                   "sys_liveness": "SYS_LIVENESS"}[kind]
+    for _ in range(300):
+        s = {v.name: rng.choice(v.values) for v in spec.vars}
+        n = {v.name: rng.choice(v.values) for v in spec.vars}
+        for kind in CLAUSE_KINDS:
+            lhs = all(evaluate(f, s, n) for f in back[kind])
+            rhs = all(evaluate(c.formula, s, n) for c in spec.of_kind(kind))
+            assert lhs == rhs, kind
+    assert len(back["sys_liveness"]) == len(spec.of_kind("sys_liveness"))
+
+
+@given(specs(arith_ops=("+", "-", "*", "%")))
+def test_spc_of_generated_specs_says_the_same(spec):
+    back = _spc_back(spec, to_spc(spec))
+    for kind in CLAUSE_KINDS:
         if kind.endswith("_liveness"):
-            goals = [g.strip() for g in body.split("\n&") if g.strip()]
-        else:
-            goals = [" ".join(body.split())]
-        got = read_structuredslugs(f"[INPUT]\n{decl}\n[OUTPUT]\n{sdecl}\n[{section}]\n"
-                                   + "\n".join(" ".join(g.split()) for g in goals))
-        want = spec.of_kind(kind)
-        for _ in range(300):
-            s = {v.name: rng.choice(v.values) for v in spec.vars}
-            n = {v.name: rng.choice(v.values) for v in spec.vars}
-            lhs = all(evaluate(c.formula, s, n) for c in got.clauses)
-            rhs = all(evaluate(c.formula, s, n) for c in want)
-            assert lhs == rhs, (key, names)
+            assert len(back[kind]) == len(spec.of_kind(kind))
+        for s, n in PAIRS[::4]:
+            lhs = all(evaluate(f, s, n) for f in back[kind])
+            rhs = all(evaluate(c.formula, s, n) for c in spec.of_kind(kind))
+            assert lhs == rhs, kind
 
 
 def test_spc_lowers_variable_comparisons():
@@ -272,3 +297,12 @@ def test_writers_reject_what_the_format_cannot_hold():
     bad = Spec("x", (Var("a", "sys"),), (Clause("C", "env_safety", Ref("a", True)),))
     with pytest.raises(SourceError, match="system's next value"):
         to_structuredslugs(bad)
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_shipped_structuredslugs_are_up_to_date(name):
+    """specs/NAME.structuredslugs (for slugs users) is the export of specs/NAME.gr1; regenerate
+    with ``gaitopt spec NAME --to structuredslugs -o specs/NAME.structuredslugs``."""
+    path = resolve(name).with_suffix(".structuredslugs")
+    assert load(path) == load(name)
+    assert path.read_text() == to_structuredslugs(load(name)) + "\n"

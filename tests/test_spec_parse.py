@@ -9,6 +9,8 @@ from __future__ import annotations
 import itertools
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitopt.spec import load, parse, parse_set_args, spec_names
 from gaitopt.spec.model import And, Arith, Cmp, Const, Not, Ref, evaluate, refs
@@ -39,8 +41,7 @@ def test_shipped_names():
 @pytest.mark.parametrize("name", PAPER)
 @pytest.mark.parametrize("N", [4, 8, 16, 64])
 def test_paper_specs_parse_for_N(name, N):
-    params = {"N": N} if name != "gait_controller" else None
-    spec = load(name, params)
+    spec = load(name, {"N": N})  # every paper spec takes N (the controller ignores it)
     assert spec.labels == LABELS[name]
     assert spec.name == name
     names = [v.name for v in spec.vars]
@@ -51,7 +52,7 @@ def test_paper_specs_parse_for_N(name, N):
         assert names[6:] == ["tau_r", "tau_l", "flag", "t"]
         t = spec.var("t")
         assert (t.owner, t.kind, t.lo, t.hi) == ("sys", "int", 0, N - 1)
-        assert spec.params["N"] == N
+    assert spec.params["N"] == N
     assert spec.params["M"] == 3
     for c in spec.clauses:
         assert c.loc.line > 0 and c.loc.col > 0 and c.loc.file.endswith(f"{name}.gr1")
@@ -267,3 +268,22 @@ def test_operator_precedence():
 def test_parse_set_args():
     assert parse_set_args(["M=4", "N = 64"]) == {"M": 4, "N": 64}
     assert parse_set_args(None) == {}
+
+
+@settings(max_examples=min(25, settings.default.max_examples))
+@given(st.sampled_from(PAPER), st.integers(3, 5), st.integers(4, 64))
+def test_any_M_N_gives_the_same_clauses_and_consistent_variables(name, M, N):
+    spec = load(name, {"M": M, "N": N})
+    assert spec.labels == LABELS[name]
+    assert [v.name for v in spec.env_vars] == [f"l{i}" for i in range(M)]
+    if name != "gait_controller":
+        assert spec.var("t").hi == N - 1
+        assert spec.params["T_BAN" if name == "gait_planner_2" else "GOAL"] in range(N)
+    # the initial state of the paper satisfies both init clauses for every M
+    s = {f"l{i}": False for i in range(M)} | {f"p{i}": i < 2 for i in range(M)} | {
+        "t": 0, "flag": False, "tau_r": False, "tau_l": False}
+    assert all(evaluate(c.formula, s) for c in spec.of_kind("env_init") + spec.of_kind(
+        "sys_init"))
+    # ... and free manipulation may continue forever (self-loop keeps every safety clause)
+    assert all(evaluate(c.formula, s, s) for c in spec.of_kind("env_safety") + spec.of_kind(
+        "sys_safety"))

@@ -74,6 +74,7 @@ def realizable(spec, plus_one=False) -> bool:
     ("gait_controller", None), ("gait_controller", {"M": 4}), ("gait_controller", {"M": 5}),
     ("gait_planner_1", None), ("gait_planner_1", {"N": 4}), ("gait_planner_2", None),
     ("gait_planner_2", {"N": 4}), ("gait_planner_2", {"N": 16}),
+    ("gait_planner_2", {"M": 4, "N": 8}),
 ])
 @pytest.mark.parametrize("plus_one", [False, True])
 def test_paper_specs_are_realizable(name, params, plus_one):

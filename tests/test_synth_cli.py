@@ -7,25 +7,25 @@ import re
 from pathlib import Path
 
 import pytest
+from gaitopt_verify.checker import check_strategy
 
 from gaitopt.cli import main
 from gaitopt.spec import load
 from gaitopt.synth import load_strategy, synthesize
 from gaitopt.viz_strategy import draw_png, node_label, to_dot
-from gaitopt_verify.checker import check_strategy
 
 
 def test_synth_realizable_writes_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out, dot, png = tmp_path / "s.json", tmp_path / "s.dot", tmp_path / "s.png"
-    rc = main(["synth", "gait_controller", "--set", "M=4", "--out", str(out), "--dot", str(dot),
+    rc = main(["synth", "gait_controller", "--set", "M=3", "--out", str(out), "--dot", str(dot),
                "--png", str(png), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["realizable"] is True and summary["backend"] == "cudd"
-    assert summary["params"]["M"] == 4 and summary["spec"] == "gait_controller"
+    assert summary["params"]["M"] == 3 and summary["spec"] == "gait_controller"
     strat = load_strategy(out)
     assert summary["strategy_states"] == len(strat)
-    assert check_strategy(strat.to_json(), load("gait_controller", {"M": 4})).ok
+    assert check_strategy(strat.to_json(), load("gait_controller", {"M": 3})).ok
     assert dot.read_text().count("->") == sum(len(n.succ) for n in strat.nodes)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -3,8 +3,9 @@
 Same verdict, same winning initial states and the same whole winning region (compared as
 explicit sets of valuations, no BDD shared) on every shipped spec and on hypothesis-generated
 small specs with boolean and integer variables (integer ranges that are not powers of two, so
-that out-of-domain bit patterns matter). The default run checks 500 generated specs; the slow
-run (``-m slow``) 3000 more.
+that out-of-domain bit patterns matter). The default run checks 250 generated specs (cudd) to
+keep the default suite short; the slow run (``-m slow``) checks 1000 more with cudd and 3000
+with the autoref backend.
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ def _compare(spec: Spec, backend: str = "cudd") -> bool:
     game, W = res.game, res.solution.Z
     assert gaitopt_states(game, game.winning_init(W)) == om.win_init
     assert gaitopt_states(game, W) == om.winning
+    if not res.realizable:
+        # the environment's fixpoint is exactly the complement of the system's
+        assert res.counterstrategy is not None and res.counterstrategy.complete
     return res.realizable
 
 
@@ -143,11 +147,20 @@ def small_specs(draw: st.DrawFn) -> Spec:
     return Spec("gen", tuple(vars_), tuple(clauses))
 
 
-@settings(max_examples=500, deadline=None,
+@settings(max_examples=250, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                  HealthCheck.data_too_large])
 @given(small_specs())
 def test_generated_specs_match_omega(spec: Spec) -> None:
+    _compare(spec)
+
+
+@pytest.mark.slow
+@settings(max_examples=1000, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                 HealthCheck.data_too_large])
+@given(small_specs())
+def test_generated_specs_match_omega_bulk(spec: Spec) -> None:
     _compare(spec)
 
 

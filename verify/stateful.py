@@ -117,6 +117,9 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
     bounds = response_bounds(st_, spec)
     roots = [n for n in st_.initial
              if all(evaluate(c.formula, st_.states[n]) for c in env_init)]
+    # memo tables (filled on first visit; the machine stays a plain play of the strategy)
+    moves_of: dict[Any, list[dict[str, Any]]] = {}
+    broken_on: dict[tuple[Any, Any], str | None] = {}
 
     class StrategyMachine(RuleBasedStateMachine):
         node: Any = None
@@ -148,8 +151,9 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
         @precondition(lambda self: self.node is not None)
         @rule(data=st.data())
         def env_move(self, data: st.DataObject) -> None:
-            cur = st_.states[self.node]
-            moves = env_moves(spec, cur)
+            if self.node not in moves_of:
+                moves_of[self.node] = env_moves(spec, st_.states[self.node])
+            moves = moves_of[self.node]
             if not moves:
                 return  # the environment has no allowed move: it has lost, nothing to check
             e = data.draw(st.sampled_from(moves), label="env move")
@@ -165,11 +169,15 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
         def sys_safety_holds(self) -> None:
             if self.prev is None:
                 return
-            cur, nxt = st_.states[self.prev], st_.states[self.node]
-            for c in sys_safety:
-                if not evaluate(c.formula, cur, nxt):
-                    raise MachineViolation(c.label, f"transition {self.prev!r} -> "
-                                           f"{self.node!r} breaks it")
+            edge = (self.prev, self.node)
+            if edge not in broken_on:
+                cur, nxt = st_.states[self.prev], st_.states[self.node]
+                broken_on[edge] = next(
+                    (c.label for c in sys_safety if not evaluate(c.formula, cur, nxt)), None)
+            label = broken_on[edge]
+            if label is not None:
+                raise MachineViolation(label, f"transition {self.prev!r} -> {self.node!r} "
+                                       "breaks it")
 
         @invariant()
         def goals_recur_within_bound(self) -> None:

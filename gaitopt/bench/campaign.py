@@ -3,7 +3,7 @@
 Both campaigns run the same runs end to end through `gaitopt campaign`'s machinery (worker
 processes, SQLite store, one commit per run), each into a fresh database, so worker start-up
 and storage are included. The default workload is a CPU-bound synthetic run (single-threaded
-numpy, about --work seconds each, calibrated on this machine first); `--runner gait` uses the
+numpy, about --work CPU seconds each, calibrated on this machine first); `--runner gait` uses the
 real closed-loop gait runner on Table II cells with the kinematic plant instead. Target: the
 2-worker throughput is at least 1.7x the 1-worker one on 2 idle cores. The load average is
 printed, and the average number of cores the workers actually got (their CPU time over the
@@ -28,6 +28,7 @@ import numpy as np
 from gaitopt.campaign.run import run_campaign
 from gaitopt.campaign.spec import CampaignSpec
 from gaitopt.campaign.table2 import table2_cells
+from gaitopt.errors import InputError
 
 _UNITS_ENV = "GAITOPT_BENCH_UNITS"
 
@@ -56,13 +57,14 @@ def cpu_run(config: dict[str, Any]) -> dict[str, Any]:
 
 
 def _calibrate(work_s: float) -> int:
+    # CPU time, not wall time: on a loaded machine wall time would under-size the work
     rng = np.random.default_rng(0)
     n = 200
     while True:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             _unit(rng)
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         if dt > 0.2:
             return max(1, int(n * work_s / dt))
         n *= 2
@@ -86,10 +88,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="seconds of CPU work per synthetic run (default 0.5)")
     parser.add_argument("--runner", choices=("cpu", "gait"), default="cpu",
                         help="synthetic CPU-bound runs (default) or real kinematic gait runs")
+    parser.add_argument("--repeat", type=int, default=2,
+                        help="interleaved repeats; the best wall time of each counts (default 2)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.runs < 2 or args.repeat < 1 or not args.work > 0:
+        raise InputError("--runs/--repeat/--work", (args.runs, args.repeat, args.work),
+                         "need runs >= 2, repeat >= 1, work > 0")
     units = _calibrate(args.work) if args.runner == "cpu" else 0
     os.environ[_UNITS_ENV] = str(units)
     spec = _spec(args.runner, args.runs)
@@ -98,20 +105,25 @@ def main(args: argparse.Namespace) -> int:
     walls: dict[int, float] = {}
     cpu: dict[int, float] = {}
     with tempfile.TemporaryDirectory(prefix="gaitopt-bench-") as tmp:
-        for k in (1, 2):
-            ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            summary = run_campaign(spec, Path(tmp) / f"w{k}.db", workers=k, progress=False,
-                                   log=subprocess.DEVNULL)
-            walls[k] = time.perf_counter() - t0
-            ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            # CPU seconds the (reaped) workers got: below k x wall when others share the cores
-            cpu[k] = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
-            figures["runs"] = summary.n_runs
-            figures[f"failed_{k}"] = summary.n_failed
+        # interleaved repeats, best wall time of each: other load on the machine only slows
+        # a campaign down, so the fastest repeat is the closest to the machine's capacity
+        for rep in range(args.repeat):
+            for k in (1, 2):
+                ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                summary = run_campaign(spec, Path(tmp) / f"w{k}-{rep}.db", workers=k,
+                                       progress=False, log=subprocess.DEVNULL)
+                wall = time.perf_counter() - t0
+                ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                # CPU seconds the (reaped) workers got: below k x wall when others share cores
+                used = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+                if k not in walls or wall < walls[k]:
+                    walls[k], cpu[k] = wall, used
+                figures["runs"] = summary.n_runs
+                figures[f"failed_{k}"] = figures.get(f"failed_{k}", 0) + summary.n_failed
     n = figures["runs"]
     figures.update({
-        "work_units": units,
+        "work_units": units, "repeat": args.repeat,
         "wall_s_1_worker": walls[1], "wall_s_2_workers": walls[2],
         "runs_per_s_1_worker": n / walls[1], "runs_per_s_2_workers": n / walls[2],
         "speedup_2_vs_1": walls[1] / walls[2], "target": 1.7,
@@ -122,8 +134,9 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(figures))
         return 0
-    print(f"campaign throughput, {n} {args.runner} runs per campaign "
-          f"({os.cpu_count()} cores, load average before {figures['loadavg_before'][0]:.2f})")
+    print(f"campaign throughput, {n} {args.runner} runs per campaign, best of {args.repeat} "
+          f"({os.cpu_count()} cores, load average before {figures['loadavg_before'][0]:.2f}, "
+          f"after {figures['loadavg_after'][0]:.2f})")
     for k, label in ((1, "1 worker "), (2, "2 workers")):
         print(f"  {label}: {walls[k]:7.2f} s  {n / walls[k]:6.3f} runs/s  "
               f"(workers got {cpu[k] / walls[k]:.2f} cores on average)")

@@ -20,9 +20,11 @@ from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
+from gaitopt.campaign.expand import expand
 from gaitopt.campaign.export import export
 from gaitopt.campaign.run import run_campaign
-from gaitopt.campaign.spec import load_campaign, override
+from gaitopt.campaign.spec import CampaignSpec, load_campaign, override
+from gaitopt.campaign.store import Store
 from gaitopt.errors import InputError
 
 
@@ -63,6 +65,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="also write all rows of the campaign to CSV or Parquet")
     parser.add_argument("--log", metavar="FILE",
                         help="where local workers' stderr goes (default: <db>.log)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list the runs and how many are already stored; run nothing")
     parser.add_argument("--json", action="store_true",
                         help='print {"rows": [...]}, one row per run (no progress bar)')
 
@@ -74,6 +78,8 @@ def main(args: argparse.Namespace) -> int:
     db = Path(args.db) if args.db else Path.cwd() / (Path(args.file).stem + ".db")
     if args.timeout is not None and not args.timeout > 0:
         raise InputError("--timeout", args.timeout, "must be > 0 seconds")
+    if args.dry_run:
+        return _dry_run(spec, db, args.json)
     log_path = Path(args.log) if args.log else Path(str(db) + ".log")
     try:
         log = open(log_path, "a", encoding="utf-8")
@@ -107,4 +113,25 @@ def main(args: argparse.Namespace) -> int:
         print(f"  primitives={name}: works in {ok}/{n} runs")
     if args.export:
         print(f"  rows exported to {args.export}")
+    return 0
+
+
+def _dry_run(spec: CampaignSpec, db: Path, as_json: bool) -> int:
+    runs = expand(spec)
+    done: set[str] = set()
+    if db.exists():
+        with Store(db, create=False) as store:
+            done = store.done_keys(r.key for r in runs)
+    if as_json:
+        json.dump({"runs": [{"index": r.index, "key": r.key, "stored": r.key in done,
+                             **r.params} for r in runs]}, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"campaign {spec.name}: {len(runs)} runs, {len(done)} already stored in {db}, "
+          f"{len(runs) - len(done)} to run")
+    for r in runs[:10]:
+        mark = "done" if r.key in done else "todo"
+        print(f"  #{r.index} {r.key} {mark} " + " ".join(f"{k}={v}" for k, v in r.params.items()))
+    if len(runs) > 10:
+        print(f"  ... {len(runs) - 10} more")
     return 0

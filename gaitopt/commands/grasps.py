@@ -5,6 +5,7 @@ for each, the target ranges such that every pair of points in start x target is 
 grasp (Proposition 1) with friction angle --mu (degrees; Coulomb coefficient tan(mu)).
 --json prints {"a", "b", "mu_deg", "N", "intervals": [{"index", "u", "targets"}], "coverage"};
 --plot FILE.png draws Figure 2 (FC region with rectangles; targets of --interval K).
+--sweep prints the coverage for N = 32, 64, 128, 256.
 The default hand (gaitopt.core.hand.default_hand) is built too, so an object the hand cannot
 reach is rejected (exit 2); --skip-hand-check builds the database anyway.
 Defaults: the first row of Table II (a = 0.06 m, b = 1.3a, mu = 45 deg), N = 64.
@@ -16,6 +17,7 @@ import argparse
 import json
 import math
 import sys
+import time
 
 from gaitopt.core.database import GraspDatabase
 from gaitopt.core.fc import check_mu_deg
@@ -41,6 +43,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="start interval shown in the plot (default: the one with most targets)",
     )
     parser.add_argument(
+        "--sweep", action="store_true",
+        help="print rectangles and coverage for N = 32, 64, 128, 256 and exit",
+    )
+    parser.add_argument(
         "--skip-hand-check", action="store_true",
         help="do not require the default hand to be able to reach the object",
     )
@@ -52,6 +58,22 @@ def _finite_positive(name: str, value: float) -> float:
     if value <= 0.0:
         raise InputError(name, value, "must be > 0 (metres)", f"{SOURCE} --{name}")
     return value
+
+
+def _sweep(shape: Ellipse, mu: float) -> int:
+    """Coverage against N (the issue's N = 32, 64, 128, 256 report), with build times."""
+    print(f"ellipse a={shape.a:g} m, b={shape.b:g} m, mu={mu:g} deg")
+    print(f"{'N':>5} {'rectangles':>10} {'rect_area':>10} {'coverage':>9} {'build_s':>8}")
+    for n in (32, 64, 128, 256):
+        t0 = time.perf_counter()
+        db = GraspDatabase(shape, mu, n)
+        t_build = time.perf_counter() - t0
+        print(
+            f"{n:5d} {int(db.matrix.sum()):10d} {db.rectangle_fraction:10.4f} "
+            f"{db.coverage:9.4f} {t_build:8.3f}"
+        )
+    print(f"FC region area fraction (grid {db.n_grid}^2): {db.fc_fraction:.4f}")
+    return 0
 
 
 def main(args: argparse.Namespace) -> int:
@@ -71,6 +93,8 @@ def main(args: argparse.Namespace) -> int:
     hand = None
     if not args.skip_hand_check:
         hand = default_hand(shape)
+    if args.sweep:
+        return _sweep(shape, mu)
     db = GraspDatabase(shape, mu, args.N)
     if args.plot is not None:
         from gaitopt.viz_grasps import save_figure2  # matplotlib only when asked

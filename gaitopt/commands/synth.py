@@ -6,7 +6,8 @@ Usage: gaitopt synth SPEC [--set K=V ...] [--out STRATEGY.json] [--dot FILE] [--
 SPEC is a spec file or a shipped spec name (gait_controller, gait_planner_1, gait_planner_2).
 When realizable, --out writes the strategy JSON (docs/ARCHITECTURE.md) and --dot/--png draw it
 (Figure 3 style). When unrealizable, the minimal unrealizable core (clause labels with file and
-line) is printed, and --out writes the environment's counterstrategy ("player": "env").
+line) is printed, and --out/--dot/--png write the environment's counterstrategy instead
+("player": "env" in the JSON).
 --json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} and,
 when unrealizable, "core": [labels] (plus "core_locations" and "counterstrategy_states").
 
@@ -52,14 +53,14 @@ def main(args: argparse.Namespace) -> int:
     machine = res.strategy if res.realizable else res.counterstrategy
     if args.out and machine is not None:
         save_strategy(machine, args.out)
-    if res.realizable and res.strategy is not None:
-        if args.dot or args.png:
-            from gaitopt.viz_strategy import draw_png, write_dot
+    if machine is not None and (args.dot or args.png):
+        from gaitopt.viz_strategy import draw_png, write_dot
 
-            if args.dot:
-                write_dot(res.strategy, args.dot)
-            if args.png:
-                draw_png(res.strategy, args.png)
+        if args.dot:
+            write_dot(machine, args.dot)
+        if args.png:
+            kind = "strategy" if res.realizable else "counterstrategy"
+            draw_png(machine, args.png, title=f"{spec.name} {kind} ({len(machine)} states)")
     core = format_core(res.core) if res.core else []
     if args.json:
         out: dict[str, object] = {

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
-from gaitopt.core.shapes import ConvexShape
+from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.errors import InputError
 
 __all__ = [
@@ -85,11 +85,14 @@ def fc_inequalities(u1: ArrayLike, u2: ArrayLike, shape: ConvexShape, mu_deg: fl
     ``mu_deg``: friction angle in degrees (coefficient ``tan(mu_deg)``).
     """
     mu = friction_coefficient(mu_deg)
-    a1, a2 = np.broadcast_arrays(np.asarray(u1, dtype=float), np.asarray(u2, dtype=float))
+    # boundary quantities on the un-broadcast inputs (a grid costs n, not n^2, trig calls)
+    a1, a2 = np.asarray(u1, dtype=float), np.asarray(u2, dtype=float)
     x1, x2 = shape.point(a1), shape.point(a2)
     t1, t2 = shape.tangent(a1), shape.tangent(a2)
     n1, n2 = shape.normal(a1), shape.normal(a2)
     d = x2 - x1
+    shp = d.shape
+    x1, x2, t1, t2, n1, n2 = (np.broadcast_to(v, shp) for v in (x1, x2, t1, t2, n1, n2))
     return np.stack(
         [
             _cross(d, n1 - mu * t1),
@@ -124,8 +127,11 @@ def fc_lipschitz(shape: ConvexShape, mu_deg: float) -> tuple[float, float]:
         |dg/du_own|   <= sqrt(1 + mu^2) (R + 2 R^2 / r)
         |dg/du_other| <= sqrt(1 + mu^2) R
 
-    (The ``|dx/du| kappa <= R/r`` step is specific to ellipses; other shapes need their own.)
+    The ``|dx/du| kappa <= R/r`` step is specific to ellipses, so other shapes raise
+    :class:`InputError` until they provide their own bound.
     """
+    if not isinstance(shape, Ellipse):
+        raise InputError("shape", shape, "Lipschitz bound is derived for ellipses only", "fc")
     mu = friction_coefficient(mu_deg)
     R, r = shape.r_max, shape.r_min
     e = math.sqrt(1.0 + mu * mu)

@@ -45,7 +45,16 @@ of the window. For Table II (a in .06-.08 m, b = 1.0a-1.3a) the widest gap ``b -
 0.024 m < ``rho - c`` = 26.1 mm, so the window is never empty (for a = .08, b = 1.3a:
 R = b + 4.05 mm, contact at r_min needs reach 28.05 mm, theta_2 = 44 deg); a circle of radius a
 gets R = a + 16.0 mm. An object whose window is empty raises ``InputError`` (the hand cannot
-reach it).
+reach it). With this placement every Table II row, at its lowest friction angle, has a
+holdable FC grasp at every orientation (tests/test_core_feasible.py; the smallest angular FC
+margin over orientations is 5.0 deg, for a = .08, b = a, mu = 20 deg). Over the whole box
+a in .06-.08, b = 1.0a-1.3a, every object with mu >= 25 deg is held (margin >= 0.8 deg), but
+at mu = 20 deg the objects with b = 1.3a (and a = .08, b = 1.2a) have orientations without a
+holdable FC pair; for a >= .07, b = 1.3a no base radius of this family helps: three evenly
+spaced 3-cm fingers cannot reach contacts far enough apart (the paper also fails at 20-25 deg).
+
+COLLISION_DETECT samples points (2 mm apart on link 1, 1 mm on link 2 by default), so a
+penetration shallower than the sampling can slip between points; ``link_clearance`` is exact.
 """
 
 from __future__ import annotations
@@ -395,12 +404,16 @@ def default_hand(
     link_radius: float = DEFAULT_LINK_RADIUS,
     center: tuple[float, float] = (0.0, 0.0),
     psi0: float = math.pi / 2,
+    R: float | None = None,
 ) -> Hand:
     """The object-dependent default hand: ``M`` bases evenly spaced (polar angles
     ``psi_i = psi0 + 2 pi i / M``, rad) on the circle of radius ``R`` (middle of
     :func:`base_radius_window`) about ``center`` (m, in P, where the object's centre sits), each
-    ``S_i`` x-axis pointing at the centre. Raises :class:`InputError` (param ``shape``) if the
-    window is empty: the hand cannot reach that object without its base being swept through."""
+    ``S_i`` x-axis pointing at the centre. ``R`` (m) overrides the radius; it must lie in the
+    window (``R`` near the window's low end widens each finger's angular reach, which helps FC
+    at low friction, at the price of less elbow margin at ``r_min``). Raises
+    :class:`InputError` (param ``shape``) if the window is empty: the hand cannot reach that
+    object without its base being swept through; (param ``R``) if ``R`` is outside it."""
     m = int(M)
     if m < 1 or m != M:
         raise InputError("M", M, "must be an integer >= 1", "default_hand")
@@ -416,7 +429,14 @@ def default_hand(
             f"{shape.r_max - shape.r_min:.4f} m exceeds {hi - lo + shape.r_max - shape.r_min:.4f}",
             "default_hand",
         )
-    R = 0.5 * (lo + hi)
+    if R is None:
+        R = 0.5 * (lo + hi)
+    else:
+        R = float(R)
+        if not (math.isfinite(R) and lo <= R <= hi):
+            raise InputError(
+                "R", R, f"base radius must be in [{lo:.4f}, {hi:.4f}] m", "default_hand"
+            )
     cx, cy = float(center[0]), float(center[1])
     bases = []
     for k in range(m):

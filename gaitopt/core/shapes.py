@@ -13,7 +13,7 @@ Conventions:
 * ``omega(p)`` is the paper's RELATIVE_LOCATION value ``x^2/a^2 + y^2/b^2 - 1`` (negative
   inside, zero on, positive outside). It is not a distance; ``signed_distance(p)`` is the true
   Euclidean signed distance to the boundary (metres, negative inside), computed from the
-  closest-point problem on Eberly's robust bracket (exact to ~1e-15 m; the axes and the
+  closest-point problem on Eberly's robust bracket (to ~1e-13 m or better; the axes and the
   evolute are handled, see :meth:`Ellipse.closest_point`).
 """
 
@@ -251,8 +251,17 @@ def _eberly_first_quadrant(
         # (G > 0) lands left of the root again, so the left end ``lo`` of the bracket climbs
         # monotonically (quadratically near the root). Where Newton is not usable (G infinite
         # at the pole s = -1 by rounding, or the step leaves the bracket) we bisect instead.
-        lo = s_lo.copy()
+        # by convexity one Newton step from *any* point lands left of the root; taken from the
+        # right end it usually lands close to the root, far from the pole at s = -1
         hi = s_hi.copy()
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            r0h = n0 / (hi + r0)
+            r1h = z1 / (hi + 1.0)
+            g_h = r0h**2 + r1h**2 - 1.0
+            start = hi + g_h / (2.0 * (r0h**2 / (hi + r0) + r1h**2 / (hi + 1.0)))
+            g_start = (n0 / (start + r0)) ** 2 + (z1 / (start + 1.0)) ** 2 - 1.0
+        good = np.isfinite(start) & (start > s_lo) & (start < hi) & (g_start > 0.0)
+        lo = np.where(good, start, np.where(gval > 0.0, np.maximum(s_lo, 0.0), s_lo))
         for _ in range(iters):
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 d0 = lo + r0
@@ -263,17 +272,24 @@ def _eberly_first_quadrant(
                 dg = -2.0 * (ratio0**2 / d0 + ratio1**2 / d1)
                 cand = lo - g_lo / dg
             usable = np.isfinite(cand) & (cand > lo) & (cand < hi)
+            # Newton from the left converges monotonically: a step at rounding level is the end
+            converged = (g_lo <= 0.0) | (usable & (cand - lo <= 4e-16 * (1.0 + np.abs(lo))))
             cand = np.where(usable, cand, 0.5 * (lo + hi))
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 g_c = (n0 / (cand + r0)) ** 2 + (z1 / (cand + 1.0)) ** 2 - 1.0
             right = g_c > 0.0
             new_lo = np.where(right, cand, lo)
             new_hi = np.where(right, hi, cand)
-            done = (new_lo == lo) & (new_hi == hi) | (new_hi - new_lo <= 1e-16 * (1 + np.abs(lo)))
-            lo, hi = new_lo, new_hi
+            done = (
+                converged
+                | ((new_lo == lo) & (new_hi == hi))
+                | (new_hi - new_lo <= 1e-13 * (1 + np.abs(lo)))  # s to 1e-13: x to ~1e-14 m
+            )
+            lo = np.where(converged, lo, new_lo)
+            hi = np.where(converged, hi, new_hi)
             if np.all(done):
                 break
-        s = 0.5 * (lo + hi)
+        s = np.where(hi - lo <= 1e-13 * (1 + np.abs(lo)), 0.5 * (lo + hi), lo)
         s = np.where(gval == 0.0, 0.0, s)
         x0[gen] = r0 * y0[gen] / (s + r0)
         x1[gen] = y1[gen] / (s + 1.0)

@@ -1,8 +1,9 @@
 """FINGER_MOVE, ours: joint-path optimization with casadi (IPOPT), verified with python-fcl.
 
 For one finger, ``K`` knots ``theta_0 .. theta_{K-1}`` (each ``[theta_1, theta_2]``, rad) with
-linear interpolation in joint space between them. Two NLPs per finger, each built once with
-``casadi.Opti`` parameters and re-solved with new values:
+linear interpolation in joint space between them. Two NLPs per finger, each built once (casadi
+``SX`` + ``nlpsol("ipopt")`` with a parameter vector, :class:`MoveNLP`) and re-solved with new
+parameter values:
 
 * ``place``: ``theta_0`` = current angles, ``theta_{K-2}`` = IK of the *approach point*
   ``x + d_app n_out`` (``d_app = link_radius + 2 mm`` outside the target contact ``x`` along
@@ -12,13 +13,15 @@ linear interpolation in joint space between them. Two NLPs per finger, each buil
   (:func:`gaitopt.primitives.common.park_configuration`: clear of the disc the turning object
   sweeps, with ``|theta_2|`` well inside the WS limits).
 
-Constraints on the free knots: ``|theta_2| <= theta2_max`` (fold-back limit);
-clearance from the object for 8 points per knot (4 along each link, the elbow and the tip
+Constraints on the free knots and on the midpoints of the knot intervals:
+``|theta_2| <= theta2_max`` (fold-back limit, on the knots); clearance from the object for 8
+points per configuration (4 along each link, the elbow and the tip
 included) with the smooth conservative surrogate ``d(p) = (rho(p) - 1) min(a, b) >= r + m``,
 ``rho = sqrt((x/a)^2 + (y/b)^2)`` in the body frame (a lower bound on the true distance, see
 :func:`gaitopt.primitives.common.surrogate_distance`); clearance from the other fingers' links
-(parameters: their segments) for 4 points per knot with the squared point-to-segment distance
-``>= (2 r + m)^2`` (clamped projection, ``fmin``/``fmax``). Objective: the squared second
+(parameters: their segments, only those within the finger's reach of its base, so one NLP is
+kept per number of nearby segments) for 4 points per configuration with the squared point-to-segment distance
+``>= 2 r + m`` (clamped projection, ``fmin``/``fmax``); all clearances in mm for scaling. Objective: the squared second
 differences (smoothness) plus ``1e-2`` times the squared first differences (length).
 
 Every solution is checked with :func:`gaitopt.primitives.verify.verify_path` (fcl capsules
@@ -42,6 +45,7 @@ from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
 from gaitopt.primitives.collision import FclScene
 from gaitopt.primitives.common import contact_u, elbow_of, park_configuration
+from gaitopt.primitives.geometry import point_segment_distance
 from gaitopt.primitives.registry import FINGER_MOVE
 from gaitopt.primitives.state import HandState, MoveFailure, Trajectory
 from gaitopt.primitives.verify import verify_path
@@ -49,6 +53,9 @@ from gaitopt.primitives.verify import verify_path
 __all__ = ["MoveNLP", "OursFingerMove", "approach_configs"]
 
 _SRC = "FingerMove(ours)"
+#: constraints are clearances in millimetres: O(1) values keep IPOPT's barrier well scaled
+#: (in metres its first barrier steps threw the path around the joint space)
+_G_SCALE = 1e3
 
 
 def _wrap_near(t: np.ndarray, ref: float) -> np.ndarray:
@@ -61,21 +68,37 @@ def _wrap_near(t: np.ndarray, ref: float) -> np.ndarray:
 
 def approach_configs(hand: Hand, shape: Ellipse, finger: int, pose: np.ndarray, u: float,
                      elbow: int, d_app: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """Joint angles (2,) at the contact ``x(u)`` and at the approach point ``d_app`` (m)
-    outside it along the outward normal, object at ``pose``; ``None`` if either is out of
-    reach on branch ``elbow``."""
+    """Joint angles (2,) at the contact ``x(u)`` and at an approach point ``d_app`` (m) away
+    from it, object at ``pose``; ``None`` if no such pair is in reach on branch ``elbow``.
+
+    The approach direction is the outward normal; when that point is out of reach (a finger at
+    its workspace limit), the normal rotated by 20, 40, 60, 75 deg either way (still pointing
+    out of the object) is tried in turn."""
     g_po = se2.g(*(float(v) for v in pose))
     x = se2.transform(g_po, shape.point(u))
     n_out = -se2.transform_vector(g_po, shape.normal(u))
     th_c = hand.ik(x, finger, elbow)
-    th_a = hand.ik(x + d_app * n_out, finger, elbow)
-    if th_c is None or th_a is None:
+    if th_c is None:
         return None
-    return th_c, th_a
+    for deg in (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 75.0, -75.0):
+        d = se2.rot(math.radians(deg)) @ n_out
+        th_a = hand.ik(x + d_app * d, finger, elbow)
+        if th_a is not None:
+            return th_c, th_a
+    return None
 
 
 class MoveNLP:
     """The trajectory NLP of one finger and one kind (``"place"`` / ``"lift"``), built once.
+
+    Built directly as a casadi ``SX`` graph and an ``nlpsol("ipopt")`` instance whose parameter
+    vector carries everything that changes between calls (the fixed knots, the object pose, the
+    other fingers' segments, the clearance), so a re-solve is only a numeric call (no graph
+    rebuilding, which is what made ``Opti`` re-solves slow here). The fixed knots (start, approach
+    knot, end) are substituted from the parameters, so the decision is the free knots only.
+    Clearance constraints are imposed at every free knot *and* at the joint-space midpoint of every
+    knot interval that has a free end (the executed path is the linear interpolation, and
+    constraining knots alone lets an interval cut through the object).
 
     ``solve(th0, via, thK, pose, static, margin, guess)``: ``th0, via, thK`` (2,) rad;
     ``pose`` (3,) object pose; ``static`` (S, 2, 2) other fingers' link segments in P (m);
@@ -87,96 +110,98 @@ class MoveNLP:
         if kind not in ("place", "lift"):
             raise InputError("kind", kind, "must be 'place' or 'lift'", "MoveNLP")
         self.K, self.kind, self.n_static = K, kind, n_static
-        opti = ca.Opti()
-        X = opti.variable(K, 2)
-        self.X = X
-        self.p_th0 = opti.parameter(2)
-        self.p_via = opti.parameter(2)
-        self.p_thK = opti.parameter(2)
-        self.p_pose = opti.parameter(3)
-        self.p_margin = opti.parameter()
-        self.p_static = opti.parameter(max(n_static, 1), 4)
-        opti.subject_to(X[0, :].T == self.p_th0)
-        opti.subject_to(X[K - 1, :].T == self.p_thK)
+        nf = K - 3
+        self.nf = nf
+        x = ca.SX.sym("x", 2 * nf)
+        n_p = 2 + 2 + 2 + 3 + 1 + 4 * max(n_static, 1)
+        p = ca.SX.sym("p", n_p)
+        th0, via, thK = p[0:2], p[2:4], p[4:6]
+        cx, cy, ph, margin = p[6], p[7], p[8], p[9]
+        st = p[10:]
+        free = [x[2 * k: 2 * k + 2] for k in range(nf)]
         if kind == "place":
-            opti.subject_to(X[K - 2, :].T == self.p_via)
-            free = list(range(1, K - 2))
+            knots = [th0, *free, via, thK]
+            approach = K - 2  # interval index (K-2 -> K-1)
         else:
-            opti.subject_to(X[1, :].T == self.p_via)
-            free = list(range(2, K - 1))
-        Xf = X[free, :]
-        opti.subject_to(opti.bounded(-hand.theta2_max, Xf[:, 1], hand.theta2_max))
+            knots = [th0, via, *free, thK]
+            approach = 0
+        free_idx = set(range(1, K - 2)) if kind == "place" else set(range(2, K - 1))
+        configs = [knots[k] for k in sorted(free_idx)]
+        for k in range(K - 1):
+            if k == approach or not ({k, k + 1} & free_idx):
+                continue
+            configs.append(0.5 * (knots[k] + knots[k + 1]))
         g = hand.bases[finger]
         ox, oy = float(g[0, 2]), float(g[1, 2])
         c0, s0 = float(g[0, 0]), float(g[1, 0])
         l1, l2 = hand.len1, hand.len2
-        t1 = Xf[:, 0]
-        t12 = Xf[:, 0] + Xf[:, 1]
-        # elbow and tip in P (vectors over free knots)
-        ex_s, ey_s = l1 * ca.cos(t1), l1 * ca.sin(t1)
-        fx_s, fy_s = ex_s + l2 * ca.cos(t12), ey_s + l2 * ca.sin(t12)
-
-        def to_p(xs: ca.MX, ys: ca.MX) -> tuple[ca.MX, ca.MX]:
-            return ox + c0 * xs - s0 * ys, oy + s0 * xs + c0 * ys
-
-        ex, ey = to_p(ex_s, ey_s)
-        fx, fy = to_p(fx_s, fy_s)
-        pts = []
-        for s in (0.25, 0.5, 0.75, 1.0):  # link 1 (base excluded: it is outside by design)
-            pts.append((ox + s * (ex - ox), oy + s * (ey - oy)))
-        for s in (0.25, 0.5, 0.75, 1.0):  # link 2
-            pts.append((ex + s * (fx - ex), ey + s * (fy - ey)))
-        cx, cy, ph = self.p_pose[0], self.p_pose[1], self.p_pose[2]
-        cp, sp = ca.cos(ph), ca.sin(ph)
-        rmin = min(shape.a, shape.b)
         r = hand.link_radius
-        for px, py in pts:
-            bx = cp * (px - cx) + sp * (py - cy)
-            by = -sp * (px - cx) + cp * (py - cy)
-            rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
-            opti.subject_to((rho - 1.0) * rmin >= r + self.p_margin)
-        if n_static > 0:
-            fpts = [pts[1], pts[3], pts[5], pts[7]]  # mid link 1, elbow, mid link 2, tip
-            for q in range(n_static):
-                ax, ay = self.p_static[q, 0], self.p_static[q, 1]
-                bx_, by_ = self.p_static[q, 2], self.p_static[q, 3]
+        rmin = min(shape.a, shape.b)
+        cp, sp = ca.cos(ph), ca.sin(ph)
+        gs: list[ca.SX] = []
+        lbg: list[float] = []
+        for q in configs:
+            t1, t12 = q[0], q[0] + q[1]
+            exs, eys = l1 * ca.cos(t1), l1 * ca.sin(t1)
+            fxs, fys = exs + l2 * ca.cos(t12), eys + l2 * ca.sin(t12)
+            ex, ey = ox + c0 * exs - s0 * eys, oy + s0 * exs + c0 * eys
+            fx, fy = ox + c0 * fxs - s0 * fys, oy + s0 * fxs + c0 * fys
+            pts = [(ox + f * (ex - ox), oy + f * (ey - oy)) for f in (0.25, 0.5, 0.75, 1.0)]
+            pts += [(ex + f * (fx - ex), ey + f * (fy - ey)) for f in (0.25, 0.5, 0.75, 1.0)]
+            for px, py in pts:
+                bx = cp * (px - cx) + sp * (py - cy)
+                by = -sp * (px - cx) + cp * (py - cy)
+                rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
+                gs.append(_G_SCALE * ((rho - 1.0) * rmin - r - margin))
+                lbg.append(0.0)
+            for j in range(n_static):
+                ax, ay, bx_, by_ = st[4 * j], st[4 * j + 1], st[4 * j + 2], st[4 * j + 3]
                 dx, dy = bx_ - ax, by_ - ay
                 den = dx * dx + dy * dy + 1e-12
-                for px, py in fpts:
+                for px, py in (pts[1], pts[3], pts[5], pts[7]):
                     tt = ((px - ax) * dx + (py - ay) * dy) / den
                     tt = ca.fmin(ca.fmax(tt, 0.0), 1.0)
                     qx, qy = px - ax - tt * dx, py - ay - tt * dy
-                    opti.subject_to(qx * qx + qy * qy >= (2 * r + self.p_margin) ** 2)
+                    gs.append(_G_SCALE * (ca.sqrt(qx * qx + qy * qy + 1e-12) - 2 * r - margin))
+                    lbg.append(0.0)
+        X = ca.horzcat(*knots).T  # (K, 2)
         acc = X[2:, :] - 2 * X[1:-1, :] + X[:-2, :]
         vel = X[1:, :] - X[:-1, :]
-        opti.minimize(ca.sumsqr(acc) + 1e-2 * ca.sumsqr(vel))
-        opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
-                    {"print_level": 0, "sb": "yes", "max_iter": 200, "tol": 1e-6,
-                     "acceptable_tol": 1e-4})
-        self.opti = opti
+        f = ca.sumsqr(acc) + 1e-2 * ca.sumsqr(vel)
+        self._X = ca.Function("X", [x, p], [X])
+        self.g_fun = ca.Function("g", [x, p], [ca.vertcat(*gs)])
+        self.f_fun = ca.Function("f", [x, p], [f])
+        nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*gs)}
+        self.solver = ca.nlpsol(
+            f"move_{kind}_{finger}", "ipopt", nlp,
+            {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+             "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
+             "ipopt.acceptable_iter": 5, "ipopt.mu_init": 1e-3,
+             "ipopt.mu_strategy": "adaptive"})
+        self.lbg = np.asarray(lbg)
+        self.lbx = np.tile([-np.inf, -hand.theta2_max], nf)
+        self.ubx = np.tile([np.inf, hand.theta2_max], nf)
+        self.free_rows = sorted(free_idx)
+        self.last_iters = -1
 
     def solve(self, th0: np.ndarray, via: np.ndarray, thK: np.ndarray, pose: np.ndarray,
               static: np.ndarray, margin: float,
               guess: np.ndarray) -> tuple[np.ndarray | None, str, float]:
-        o = self.opti
-        o.set_value(self.p_th0, th0)
-        o.set_value(self.p_via, via)
-        o.set_value(self.p_thK, thK)
-        o.set_value(self.p_pose, pose)
-        o.set_value(self.p_margin, margin)
         st = np.full((max(self.n_static, 1), 4), 1e3)  # far away when absent
         if self.n_static:
             st[: len(static)] = np.asarray(static, float).reshape(-1, 4)
-        o.set_value(self.p_static, st)
-        o.set_initial(self.X, guess)
+        pv = np.concatenate([th0, via, thK, pose, [margin], st.ravel()])
+        x0 = np.asarray(guess, float)[self.free_rows].ravel()
         t0 = time.perf_counter()
-        sol = o.solve()
+        res = self.solver(x0=x0, p=pv, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=np.inf)
         ms = (time.perf_counter() - t0) * 1e3
-        stats = o.stats()
+        stats = self.solver.stats()
         status = str(stats.get("return_status", "unknown"))
+        self.last_iters = int(stats.get("iter_count", -1))
         if not stats.get("success", False):
             return None, status, ms
-        return np.asarray(sol.value(self.X), float).reshape(self.K, 2), status, ms
+        path = np.asarray(self._X(res["x"], pv), float).reshape(self.K, 2)
+        return path, status, ms
 
 
 def _guess(th0: np.ndarray, via: np.ndarray, thK: np.ndarray, K: int, kind: str) -> np.ndarray:
@@ -215,12 +240,27 @@ class OursFingerMove:
             self._park[finger] = park_configuration(self.hand, self.shape, finger, center)
         return self._park[finger]
 
-    def _nlp(self, finger: int, kind: str) -> MoveNLP:
-        key = (finger, kind)
+    def _nlp(self, finger: int, kind: str, n_static: int) -> MoveNLP:
+        key = (finger, kind, n_static)
         if key not in self._nlps:
-            self._nlps[key] = MoveNLP(self.hand, self.shape, finger, kind, self.K,
-                                      2 * (self.hand.M - 1))
+            self._nlps[key] = MoveNLP(self.hand, self.shape, finger, kind, self.K, n_static)
         return self._nlps[key]
+
+    def _near_segments(self, state: HandState, finger: int) -> np.ndarray:
+        """The other fingers' link segments (S, 2, 2) that this finger can come near: within
+        its reach plus two radii and the largest NLP clearance of its base (the others cannot
+        be touched and carry no constraint; the fcl check still sees every finger)."""
+        base = self.hand.bases[finger, :2, 2]
+        reach = self.hand.reach_max + 2 * self.hand.link_radius + max(self.nlp_margins)
+        segs = []
+        for k in range(self.hand.M):
+            if k == finger:
+                continue
+            for sg in self.hand.capsules(state.theta[k], k):
+                d = float(point_segment_distance(base, sg[0], sg[1]))
+                if d <= reach:
+                    segs.append(sg)
+        return np.asarray(segs).reshape(-1, 2, 2)
 
     def _check_finger(self, state: HandState, finger: int) -> None:
         if state.M != self.hand.M:
@@ -233,9 +273,9 @@ class OursFingerMove:
              via: np.ndarray, thK: np.ndarray) -> Trajectory | MoveFailure:
         pose = np.asarray(state.pose, float)
         others = [k for k in range(self.hand.M) if k != finger]
-        static = np.concatenate([self.hand.capsules(state.theta[k], k) for k in others])
+        static = self._near_segments(state, finger)
         statics = [(k, np.asarray(state.theta[k])) for k in others]
-        nlp = self._nlp(finger, kind)
+        nlp = self._nlp(finger, kind, len(static))
         via = _wrap_near(via, float(th0[0]))
         thK = _wrap_near(thK, float(via[0]))
         ends = [(via, thK)]

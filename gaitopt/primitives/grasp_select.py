@@ -277,6 +277,9 @@ class OursGraspSelect:
             vals = np.minimum(R, R_stay[:, None]).mean(axis=0)
             for kk in np.argsort(vals)[::-1][:3]:
                 alts.append((float(ug[kk]) % TWO_PI, e))
+            # the nominal scenario's surrogate value at the choice (scenario 0 is the estimate)
+            h0 = float(np.min(alpha[slot, 0] * sol.u[slot] + beta[slot, 0]))
+            pred_nominal = min(float(R_stay[0]), h0)
             total_ms = (time.perf_counter() - t_start) * 1e3
             return GraspChoice(
                 aux=aux, stay=stay, release=release, u=u_star, point=point, elbow=e,
@@ -285,6 +288,7 @@ class OursGraspSelect:
                 info={"solve_ms": sol.solve_ms, "compile_ms": sol.compile_ms,
                       "total_ms": total_ms, "pieces": len(cands), "ranges": len(ranges),
                       "u_stay": u_stay, "R_stay_nominal": float(R_stay[0]),
+                      "predicted_nominal": pred_nominal,
                       "rejected": tried},
             )
         return GraspFailure("none_reachable",

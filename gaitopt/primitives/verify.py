@@ -4,13 +4,20 @@ The path between knots is the linear interpolation in joint space; it is sampled
 point of the finger moves more than ``step`` between checked configurations (a point's
 displacement is at most ``|d theta_1| (len1 + len2) + |d theta_2| len2``).
 
-The fingertip contact is excluded by design: on the *approach segment* (the last knot interval
-of a ``place``, the first of a ``lift``, where the tip travels along the normal between the
-contact and a point ``d_app`` outside it), link 2 is checked as a capsule shortened by
-``tip_exclusion`` (default ``2 link_radius``) at the tip and only for non-contact (distance >= 0),
-and the tip point itself must not be inside the object (``Omega >= -1e-9``). Everywhere else
-every capsule must clear the object and the other fingers by ``margin``. Link 1 and the finger
-clearance are checked with ``margin`` on the whole path.
+The fingertip contact is excluded by design on the *approach segment*, the knot interval where
+the tip travels between the contact and a point ``d_app`` outside it:
+
+* ``place`` (last interval): link 1 must clear the object by ``margin``; link 2 is checked as a
+  capsule shortened by ``tip_exclusion`` (default ``2 link_radius``) at the tip, for
+  non-contact only (distance >= 0); the tip point itself must not be inside (``Omega >=
+  -1e-9``);
+* ``lift`` (first interval): the finger starts from whatever contact it has, often a
+  COLLISION_DETECT limit with a link lying against the object, so only the link axes must stay
+  out of the object (the hand's COLLISION_DETECT) while it retreats; the retreat knot at the
+  end of the interval must clear with ``margin`` in full.
+
+Everywhere else every capsule must clear the object by ``margin``, and on the whole path the
+finger must clear the other fingers by ``margin``.
 """
 
 from __future__ import annotations
@@ -90,7 +97,17 @@ def verify_path(
     for n in range(len(th)):
         caps = hand.capsules(th[n], finger)
         in_approach = seg[n] == approach
-        if in_approach:
+        if in_approach and kind == "lift" and n < len(th) - 1 and seg[n + 1] == approach:
+            # leaving a (possibly limited) contact: only the link axes must stay out
+            # (the hand's COLLISION_DETECT); the retreat knot itself is checked in full below
+            ok = not hand.collision_detect(th[n], finger, shape, pose)
+            d_obj, d_fin = scene.clearance(caps)
+            ok = ok and d_fin >= margin
+            min_fin = min(min_fin, d_fin)
+            if not ok and first_bad < 0:
+                first_bad = n
+            continue
+        if in_approach and kind == "place":
             l2 = caps[1].copy()
             l2[1] = l2[0] + (l2[1] - l2[0]) * (1.0 - ex / hand.len2)
             d1, f1 = scene.clearance(caps[:1])

@@ -38,7 +38,7 @@ import numpy as np
 from gaitopt.core.hand import default_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
-from gaitopt.sim.executor import ExecutorSettings, Executor
+from gaitopt.sim.executor import Executor, ExecutorSettings
 from gaitopt.sim.mapping import load_mapping
 from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
 from gaitopt.sim.record import RunRecord
@@ -152,8 +152,9 @@ def strategy_table(controller: str, M: int = 3, N: int = 8,
 
 def _monitor(controller: str, M: int, N: int) -> Any:
     try:
-        from gaitopt.spec import load
         from gaitopt_verify.monitor import Monitor
+
+        from gaitopt.spec import load
     except ImportError:
         return None
     params = {"M": M} if controller == "gait_controller" else {"M": M, "N": N}

@@ -14,14 +14,18 @@ system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``))
    rotation is reached; ``grasp_select`` plans where the auxiliary finger goes;
    ``finger_move`` is the placement of step 1; ``hold`` keeps the grasp for a short while.
 3. **Environment.** The propositions are read from the measured plant state: ``l_i`` is
-   COLLISION_DETECT or WS_LIMIT (``Hand.collision_detect`` / ``Hand.ws_limit``) on the measured
-   joint angles and object pose, for fingers in contact. A declared limit stays declared while
-   the finger stays on (it is a property of a configuration the gait does not change; this is
-   also the physical content of A1), and the limit at which a Manipulate plan stopped counts as
-   measured once the plant has reached that configuration (within ``LIMIT_REACHED_RAD``): the
-   paper's "about to collide / approaches a singularity". The sector ``t`` is a *system*
-   variable (docs/ARCHITECTURE.md): the executor measures it from ``phi`` and checks it against
-   the strategy's prediction; a mismatch is recorded as an abstraction violation.
+   COLLISION_DETECT or WS_LIMIT (``Hand.collision_detect`` / ``Hand.ws_limit``) on the
+   measured joint angles and object pose, for fingers in contact, or (pybullet) a grasping
+   finger whose link ran into the object during Manipulate (the segment stops there; the
+   object mesh is the ellipse shrunk by the link radius, so this is the zero-thickness
+   COLLISION_DETECT of the true ellipse, met a little earlier or later than planned). A
+   declared limit stays declared while the finger stays on (it is a property of a
+   configuration the gait does not change; this is also the physical content of A1), and the
+   limit at which a Manipulate plan stopped counts as measured once the plant has reached
+   that configuration (within ``LIMIT_REACHED_RAD``): the paper's "about to collide /
+   approaches a singularity". The sector ``t`` is a *system* variable
+   (docs/ARCHITECTURE.md): the executor measures it from ``phi`` and checks it against the
+   strategy's prediction; a mismatch is recorded as an abstraction violation.
 4. **Transition.** The successor of ``n`` that carries the measured environment valuation. If
    there is none, the environment broke an assumption: the violation is recorded (with the
    clause a :class:`gaitopt_verify.monitor.Monitor` names, when the monitor is available) and
@@ -48,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitopt.core import se2
 from gaitopt.errors import GaitoptError, InputError
 from gaitopt.primitives.state import (
     GraspChoice,
@@ -176,13 +181,37 @@ class Executor:
 
     # ------------------------------------------------------------------ measurement
     def hand_state(self, st: PlantState) -> HandState:
-        """The primitives' view of a measured plant state."""
-        return HandState(theta=st.theta, p=st.p, pose=st.pose)
+        """The primitives' view of a measured plant state.
+
+        A touching fingertip is a point contact *on* the boundary in the primitives' model,
+        while a simulated one sits a few micrometres off it (contact solver penetration):
+        its joint angles are corrected to put the tip on the closest boundary point (same
+        elbow branch; the correction is of the order of the penetration), and its contact
+        parameter ``u`` is passed along.
+        """
+        theta = np.array(st.theta, dtype=float)
+        u = np.full(self.M, np.nan)
+        g_op = se2.g_inv(se2.g(float(st.pose[0]), float(st.pose[1]), float(st.pose[2])))
+        g_po = se2.g(float(st.pose[0]), float(st.pose[1]), float(st.pose[2]))
+        for i in range(self.M):
+            if not st.p[i]:
+                continue
+            tip_b = se2.transform(g_op, self.hand.fk(theta[i], i))
+            cp, ui = self.shape.closest_point(tip_b)
+            u[i] = float(ui)
+            if float(np.linalg.norm(tip_b - cp)) > 1e-9:
+                elbow = 1 if theta[i][1] >= 0 else -1
+                fixed = self.hand.ik(se2.transform(g_po, cp), i, elbow)
+                if fixed is not None:
+                    # keep theta_1 on the measured branch (ik wraps it to (-pi, pi])
+                    fixed[0] = theta[i][0] + math.remainder(fixed[0] - theta[i][0], 2 * math.pi)
+                    theta[i] = fixed
+        return HandState(theta=theta, p=st.p, pose=st.pose, u=np.where(st.p, u, np.nan))
 
     def sector(self, phi: float) -> int:
         """Measured sector of ``phi`` (rad) (module docstring)."""
         w = 2.0 * math.pi / self.cfg.N
-        return int(math.floor((phi - self.phi0) / w + 0.5)) % self.cfg.N
+        return math.floor((phi - self.phi0) / w + 0.5) % self.cfg.N
 
     def limits(self, st: PlantState, run: _Run) -> np.ndarray:
         """Measured ``l_i`` (M,) (module docstring, step 3)."""
@@ -208,7 +237,8 @@ class Executor:
         drift = float(np.hypot(*(st.pose[:2] - self.center0)))
         self.rec.max_center_drift_m = max(self.rec.max_center_drift_m, drift)
         if drift > self.cfg.drift_bound_m:
-            return f"object centre drifted {drift * 1000:.2f} mm > {self.cfg.drift_bound_m * 1000:.1f} mm"
+            bound = self.cfg.drift_bound_m * 1000
+            return f"object centre drifted {drift * 1000:.2f} mm > {bound:.1f} mm"
         on = [i for i in range(self.M) if st.p[i]]
         if len(on) < 2:
             return f"only {len(on)} fingertip(s) touching"
@@ -240,7 +270,7 @@ class Executor:
         s = np.concatenate([[0.0], np.cumsum(seglen)])
         total = float(s[-1])
         dur = max(0.08, 1.6 * total / self.cfg.joint_speed)
-        n = max(8, int(math.ceil(dur / 0.005)))
+        n = max(8, math.ceil(dur / 0.005))
         tau = np.linspace(0.0, 1.0, n + 1)
         prof = 0.5 * (1.0 - np.cos(math.pi * tau)) * total
         th_f = np.stack([np.interp(prof, s, path[:, 0]), np.interp(prof, s, path[:, 1])], axis=1)
@@ -260,7 +290,14 @@ class Executor:
             traj = np.stack([st.theta, st.theta])
             phis = np.array([st.pose[2], st.pose[2]])
         pose = np.column_stack([np.full(t.size, st.pose[0]), np.full(t.size, st.pose[1]), phis])
-        return Segment(t, traj, squeeze=[pair], pose=pose, kind="manipulate")
+        fingers = list(pair)
+
+        def stop(s: PlantState) -> bool:
+            # a grasping finger's link hits the object (a limit), or a grasping tip lets go
+            lc = s.link_contact
+            return bool((lc is not None and np.any(lc[fingers])) or not np.all(s.p[fingers]))
+
+        return Segment(t, traj, squeeze=[pair], pose=pose, kind="manipulate", stop=stop)
 
     def _execute(self, seg: Segment) -> PlantState:
         st = self.plant.execute(seg)
@@ -291,6 +328,8 @@ class Executor:
         """(stay, release) for placing ``aux``: release is the finger the strategy lifts next,
         stay the other finger of the current grasp (not limited if possible)."""
         on = [i for i in range(self.M) if st.p[i] and i != aux]
+        if len(on) < 2:
+            raise GaitoptError(f"placing finger {aux}: only {len(on)} other finger(s) touching")
         release = self._predict_release(run, env)
         if release is None or release not in on:
             limited = [i for i in on if env.get(f"l{i}", False)]
@@ -376,7 +415,8 @@ class Executor:
         self.center0 = st.pose[:2].copy()
         self.phi0 = float(st.pose[2])
         self.rec.phi0 = self.rec.phi = self.phi0
-        run = _Run(node=-1, pair=None, latched=np.zeros(self.M, dtype=bool), direction=cfg.direction)
+        run = _Run(node=-1, pair=None, latched=np.zeros(self.M, dtype=bool),
+                   direction=cfg.direction)
         env = self._env(0, st, run)
         run.node = self.strat.initial(env, {f"p{i}": bool(st.p[i]) for i in range(self.M)})
         on0 = [i for i in range(self.M) if st.p[i]]
@@ -492,6 +532,10 @@ class Executor:
                 st = self._execute(self._manip_segment(res, run.pair, st))
                 run.planned_limits = np.asarray(res.limits, dtype=bool)
                 run.planned_theta = np.asarray(res.theta, dtype=float)
+                if st.link_contact is not None:
+                    for f in run.pair:
+                        if st.p[f] and st.link_contact[f]:
+                            run.latched[f] = True  # the link ran into the object: a limit
                 lim = self.limits(st, run)
                 rot = math.degrees(abs(float(st.pose[2] - st_before.pose[2])))
                 drop = self._drop_check(st)

@@ -185,11 +185,15 @@ class PlantConfig:
     ``mu_deg`` friction angle (deg), Coulomb coefficient ``tan(mu)`` on fingertips and object;
     ``dt`` physics time step (s); ``squeeze_N`` internal (squeezing) force of a grasping pair
     (N); ``joint_force_limit`` max joint torque (N m); ``kp``, ``kd`` joint tracking gains
-    (N m/rad, N m s/rad); ``solver_iterations`` for pybullet's constraint solver.
+    (N m/rad, N m s/rad); ``solver_iterations`` for pybullet's constraint solver;
+    ``link_radius`` the capsule radius of the simulated links (m; ``None``: the hand's
+    ``link_radius``, at most that). The fingertip is the round end of link 2, so it rolls on
+    the object as the finger turns relative to it (the paper's model is a point contact): the
+    record's slip (fingertip displacement along the object) includes that rolling.
     """
 
     mu_deg: float = 45.0
-    dt: float = 1.0 / 1000.0
+    dt: float = 1.0 / 2000.0
     squeeze_N: float = 1.0
     joint_force_limit: float = 0.2
     kp: float = 0.3
@@ -197,6 +201,7 @@ class PlantConfig:
     solver_iterations: int = 100
     object_mass: float = 0.05
     object_thickness: float = 0.01
+    link_radius: float | None = None
 
     def validate(self, source: str = "PlantConfig") -> None:
         if not (np.isfinite(self.mu_deg) and 0.0 < self.mu_deg < 90.0):

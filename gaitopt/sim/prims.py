@@ -73,7 +73,7 @@ class LibraryPrimitives(PrimitiveSet):
     def _resample(self, hs: HandState, pair: tuple[int, int],
                   res: ManipulateResult) -> ManipulateResult:
         phi0, phi1 = hs.phi, float(res.phi)
-        n = int(math.ceil(abs(phi1 - phi0) / math.radians(RESAMPLE_DEG)))
+        n = math.ceil(abs(phi1 - phi0) / math.radians(RESAMPLE_DEG))
         if n < 2 or not hasattr(self.shape, "a"):
             return res
         phis = np.linspace(phi0, phi1, n + 1)
@@ -100,7 +100,7 @@ class LibraryPrimitives(PrimitiveSet):
                      direction: int) -> GraspChoice | GraspFailure:
         """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release``, the other
         grasping finger, is lifted next); ``direction`` the demanded rotation sign."""
-        return self._gs.select(hs, stay, aux, direction)  # type: ignore[no-any-return]
+        return self._gs.select(hs, stay, aux, direction)
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
         """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the
@@ -109,13 +109,13 @@ class LibraryPrimitives(PrimitiveSet):
         for u, elbow in ((choice.u, choice.elbow), *choice.alternatives):
             got = self._fm.place(hs, choice.aux, float(u), elbow=int(elbow))
             if not isinstance(got, MoveFailure):
-                return got  # type: ignore[no-any-return]
+                return got
             first = first or got
         return first if first is not None else MoveFailure("solver", "no candidate", choice.aux)
 
     def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
         """Finger Move: lift ``finger`` off the object and park it."""
-        return self._fm.lift(hs, finger)  # type: ignore[no-any-return]
+        return self._fm.lift(hs, finger)
 
     def targets(self, hs: HandState, stay: int) -> np.ndarray:
         """Body-frame points (K, 2) (m) of the FC targets of the ``stay`` finger's contact."""

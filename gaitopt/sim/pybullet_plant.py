@@ -8,12 +8,13 @@ Model (built in code with ``createMultiBody``; no files are written):
   the centre of link 2's end cap, a sphere of radius ``r``.
 * **Object**: an elliptical prism (thickness ``PlantConfig.object_thickness``) on a planar base:
   prismatic x, prismatic y and revolute yaw joints to the world, so it can only move in the
-  plane. Its collision shape is the convex mesh of the ellipse boundary **offset inward by
-  r plus Bullet's convex collision margin** (256 vertices per face), so that the fingertip sphere touches it
-  exactly when the fingertip point is on the true ellipse: the contact geometry is the point
-  contact of the paper's model, and the planned joint angles need no correction.
-  The inward offset of an ellipse is convex while ``r`` is below its smallest radius of
-  curvature ``min(a, b)^2 / max(a, b)`` (checked).
+  plane. Its collision shape is the convex mesh of the ellipse boundary **offset inward by r
+  plus Bullet's convex collision margin** (256 vertices per face), so that the fingertip
+  sphere touches it exactly when the fingertip point is on the true ellipse (the point
+  contact of the paper's model), and a link capsule touches it exactly when the link's axis
+  segment enters the true ellipse (the zero-thickness COLLISION_DETECT). The inward offset of
+  an ellipse is convex while ``r`` is below its smallest radius of curvature
+  ``min(a, b)^2 / max(a, b)`` (checked).
 * **Gravity is off.** The problem is planar with the palm plane horizontal: gravity along -z
   would be carried by the planar joints and do no work, so leaving it out changes nothing but
   the solver's work. A light viscous palm friction (``OBJECT_DAMPING``) stops the object from
@@ -21,19 +22,30 @@ Model (built in code with ``createMultiBody``; no files are written):
 * **Friction**: Bullet combines the friction coefficients of two bodies by multiplication, so
   fingertips and object both get ``sqrt(tan(mu))`` and every finger-object contact has the
   Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Rolling and spinning
-  friction are zero.
+  friction are zero; friction anchors are on.
 * **Control**: fingers that do not squeeze track their joint trajectory with Bullet's implicit
-  position motor (force-limited to ``joint_force_limit``; stiff and stable at any gain).
-  Fingers of a squeezing pair have the motor disabled, and every physics step applies joint
-  torques ``tau = kp (theta_d - theta) + kd (theta_d' - theta') + J^T f_sq`` clipped to
-  ``joint_force_limit``, where ``theta_d`` follows the segment's joint trajectory and ``f_sq``
-  is the **internal force** of each squeezing pair: magnitude ``squeeze_N`` along the line
-  joining the two fingertips, pointing inward (for a force-closure antipodal pair this line
-  lies inside both friction cones, so the squeeze holds the object without slip).
-  The gains are per joint, ``kp = I w^2``, ``kd = 2 I w`` with ``w = TRACK_BANDWIDTH`` and
-  ``I`` the joint's largest link inertia, a critically damped tracking loop that stays
-  inside the explicit-torque stability margin at the fixed time step.
-* **Determinism**: fixed time step ``PlantConfig.dt`` (default 1 ms), fixed solver iterations,
+  position motor (force-limited to ``FREE_FORCE_LIMIT``; stiff and stable). Fingers of a
+  squeezing pair ``(i, j)`` have the motor disabled and get, every physics step, the joint
+  torques ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T f_sq`` clipped to
+  ``joint_force_limit``:
+
+  - ``e = J^-1 (dg x - x)`` and ``r = J^-1 v`` come from the *object*: ``dg`` is the rigid
+    motion from the measured object pose to the planned one (the segment's ``pose``, or the
+    pose at the segment start when it has none: the grasp then holds the object still), ``x``
+    the measured fingertip, ``v`` the planned object velocity at it. Object-level tracking:
+    small slips and lags never make the fingers fight each other through the object, and the
+    object centre is held where the plan has it;
+  - ``P`` is the identity for finger ``i`` (it holds the object's place along the squeeze
+    line) and, for finger ``j``, removes the component along that line (hybrid
+    force/position control: its normal force is the squeeze alone);
+  - ``f_sq`` is the **internal force** of the pair: ``squeeze_N`` along the line joining the
+    two fingertips, pointing inward (for a force-closure antipodal pair this line lies inside
+    both friction cones, so the squeeze holds the object without slip).
+
+  The joint gains are ``kp = I w^2``, ``kd = 2 I w`` with ``w = TRACK_BANDWIDTH`` and ``I``
+  the joint's largest link inertia: a critically damped loop inside the explicit-torque
+  stability margin at the fixed time step.
+* **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
 
 Measured state: joint angles, the object's joint positions ``(x, y, phi)``, contact flags (a
@@ -58,13 +70,16 @@ CONTACT_DIST_M = 2e-4
 #: number of boundary vertices of the object mesh (per face)
 MESH_VERTICES = 256
 #: joint tracking bandwidth (rad/s)
-TRACK_BANDWIDTH = 250.0
+TRACK_BANDWIDTH = 500.0
 #: finger link mass (kg); light aluminium-like links
 LINK_MASS = 0.01
 #: position gain of Bullet's motor for fingers that do not squeeze (dimensionless)
 POSITION_GAIN = 0.3
+#: torque limit of that motor (N m): enough to move a free finger, too little to shove the
+#: object when a finger lands on it (about 1 N at the fingertip)
+FREE_FORCE_LIMIT = 0.02
 #: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
-OBJECT_DAMPING = 0.02
+OBJECT_DAMPING = 0.002
 
 
 def _quat_z(yaw: float) -> list[float]:
@@ -101,6 +116,9 @@ class PybulletPlant:
         self._time = 0.0
         self._kp = np.zeros(2)
         self._kd = np.zeros(2)
+        self.mesh_margin = 0.0
+        self._radius = 0.0
+        self._modes: dict[int, str] = {}
         #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
         self.step_hooks: list[Any] = []
 
@@ -134,7 +152,9 @@ class PybulletPlant:
             contactBreakingThreshold=0.002,
         )
         mu_c = float(np.tan(np.radians(config.mu_deg)))
-        self._build_object(shape, config, geometry.radius, mu_c)
+        self._radius = (geometry.radius if config.link_radius is None
+                        else min(float(config.link_radius), geometry.radius))
+        self._build_object(shape, config, self._radius, mu_c)
         self._build_fingers(geometry, mu_c)
         self._set_pose(pose0)
         for i, fid in enumerate(self._fingers):
@@ -200,7 +220,7 @@ class PybulletPlant:
 
     def _build_fingers(self, geo: HandGeometry, mu_c: float) -> None:
         bc = self._bc
-        r, l1, l2 = geo.radius, geo.len1, geo.len2
+        r, l1, l2 = self._radius, geo.len1, geo.len2
         cap1 = bc.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=l1,
                                        collisionFramePosition=[l1 / 2.0, 0.0, 0.0],
                                        collisionFrameOrientation=_Z_TO_X)
@@ -294,11 +314,12 @@ class PybulletPlant:
         link_hit = np.zeros(geo.M, dtype=bool)
         # the fingertip region: the end cap and the last quarter of link 2 (a finger arriving
         # at a shallow angle touches with the side of its capsule just behind the tip)
-        cap_tol = geo.radius + 0.25 * geo.len2
+        cap_tol = self._radius + 0.25 * geo.len2
         for i, fid in enumerate(self._fingers):
             tip = geo.fingertip(th[i], i)
             for c in bc.getClosestPoints(fid, self._obj, CONTACT_DIST_M, linkIndexB=2):
-                at_tip = c[3] == 1 and float(np.hypot(c[5][0] - tip[0], c[5][1] - tip[1])) <= cap_tol
+                near = float(np.hypot(c[5][0] - tip[0], c[5][1] - tip[1])) <= cap_tol
+                at_tip = c[3] == 1 and near
                 if at_tip:
                     p[i] = True
                 elif c[8] < 0.0:
@@ -339,6 +360,53 @@ class PybulletPlant:
             tau[j] += geo.tip_jacobian(theta[j], j).T @ (-f)
         return tau
 
+    def _grasp_reference(self, theta: np.ndarray, fingers: list[int], pose_d: np.ndarray,
+                         pose_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Object-level tracking for the grasping fingers: joint errors (M, 2) rad and rate
+        references (M, 2) rad/s that move each fingertip with the rigid motion taking the
+        *measured* object pose to the planned one ``pose_d`` (3,), plus the plan's object
+        velocity ``pose_rate`` (3,) at the fingertip. Because every grasping tip is driven by
+        the same rigid motion from where it really is, a small slip or lag never makes the
+        fingers fight each other through the object; the object pose is held to the plan."""
+        _, geo = self._require()
+        pose_m = self.object_pose()
+        dg = g(float(pose_d[0]), float(pose_d[1]), float(pose_d[2])) @ g_inv(
+            g(float(pose_m[0]), float(pose_m[1]), float(pose_m[2])))
+        err = np.zeros((geo.M, 2))
+        ref = np.zeros((geo.M, 2))
+        for i in fingers:
+            x = geo.fingertip(theta[i], i)
+            J = geo.tip_jacobian(theta[i], i)
+            if abs(float(np.linalg.det(J))) < 1e-12:
+                continue
+            e_x = transform(dg, x) - x
+            r = x - pose_d[:2]
+            v = pose_rate[:2] + pose_rate[2] * np.array([-r[1], r[0]])
+            err[i] = np.linalg.solve(J, e_x)
+            ref[i] = np.linalg.solve(J, v)
+        return err, ref
+
+    def _tangential(self, theta: np.ndarray, tau: np.ndarray,
+                    pairs: list[tuple[int, int]]) -> np.ndarray:
+        """Hybrid force/position control of the second finger ``j`` of each squeezing pair
+        ``(i, j)``: its joint PD torque is mapped to a fingertip force ``J^-T tau``, the
+        component along the squeeze line removed (the internal force alone sets its normal
+        force, so tracking errors never pull it off the object or shove it in) and mapped back
+        with ``J^T``. Finger ``i`` keeps its full PD and anchors the object along the line."""
+        _, geo = self._require()
+        out = tau.copy()
+        for i, j in pairs:
+            for a, b in ((j, i),):
+                d = geo.fingertip(theta[b], b) - geo.fingertip(theta[a], a)
+                nd = float(np.linalg.norm(d))
+                J = geo.tip_jacobian(theta[a], a)
+                if nd < 1e-9 or abs(float(np.linalg.det(J))) < 1e-12:
+                    continue
+                d /= nd
+                F = np.linalg.solve(J.T, tau[a])
+                out[a] = J.T @ (F - d * float(d @ F))
+        return out
+
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
         bc, geo = self._require()
@@ -361,6 +429,15 @@ class PybulletPlant:
         for i in squeezing:
             self._set_mode(i, "torque")
         check_every = max(1, round(segment.stop_every_s / dt))
+        # the object pose the grasp must realize: the plan's, or (no plan) hold it where it is
+        if segment.pose is not None and np.all(np.isfinite(segment.pose)):
+            pose_plan = segment.pose
+        else:
+            pose_plan = np.repeat(self.object_pose()[None], ts.size, axis=0)
+        if ts.size > 1:
+            dpose_seg = np.diff(pose_plan, axis=0) / np.diff(ts)[:, None]
+        else:
+            dpose_seg = np.zeros((0, 3))
         for k in range(1, n_steps + 1):
             tk = min(k * dt, segment.duration)
             if ts.size > 1:
@@ -368,13 +445,18 @@ class PybulletPlant:
                 w = (tk - ts[idx]) / (ts[idx + 1] - ts[idx])
                 target = (1 - w) * th_d[idx] + w * th_d[idx + 1]
                 rate = dth_seg[idx]
+                pose_d = (1 - w) * pose_plan[idx] + w * pose_plan[idx + 1]
+                pose_rate = dpose_seg[idx]
             else:
                 target, rate = th_d[0], np.zeros_like(th_d[0])
+                pose_d, pose_rate = pose_plan[0], np.zeros(3)
             target = target.reshape(geo.M, 2)
             rate = rate.reshape(geo.M, 2)
             if squeezing:
                 th, dth = self.joint_state()
-                tau = self._kp * (target - th) + self._kd * (rate - dth)
+                err, rate_g = self._grasp_reference(th, squeezing, pose_d, pose_rate)
+                tau = self._kp * err + self._kd * (rate_g - dth)
+                tau = self._tangential(th, tau, segment.squeeze)
                 tau += self.squeeze_torques(th, segment.squeeze)
                 tau = np.clip(tau, -limit, limit)
                 for i in squeezing:
@@ -387,7 +469,7 @@ class PybulletPlant:
                     self._fingers[i], [0, 1], pb.POSITION_CONTROL,
                     targetPositions=[float(target[i, 0]), float(target[i, 1])],
                     targetVelocities=[float(rate[i, 0]), float(rate[i, 1])],
-                    forces=[limit, limit], positionGains=[POSITION_GAIN] * 2,
+                    forces=[FREE_FORCE_LIMIT] * 2, positionGains=[POSITION_GAIN] * 2,
                     velocityGains=[1.0, 1.0])
             for hook in self.step_hooks:
                 hook(self, k)

@@ -4,15 +4,16 @@ The paper starts every gait with fingers 0 and 1 on the object (``p0 & p1 & !p2`
 but does not say where. We choose, over a 2-degree grid of contact parameters ``u`` and both
 elbow branches, the force-closure pair (Proposition 1 at the run's friction angle) whose
 *smaller* free rotation in the demanded direction (rotation until either finger is limited,
-``gaitopt.primitives.limits.rotation_until_limit``) is largest, so the first Manipulate is a
-long one, as after any of our Grasp Selects. Free fingers are parked by
-``gaitopt.primitives.common.park_configuration`` (links farthest outside the disc the turning
-object sweeps), where Finger Move parks a lifted finger.
+``gaitopt.primitives.limits.rotation_until_limit``) is largest, among grasps that can also
+turn ``BACK_MARGIN`` the other way (a grasp right at its backward limit has a link tangent to
+the object, touching it), so the first Manipulate is a long one, as after any of our Grasp
+Selects. Free fingers are parked by ``gaitopt.primitives.common.park_configuration`` (links
+farthest outside the disc the turning object sweeps), where Finger Move parks a lifted
+finger.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,8 @@ from gaitopt.primitives.limits import finger_margins, rotation_until_limit
 
 #: grid of contact parameters (rad)
 U_GRID = np.radians(np.arange(0.0, 360.0, 2.0))
+#: free rotation required against the demanded direction at the start (rad)
+BACK_MARGIN = np.radians(3.0)
 
 
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
@@ -43,6 +46,10 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         for elbow in (1, -1):
             m = finger_margins(hand, i, elbow, U_GRID, phi0, a, b, center)
             ok = m.total > 0.0
+            # not at the limit behind us either (a link tangent to the object touches it)
+            back = rotation_until_limit(hand, i, elbow, U_GRID, phi0, -direction, a, b, center,
+                                        horizon=BACK_MARGIN)
+            ok &= back >= BACK_MARGIN
             if not np.any(ok):
                 continue
             us.append(U_GRID[ok])

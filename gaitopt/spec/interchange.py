@@ -65,7 +65,7 @@ from gaitopt.spec.model import (
     evaluate,
     walk,
 )
-from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_SLUGS_CHARS
+from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_SLUGS_CHARS, MAX_SLUGS_LINE
 
 #: structuredslugs section -> clause kind (INPUT/OUTPUT are declarations)
 SLUGS_SECTIONS: dict[str, ClauseKind] = {
@@ -106,6 +106,11 @@ _DECL = re.compile(r"([A-Za-z_@][A-Za-z_0-9.@]*)\s*(?::\s*([0-9]+)\s*\.\.\.\s*([
 def _lower_cmp(e: Cmp, vars: dict[str, Var], fmt: str) -> Expr:
     """``e`` as a disjunction over the values of the integer variables it reads."""
     rs = sorted({(n.name, n.next) for n in walk(e) if isinstance(n, Ref)})
+    if not rs:
+        try:
+            return Const(bool(evaluate(e, {}, {})))
+        except ZeroDivisionError:
+            return Const(False)
     domains = [vars[name].values for name, _ in rs]
     cases = 1
     for d in domains:
@@ -224,7 +229,8 @@ def _balanced_outer(s: str) -> bool:
 
 
 def _header(spec: Spec) -> list[str]:
-    out = [f"# gaitopt spec {spec.name}"]
+    out = ["# written by gaitopt (gaitopt spec SPEC --to ...); regenerate rather than edit",
+           f"# gaitopt spec {spec.name}"]
     out += [f"# gaitopt param {k} = {v}" for k, v in spec.params.items()]
     out.append("# gaitopt order " + " ".join(v.name for v in spec.vars))
     out.append("# gaitopt clauses " + " ".join(c.label for c in spec.clauses))
@@ -505,6 +511,9 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
         if label in labels:
             raise SourceError(f"duplicate clause label {label}", file, lineno, col0, label)
         labels.add(label)
+        if len(body) > MAX_SLUGS_LINE:
+            raise SourceError(f"formula line too long ({len(body)} characters; limit "
+                              f"{MAX_SLUGS_LINE})", file, lineno, col0, label)
         try:
             tree = _slugs_lark().parse(body)
         except UnexpectedInput as exc:

@@ -23,7 +23,7 @@ from typing import Any, Literal
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from gaitopt.errors import InputError, SourceError
+from gaitopt.errors import InputError, SourceError, UnknownNameError
 from gaitopt.spec.model import (
     FALSE,
     TRUE,
@@ -47,7 +47,9 @@ from gaitopt.spec.model import (
 #: the largest spec text accepted, in characters (the paper's specs are about 5 000)
 MAX_TEXT_CHARS = 100_000
 #: the largest .structuredslugs text accepted (machine-written, one formula per line)
-MAX_SLUGS_CHARS = 4_000_000
+MAX_SLUGS_CHARS = 1_000_000
+#: the longest formula line accepted in a .structuredslugs file
+MAX_SLUGS_LINE = 250_000
 #: the deepest parse tree accepted (operators nested in one another)
 MAX_DEPTH = 150
 #: the deepest expansion accepted (nesting after ``define`` bodies are inlined)
@@ -826,9 +828,15 @@ def _end_pos(text: str) -> tuple[int, int]:
 
 
 def spec_names() -> list[str]:
-    """The names of the spec files shipped in the ``gaitopt_specs`` package (without ``.gr1``)."""
+    """The names of the spec files shipped in the ``gaitopt_specs`` package (without ``.gr1``;
+    the test variants as ``variants/NAME``)."""
     root = resources.files("gaitopt_specs")
-    return sorted(p.name[: -len(".gr1")] for p in root.iterdir() if p.name.endswith(".gr1"))
+    names = [p.name[: -len(".gr1")] for p in root.iterdir() if p.name.endswith(".gr1")]
+    variants = root / "variants"
+    if variants.is_dir():
+        names += [f"variants/{p.name[: -len('.gr1')]}" for p in variants.iterdir()
+                  if p.name.endswith(".gr1")]
+    return sorted(names)
 
 
 def resolve(path_or_name: str | Path) -> Path:
@@ -842,13 +850,15 @@ def resolve(path_or_name: str | Path) -> Path:
     if p.is_file():
         return p
     name = str(path_or_name)
-    if not name.endswith((".gr1", ".structuredslugs")):
+    looks_like_path = name.endswith((".gr1", ".structuredslugs")) or name.startswith((".", "/"))
+    if not looks_like_path:
         root = resources.files("gaitopt_specs")
         cand = root.joinpath(*f"{name}.gr1".split("/"))
         if cand.is_file():
             return Path(str(cand))
-    from gaitopt.errors import UnknownNameError
-
+    if looks_like_path or (p.parent.is_dir() and str(p.parent) != "."):
+        raise InputError("spec", name, "no such file (shipped specs: "
+                         f"{', '.join(spec_names())})", "spec path or name")
     raise UnknownNameError("spec", name, spec_names(), "spec path or name")
 
 

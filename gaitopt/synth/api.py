@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from gaitopt.errors import InputError
 from gaitopt.spec.model import Clause, Spec
-from gaitopt.synth.backend import BACKENDS
+from gaitopt.synth.backend import make_backend
 from gaitopt.synth.core import minimal_core
 from gaitopt.synth.counter import CounterStrategy, extract_counterstrategy
 from gaitopt.synth.encode import Encoding
@@ -22,7 +22,8 @@ class SynthesisResult:
     ``realizable``; ``strategy`` (explicit minimized Mealy machine, realizable only);
     ``core`` (minimal unrealizable core, clauses with ``label`` and ``loc``) and
     ``counterstrategy`` (explicit environment machine), unrealizable only; ``seconds`` the
-    wall-clock time of the whole call; ``timings`` per phase (``encode``, ``solve``,
+    wall-clock time of the call (from the BDD encoding on: the backend's import and manager
+    creation are excluded); ``timings`` per phase (``encode``, ``solve``,
     ``strategy``, ``core``, ``counterstrategy``) in seconds; ``backend`` the BDD backend name;
     ``game``/``solution`` the symbolic objects (for cross-checks).
     """
@@ -57,10 +58,11 @@ def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core
     if not isinstance(spec, Spec):
         raise InputError("spec", type(spec).__name__, "expected a gaitopt.spec.model.Spec",
                          "synthesize")
-    BACKENDS.get(backend, "synthesize(backend=...)")
+    # the backend's module import and manager set-up are not synthesis time
+    be = make_backend(backend, "synthesize(backend=...)")
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    enc = Encoding.build(spec, backend, reordering=reordering)
+    enc = Encoding.build(spec, be, reordering=reordering)
     t1 = time.perf_counter()
     timings["encode"] = t1 - t0
     game = Game.from_encoding(enc)

@@ -22,6 +22,9 @@ Engineering (each measurable with ``gaitopt bench synth``):
   starts from it (from the last ring's value when the new ``Y`` needs more rings) instead of
   from ``dom``. Iterating a monotone map downward from a fixpoint of a larger map reaches the
   greatest fixpoint.
+* A goal whose input ``Z`` has not changed since its ``Y_j`` was last computed is skipped (its
+  fixpoint and rings are reused), so the confirming last pass costs only the goals that saw a
+  smaller ``Z``.
 * Early termination: ``Z`` over-approximates ``W``; as soon as the initial condition fails for
   ``Z`` the spec is unrealizable and the solver stops (``early_stop=True``).
 * The rings ``Y_j^r`` and ``X_j^{r,i}`` of the last pass (computed with the final ``Z``) are kept
@@ -93,9 +96,9 @@ class Game:
         """Controllable predecessor (Mealy): ``forall e'. rho_e -> exists s'. rho_s & Z'``."""
         enc = self.enc
         ae = enc.backend.and_exists
-        bdd = enc.backend.bdd
-        u = bdd.forall(enc.env_next, ~self.rho_e | (self.rho_s & enc.prime(Z)))
-        return bdd.exist(enc.sys_next, u) & enc.dom
+        u = ae(self.rho_s, enc.prime(Z), enc.sys_next)
+        v = ae(self.rho_e, ~u, enc.env_next)
+        return ~v & enc.dom
 
     def epre(self, Z: Node) -> Node:
         """Environment forcing predecessor: ``exists e'. rho_e & forall s'. rho_s -> Z'``.
@@ -150,6 +153,8 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
     dom = enc.dom
     Z = dom
     memo: dict[int, list[list[Node]]] = {}
+    last_in: dict[int, Node] = {}
+    last_rings: dict[int, tuple[list[Node], list[list[Node]]]] = {}
     notJe = [dom & ~J for J in game.J_e]
     passes = 0
     ncpre = 0
@@ -158,6 +163,12 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
         Z_old = Z
         rings: list[tuple[list[Node], list[list[Node]]]] = []
         for j, Jj in enumerate(game.J_s):
+            if last_in.get(j) == Z:
+                # same Z as when Y_j was last computed: Y_j and its rings are unchanged
+                rings.append(last_rings[j])
+                Z = Z & last_rings[j][0][-1]
+                continue
+            last_in[j] = Z
             goal = Jj & game.cpre(Z)
             ncpre += 1
             Y = bdd.false
@@ -193,6 +204,7 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
                 r += 1
             memo[j] = Xs
             rings.append((Ys, Xs))
+            last_rings[j] = (Ys, Xs)
             Z = Z & Y
             if early_stop and not game.init_ok(Z):
                 return Solution(Z, False, True, None, passes, ncpre)

@@ -207,7 +207,7 @@ class _Cofactor:
 
 
 def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
-                     max_nodes: int = 200_000) -> Strategy:
+                     max_nodes: int = 200_000, reuse_candidates: int = 64) -> Strategy:
     """The explicit Mealy strategy of a realizable ``sol`` (see the module docstring).
 
     ``max_nodes`` bounds the explicit construction (a :class:`GaitoptError` beyond it).
@@ -280,6 +280,23 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
         vals = enc.decode(e0, evars) | enc.decode(s0, svars)
         add(vals, 0, True)
 
+    def choose(c: Node, stay: Node, evals: dict[str, Value], j_next: int) -> dict[str, bool]:
+        # prefer an answer that leads to a node built already, then one that keeps the system's
+        # values, then any (a few candidates only: the answer sets here are small)
+        first = None
+        for k, cand in enumerate(bdd.pick_iter(c, care_vars=enc.sys_next)):
+            if first is None:
+                first = cand
+            vals = evals | enc.decode(cand, svars, True)
+            if (key_of(vals), j_next) in nodes:
+                return cand
+            if k >= reuse_candidates:
+                break
+        c_stay = c & stay
+        if c_stay != bdd.false:
+            return bdd.pick(c_stay, care_vars=enc.sys_next)
+        return first if first is not None else bdd.pick(c, care_vars=enc.sys_next)
+
     while queue:
         k = queue.popleft()
         vals, j, _ = order[k]
@@ -295,8 +312,7 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
                 c = cf.at(rel, e1)
                 if c == bdd.false:
                     continue
-                c_stay = c & stay
-                s1 = bdd.pick(c_stay if c_stay != bdd.false else c, care_vars=enc.sys_next)
+                s1 = choose(c, stay, enc.decode(e1, evars, True), j_next)
                 break
             if s1 is None:
                 raise GaitoptError(f"extract_strategy: no answer to {enc.decode(e1, evars, True)} "

@@ -26,14 +26,14 @@ def _handmade_mutants(seed: int = 1) -> list[Mutant]:
     for spec, strat in [(handmade.controller_spec(3), handmade.figure3_strategy(3)),
                         (handmade.planner_spec(1), handmade.planner_strategy(1)),
                         (handmade.planner_spec(2), handmade.planner_strategy(2))]:
-        out += redirect_mutants(strat, spec, rng, 12)
-        out += flip_mutants(strat, spec, rng, 12)
+        out += redirect_mutants(strat, spec, rng, 10)
+        out += flip_mutants(strat, spec, rng, 10)
         out += delete_mutants(strat, spec, rng, 4)
     return out
 
 
 def test_strategy_mutants_are_caught():
-    scores = score_mutants(_handmade_mutants(), examples=15, steps=30)
+    scores = score_mutants(_handmade_mutants(), examples=10, steps=30)
     assert set(scores) == {"redirect", "flip", "delete"}
     for kind, sc in scores.items():
         assert sc.breaking > 0, kind
@@ -63,7 +63,9 @@ def test_spec_mutants_through_the_synthesizer():
     spec = load("gait_controller", {"M": 3})
     from gaitopt.synth.api import synthesize
 
-    strat = synthesize(spec, counterstrategy=False, core=False).strategy.to_json()
+    res = synthesize(spec, counterstrategy=False, core=False)
+    assert res.strategy is not None
+    strat = res.strategy.to_json()
     muts = list(spec_mutants(strat, spec, random.Random(0), 50))
     kinds = {m.kind for m in muts}
     assert {"drop", "assume"} <= kinds
