@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
 from gaitopt.errors import GaitoptError
 
@@ -27,7 +29,7 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def _load(modname: str):  # type: ignore[no-untyped-def]
+def _load(modname: str) -> ModuleType | None:
     try:
         return importlib.import_module(modname)
     except ModuleNotFoundError as exc:
@@ -73,6 +75,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gaitopt: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # `gaitopt ... | head`: the reader left; say nothing and do not let the interpreter
+        # complain while flushing stdout at exit.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     return rc
 
 

@@ -18,7 +18,7 @@ from gaitopt.core.hand import default_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
 from gaitopt.primitives.common import park_configuration
-from gaitopt.primitives.limits import finger_margins
+from gaitopt.primitives.limits import finger_margins, rotation_until_limit
 from gaitopt.primitives.manipulate import manipulate
 from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState, Trajectory
 from gaitopt.sim.api import strategy_table
@@ -34,9 +34,10 @@ MU = 40.0
 
 
 class ScriptedPrimitives(PrimitiveSet):
-    """Test primitives: the real Manipulate; a Grasp Select that takes the first reachable,
-    unlimited FC target on a 2-degree grid; Finger Moves as straight joint paths (the
-    kinematic plant does not collide). They keep the test about the executor."""
+    """Test primitives: the real Manipulate; a Grasp Select that takes, on a 2-degree grid,
+    the reachable FC target with the longest free rotation of the auxiliary finger; Finger
+    Moves as straight joint paths (the kinematic plant does not collide). They keep the test
+    about the executor, independent of the primitives under development."""
 
     name = "scripted"
 
@@ -52,14 +53,24 @@ class ScriptedPrimitives(PrimitiveSet):
         _, u_stay = self.shape.closest_point(se2.transform(g_op, self.hand.fk(hs.theta[stay],
                                                                              stay)))
         us = np.radians(np.arange(0.0, 360.0, 2.0))
+        best = None
         for elbow in (1, -1):
             m = finger_margins(self.hand, aux, elbow, us, hs.phi, self.shape.a, self.shape.b,
                                hs.pose[:2])
-            for u, tot, th in zip(us, m.total, m.theta, strict=True):
-                if tot > 0.02 and is_force_closure(float(u_stay), float(u), self.shape, self.mu):
-                    pt = se2.transform(se2.g(*hs.pose), self.shape.point(u))
-                    return GraspChoice(aux, stay, release, float(u), pt, elbow, th, 0.0)
-        return GraspFailure("none_reachable", "scripted: no target", stay, aux)
+            ok = (m.total > 0.02) & np.asarray(
+                is_force_closure(float(u_stay), us, self.shape, self.mu), dtype=bool)
+            if not ok.any():
+                continue
+            rot = rotation_until_limit(self.hand, aux, elbow, us[ok], hs.phi, direction,
+                                       self.shape.a, self.shape.b, hs.pose[:2])
+            k = int(np.argmax(rot))
+            if best is None or rot[k] > best[0]:
+                best = (float(rot[k]), float(us[ok][k]), elbow, m.theta[ok][k])
+        if best is None:
+            return GraspFailure("none_reachable", "scripted: no target", stay, aux)
+        _, u, elbow, th = best
+        pt = se2.transform(se2.g(*hs.pose), self.shape.point(u))
+        return GraspChoice(aux, stay, release, u, pt, elbow, th, best[0])
 
     def place(self, hs, choice):  # type: ignore[no-untyped-def]
         path = np.linspace(hs.theta[choice.aux], choice.theta_target, 5)
@@ -290,37 +301,58 @@ def test_hand_state_puts_a_touching_tip_on_the_boundary():
 
 
 def test_gait_planner_1_goes_from_t0_to_t3():
-    strat = strategy_table("gait_planner_1", M=3, N=8)
-    cfg = ExecutorSettings(mu_deg=MU, max_steps=300, N=8, frames=False)
+    """N = 32 sectors (11.25 deg), the goal at the paper's t3 angle (GOAL = 3N/8 = 12)."""
+    strat = strategy_table("gait_planner_1", M=3, N=32)
+    assert strat.params["GOAL"] == 12
+    cfg = ExecutorSettings(mu_deg=MU, max_steps=400, N=32, frames=False)
     ex, rec = _executor(strat, None, cfg)
     ex.run()
     s = rec.summary()
     assert s["error"] is None and not s["primitive_failures"], s
     assert s["works"], s
-    assert s["stop_reason"] == "goal t3 reached"
-    assert s["visited_sectors"] == [0, 1, 2, 3]
+    assert s["stop_reason"] == "goal t12 reached"
+    assert s["visited_sectors"] == list(range(13))
     assert s["t_mismatches"] == 0
-    assert 135.0 - 22.5 < s["net_rotation_deg"] < 135.0 + 22.5  # inside t3
+    assert abs(s["net_rotation_deg"] - 135.0) < 11.25 / 2
 
 
 def test_gait_planner_2_alternates_between_t1_and_t3_without_t4():
+    """N = 32: alternate between the paper's t1 and t3 angles (sectors 4 and 12), never the
+    t4 angle (sector 16), with the monitor watching every step."""
     from gaitopt.spec import load
     from gaitopt_verify.monitor import Monitor
 
-    strat = strategy_table("gait_planner_2", M=3, N=8)
-    cfg = ExecutorSettings(mu_deg=MU, max_steps=600, N=8, alternations=2, frames=False)
+    strat = strategy_table("gait_planner_2", M=3, N=32)
+    assert (strat.params["T_A"], strat.params["T_B"], strat.params["T_BAN"]) == (4, 12, 16)
+    cfg = ExecutorSettings(mu_deg=MU, max_steps=800, N=32, alternations=2, frames=False)
     ex, rec = _executor(strat, None, cfg,
-                        monitor=Monitor(load("gait_planner_2", {"M": 3, "N": 8})))
+                        monitor=Monitor(load("gait_planner_2", dict(strat.params))))
     ex.run()
     s = rec.summary()
     assert s["error"] is None and not s["primitive_failures"], s
     assert s["alternations"] == 2 and s["works"], s
-    assert 4 not in s["visited_sectors"] and {1, 3} <= set(s["visited_sectors"])
-    phis = [st.phi_deg for st in rec.steps]
-    assert max(phis) < 180.0 + 22.5  # never past the middle of t4's lower edge
+    assert 16 not in s["visited_sectors"] and {4, 12} <= set(s["visited_sectors"])
+    assert max(st.phi_deg for st in rec.steps) < 180.0 - 11.25 / 2
     assert not s["guarantee_violations"] and not s["assumption_violations"]
-    # the sequence of measured sectors really switches direction
+    # the measured sectors really switch direction: up to 12, down to 4, up, down
     seq = [t for t in (st.t_measured for st in rec.steps) if t is not None]
     turns = sum(1 for a, b, c in zip(seq, seq[1:], seq[2:], strict=False)
                 if (b - a) * (c - b) < 0)
     assert turns >= 3
+
+
+def test_gait_planner_2_limit_right_after_a_gait_is_an_A5_violation():
+    """The paper's Planner 2 failure: at N = 8 a sector (45 deg) is longer than a grasp's
+    free rotation here, so a limit comes right after a gait. The executor stops with the
+    monitor's A5 and returns the record."""
+    from gaitopt.spec import load
+    from gaitopt_verify.monitor import Monitor
+
+    strat = strategy_table("gait_planner_2", M=3, N=8)
+    cfg = ExecutorSettings(mu_deg=MU, max_steps=200, N=8, frames=False)
+    ex, rec = _executor(strat, None, cfg,
+                        monitor=Monitor(load("gait_planner_2", dict(strat.params))))
+    ex.run()
+    assert rec.stop_reason == "assumption violation"
+    assert [v["clause"] for v in rec.assumption_violations][:1] == ["A5"]
+    assert not rec.works

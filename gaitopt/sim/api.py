@@ -58,7 +58,8 @@ class RunConfig:
     ``M`` fingers, ``N`` sectors (planners); ``alternations``: Gait Planner 2's goal count;
     ``strategy_file``: a strategy JSON to use instead of synthesizing; ``jsonl``: write every
     step to this JSON-lines file as it happens; ``plant_settings``: overrides of
-    :class:`~gaitopt.sim.plant.PlantConfig` fields.
+    :class:`~gaitopt.sim.plant.PlantConfig` fields; ``spec_params``: overrides of the spec
+    parameters (:func:`spec_params`).
     """
 
     controller: str = "gait_controller"
@@ -78,6 +79,7 @@ class RunConfig:
     jsonl: str | None = None
     frames: bool = True
     plant_settings: dict[str, Any] = field(default_factory=dict)
+    spec_params: dict[str, int] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -126,12 +128,29 @@ class RunConfig:
 # ---------------------------------------------------------------------------- strategies
 
 
+def spec_params(controller: str, M: int, N: int,
+                overrides: dict[str, int] | None = None) -> dict[str, int]:
+    """The spec parameters of a run. The planners' sector indices default to the paper's
+    *angles* at any ``N``: ``GOAL = 3N/8`` (Planner 1's t3), ``T_A = N/8``, ``T_B = 3N/8``,
+    ``T_BAN = N/2`` (Planner 2's t1, t3, t4), which are the paper's 3, 1, 3, 4 at N = 8;
+    ``overrides`` replace any of them."""
+    if controller == "gait_controller":
+        params = {"M": int(M)}
+    elif controller == "gait_planner_1":
+        params = {"M": int(M), "N": int(N), "GOAL": (3 * int(N)) // 8}
+    else:
+        params = {"M": int(M), "N": int(N), "T_A": int(N) // 8, "T_B": (3 * int(N)) // 8,
+                  "T_BAN": int(N) // 2}
+    params.update(overrides or {})
+    return params
+
+
 @functools.lru_cache(maxsize=16)
-def _synthesized(controller: str, M: int, N: int) -> str:
+def _synthesized(controller: str, params_key: tuple[tuple[str, int], ...]) -> str:
     from gaitopt.spec import load
     from gaitopt.synth import synthesize
 
-    params = {"M": M} if controller == "gait_controller" else {"M": M, "N": N}
+    params = dict(params_key)
     spec = load(controller, params)
     res = synthesize(spec, counterstrategy=False, core=False)
     if not res.realizable or res.strategy is None:
@@ -141,23 +160,25 @@ def _synthesized(controller: str, M: int, N: int) -> str:
 
 
 def strategy_table(controller: str, M: int = 3, N: int = 8,
-                   strategy_file: str | None = None) -> StrategyTable:
+                   strategy_file: str | None = None,
+                   params: dict[str, int] | None = None) -> StrategyTable:
     """The strategy to run: ``strategy_file`` if given, else the synthesized strategy of the
-    spec ``specs/<controller>.gr1`` at ``M`` fingers (and ``N`` sectors for the planners)."""
+    spec ``specs/<controller>.gr1`` with :func:`spec_params` (``M`` fingers, ``N`` sectors
+    for the planners, ``params`` overrides)."""
     if strategy_file:
         return StrategyTable.load(strategy_file)
-    return StrategyTable(json.loads(_synthesized(controller, int(M), int(N))),
-                         f"synthesized {controller} (M={M}, N={N})")
+    p = spec_params(controller, M, N, params)
+    return StrategyTable(json.loads(_synthesized(controller, tuple(sorted(p.items())))),
+                         f"synthesized {controller} {p}")
 
 
-def _monitor(controller: str, M: int, N: int) -> Any:
+def _monitor(controller: str, params: dict[str, int]) -> Any:
     try:
         from gaitopt_verify.monitor import Monitor
 
         from gaitopt.spec import load
     except ImportError:
         return None
-    params = {"M": M} if controller == "gait_controller" else {"M": M, "N": N}
     return Monitor(load(controller, params))
 
 
@@ -211,7 +232,7 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     shape = Ellipse(config.a, config.b)
     hand = default_hand(shape, M=int(config.M))
     strategy = strategy_table(config.controller, int(config.M), int(config.N),
-                              config.strategy_file)
+                              config.strategy_file, config.spec_params)
     mapping = load_mapping()
     prims = make_primitives(config.primitives, hand, shape, config.mu_deg)
     direction = 1 if config.rotation_deg > 0 else -1
@@ -230,7 +251,9 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
             mu_deg=config.mu_deg, N=int(config.N), frames=config.frames)
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
-                      monitor=_monitor(config.controller, int(config.M), int(config.N)),
+                      monitor=_monitor(config.controller, spec_params(
+                          config.controller, int(config.M), int(config.N),
+                          config.spec_params)),
                       env_override=env_override, collision_tol=tol)
         ex.run()
     finally:

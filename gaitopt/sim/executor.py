@@ -425,7 +425,10 @@ class Executor:
         self.rec.visited_sectors.append(run.last_t)
         self._frame("start", st)
         self._monitor(-1, run.node, st, run.last_t if self.strat.has_sectors else None)
-        planner2_goals = [1, 3]
+        planner1 = "GOAL" in self.strat.params or self.strat.spec.endswith("planner_1")
+        goal1 = int(self.strat.params.get("GOAL", 3))
+        planner2_goals = [int(self.strat.params.get("T_A", 1)),
+                          int(self.strat.params.get("T_B", 3))]
         for step in range(cfg.max_steps):
             node_state = self.strat.state(run.node)
             rule = self.mapping.rule_for(node_state, self.M)
@@ -492,10 +495,10 @@ class Executor:
                 self.rec.visited_sectors.append(t_meas)
                 if t_meas != run.last_t:
                     run.last_t = t_meas
-                    if self.strat.spec.endswith("1") or "planner_1" in self.strat.spec:
-                        if t_meas == 3:
+                    if planner1:
+                        if t_meas == goal1:
                             self.rec.goal_reached = True
-                            self.rec.stop_reason = "goal t3 reached"
+                            self.rec.stop_reason = f"goal t{goal1} reached"
                             return self._end(st)
                     else:
                         if t_meas == planner2_goals[run.goal_index]:

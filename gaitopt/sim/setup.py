@@ -2,14 +2,16 @@
 
 The paper starts every gait with fingers 0 and 1 on the object (``p0 & p1 & !p2``, no limit)
 but does not say where. We choose, over a 2-degree grid of contact parameters ``u`` and both
-elbow branches, the force-closure pair (Proposition 1 at the run's friction angle) whose
-*smaller* free rotation in the demanded direction (rotation until either finger is limited,
-``gaitopt.primitives.limits.rotation_until_limit``) is largest, among grasps that can also
-turn ``BACK_MARGIN`` the other way (a grasp right at its backward limit has a link tangent to
-the object, touching it), so the first Manipulate is a long one, as after any of our Grasp
-Selects. Free fingers are parked by ``gaitopt.primitives.common.park_configuration`` (links
-farthest outside the disc the turning object sweeps), where Finger Move parks a lifted
-finger.
+elbow branches, among the force-closure pairs (Proposition 1 at the run's friction angle) that
+can also turn ``BACK_MARGIN`` against the demanded direction (a grasp right at its backward
+limit has a link tangent to the object, touching it), the one whose free rotations in the
+demanded direction (until each finger is limited,
+``gaitopt.primitives.limits.rotation_until_limit``), ``R_first <= R_second``, maximize
+``min(R_first, R_second - R_first)``: the first Manipulate is long, *and* the finger that stays
+at the first grasp switch still has room (two fingers limited at nearly the same angle would
+force a second switch right after the first, a limit right after a gait). Free fingers are
+parked by ``gaitopt.primitives.common.park_configuration`` (links farthest outside the disc
+the turning object sweeps), where Finger Move parks a lifted finger.
 """
 
 from __future__ import annotations
@@ -62,7 +64,9 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths)))
     (ui, ri, thi), (uj, rj, thj) = cands
     fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, mu_deg), dtype=bool)
-    score = np.where(fc, np.minimum(ri[:, None], rj[None, :]), -np.inf)
+    r_first = np.minimum(ri[:, None], rj[None, :])
+    r_second = np.maximum(ri[:, None], rj[None, :])
+    score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)
     if not np.any(fc):
         raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
                          f"fingers {on} have no reachable force-closure grasp at the start",
