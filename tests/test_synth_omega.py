@@ -11,24 +11,13 @@ with the autoref backend.
 from __future__ import annotations
 
 import pytest
+from gaitopt_verify.checker import check_strategy
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from test_synth_helpers import small_specs
 
 from gaitopt.spec import load, spec_names
 from gaitopt.spec.model import (
-    And,
-    Arith,
-    Clause,
-    Cmp,
-    Const,
-    Expr,
-    Iff,
-    Implies,
-    Not,
-    Or,
-    Ref,
     Spec,
-    Var,
 )
 from gaitopt.synth import synthesize
 from gaitopt.synth.omega_oracle import gaitopt_states, omega_solve
@@ -49,7 +38,11 @@ def _compare(spec: Spec, backend: str = "cudd") -> bool:
 
 @pytest.mark.parametrize("name", spec_names())
 def test_shipped_specs_match_omega(name: str) -> None:
-    _compare(load(name))
+    """Every shipped spec (paper specs and specs/variants): omega agrees; strategies check."""
+    spec = load(name)
+    if _compare(spec):
+        res = synthesize(spec, core=False, counterstrategy=False)
+        assert check_strategy(res.strategy.to_json(), spec).ok
 
 
 def test_planner2_n16_and_m4_match_omega() -> None:
@@ -67,84 +60,6 @@ def test_planner2_n64_verdict_and_initial_states_match_omega() -> None:
 
 
 # ---------------------------------------------------------------------------- generated specs
-
-
-@st.composite
-def small_specs(draw: st.DrawFn) -> Spec:
-    """A random GR(1) spec over 2-4 variables (booleans, integers in 0..hi with hi in 1..4).
-
-    Drawn with plain ``draw(st.integers(...))`` choices (not nested strategy objects) so that
-    hundreds of examples are cheap to generate and still shrink.
-    """
-    vars_: list[Var] = []
-    for owner, prefix in (("env", "e"), ("sys", "s")):
-        for k in range(draw(st.integers(1, 2))):
-            if draw(st.booleans()):
-                vars_.append(Var(f"{prefix}{k}", owner, "int", 0, draw(st.integers(1, 4))))  # type: ignore[arg-type]
-            else:
-                vars_.append(Var(f"{prefix}{k}", owner))  # type: ignore[arg-type]
-
-    def pick(items: list) -> object:  # type: ignore[type-arg]
-        return items[draw(st.integers(0, len(items) - 1))]
-
-    def ref(pool: list[Var], owners_next: set[str]) -> Ref:
-        v = pick(pool)
-        assert isinstance(v, Var)
-        nxt = v.owner in owners_next and draw(st.booleans())
-        return Ref(v.name, nxt)
-
-    def term(ints: list[Var], owners_next: set[str]) -> Expr:
-        r = ref(ints, owners_next)
-        k = draw(st.integers(0, 4))
-        if k == 0:
-            return Const(draw(st.integers(0, 4)))
-        if k == 1:
-            return Arith("+", r, Const(draw(st.integers(0, 2))))
-        if k == 2:
-            return Arith("-", r, Const(draw(st.integers(0, 2))))
-        if k == 3:
-            return Arith("%", Arith("+", r, Const(draw(st.integers(0, 3)))),
-                         Const(draw(st.integers(1, 3))))
-        return r
-
-    def atom(pool: list[Var], owners_next: set[str]) -> Expr:
-        bools = [v for v in pool if v.kind == "bool"]
-        ints = [v for v in pool if v.kind == "int"]
-        k = draw(st.integers(0, 9))
-        if k == 0:
-            return Const(draw(st.booleans()))
-        if ints and (k >= 5 or not bools):
-            op = pick(["=", "!=", "<", "<=", ">", ">="])
-            return Cmp(op, ref(ints, owners_next), term(ints, owners_next))  # type: ignore[arg-type]
-        return ref(bools, owners_next) if bools else Const(True)
-
-    def formula(pool: list[Var], owners_next: set[str], depth: int) -> Expr:
-        k = draw(st.integers(0, 5 if depth > 0 else 0))
-        if k == 0:
-            return atom(pool, owners_next)
-        a = formula(pool, owners_next, depth - 1)
-        if k == 1:
-            return Not(a)
-        b = formula(pool, owners_next, depth - 1)
-        if k == 2:
-            return And((a, b))
-        if k == 3:
-            return Or((a, b))
-        if k == 4:
-            return Implies(a, b)
-        return Iff(a, b)
-
-    env_pool = [v for v in vars_ if v.owner == "env"]
-    clauses: list[Clause] = []
-    n = 0
-    for kind, pool, nxt in (("env_init", env_pool, set()), ("sys_init", vars_, set()),
-                            ("env_safety", vars_, {"env"}), ("sys_safety", vars_, {"env", "sys"}),
-                            ("env_liveness", vars_, set()), ("sys_liveness", vars_, set())):
-        hi = 1 if kind.endswith("init") else 2
-        for _ in range(draw(st.integers(0, hi))):
-            n += 1
-            clauses.append(Clause(f"C{n}", kind, formula(pool, nxt, 2)))  # type: ignore[arg-type]
-    return Spec("gen", tuple(vars_), tuple(clauses))
 
 
 @settings(max_examples=250, deadline=None,

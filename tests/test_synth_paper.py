@@ -10,19 +10,18 @@ cycle visits every environment goal while missing some system goal.
 
 from __future__ import annotations
 
-import itertools
 import json
 from pathlib import Path
 
-import networkx as nx
 import pytest
 from gaitopt_verify.checker import check_strategy
+from hypothesis import HealthCheck, given, settings
+from test_synth_helpers import check_counterstrategy, small_specs
 
 from gaitopt.errors import InputError
 from gaitopt.spec import load, parse, resolve
-from gaitopt.spec.model import Spec, evaluate
+from gaitopt.spec.model import Spec
 from gaitopt.synth import (
-    CounterStrategy,
     Strategy,
     load_strategy,
     save_strategy,
@@ -118,62 +117,6 @@ def planner2_with_goal_t4() -> Spec:
     return parse(text, file="planner2_t4.gr1")
 
 
-def check_counterstrategy(cs: CounterStrategy, spec: Spec) -> None:
-    """Explicit check that the environment machine ``cs`` defeats the system on ``spec``."""
-    d = cs.to_json()
-    assert d["player"] == "env"
-    nodes = d["nodes"]
-    env_vals = [dict(zip(d["env"], vals, strict=True)) for vals in itertools.product(
-        *[spec.var(n).values for n in d["env"]])]
-    sys_vals = [dict(zip(d["sys"], vals, strict=True)) for vals in itertools.product(
-        *[spec.var(n).values for n in d["sys"]])]
-
-    def ok(kind: str, cur: dict, nxt: dict | None = None) -> bool:
-        return all(evaluate(c.formula, cur, nxt) for c in spec.of_kind(kind))  # type: ignore[arg-type]
-
-    init = [n for n in nodes if n["initial"]]
-    assert init
-    e0 = {k: init[0]["state"][k] for k in d["env"]}
-    assert ok("env_init", init[0]["state"])
-    # every allowed initial system answer is present
-    expect = {tuple(s.values()) for s in sys_vals if ok("sys_init", e0 | s)}
-    assert {tuple(n["state"][k] for k in d["sys"]) for n in init} == expect
-    g = nx.DiGraph()
-    for n in nodes:
-        g.add_node(n["id"])
-        cur = n["state"]
-        succ = [nodes[k] for k in n["succ"]]
-        if succ:
-            moves = {tuple(s["state"][k] for k in d["env"]) for s in succ}
-            assert len(moves) == 1  # the environment picks one move
-            e1 = {k: succ[0]["state"][k] for k in d["env"]}
-        else:
-            # the system is left without an allowed answer: some allowed env move does that
-            e1 = next(e for e in env_vals
-                      if ok("env_safety", cur, e | {k: cur[k] for k in d["sys"]})
-                      and not any(ok("sys_safety", cur, e | s) for s in sys_vals))
-        assert ok("env_safety", cur, e1 | {k: cur[k] for k in d["sys"]})
-        answers = {tuple(s.values()) for s in sys_vals if ok("sys_safety", cur, e1 | s)}
-        assert {tuple(s["state"][k] for k in d["sys"]) for s in succ} == answers
-        for k in n["succ"]:
-            g.add_edge(n["id"], k)
-    # every cycle visits every env goal and misses some system goal
-    env_goals = spec.of_kind("env_liveness")
-    sys_goals = spec.of_kind("sys_liveness")
-
-    def sat(c, k):  # type: ignore[no-untyped-def]
-        return bool(evaluate(c.formula, nodes[k]["state"]))
-
-    for eg in env_goals:
-        sub = g.subgraph([k for k in g if not sat(eg, k)])
-        assert nx.is_directed_acyclic_graph(sub), f"a cycle avoids env goal {eg.label}"
-    for comp in nx.strongly_connected_components(g):
-        cyclic = len(comp) > 1 or any(g.has_edge(k, k) for k in comp)
-        if cyclic:
-            assert any(not any(sat(sg, k) for k in comp) for sg in sys_goals), \
-                "a cycle meets every system goal"
-
-
 def test_planner2_with_goal_t4_is_unrealizable_with_core_gp8_and_goal() -> None:
     spec = planner2_with_goal_t4()
     res = synthesize(spec)
@@ -238,3 +181,24 @@ def test_controller_without_fairness_of_limits_unrealizable_pair() -> None:
     goals = [c.label for c in spec.of_kind("sys_liveness")]
     assert [c.label for c in res.core] == goals
     check_counterstrategy(res.counterstrategy, spec)
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                 HealthCheck.data_too_large])
+@given(small_specs())
+def test_generated_strategies_and_counterstrategies_check(spec: Spec) -> None:
+    """On random small specs: a realizable one's strategy passes the verification harness's
+    checker, an unrealizable one's counterstrategy passes the explicit check above, and the
+    core is unrealizable while each of its proper subsets (minus one label) is realizable."""
+    res = synthesize(spec)
+    if res.realizable:
+        verdict = check_strategy(res.strategy.to_json(), spec)
+        assert verdict.ok, (verdict.clause, verdict.counterexample)
+    else:
+        check_counterstrategy(res.counterstrategy, spec)
+        enc = Encoding.build(spec)
+        core = [c.label for c in res.core]
+        assert not is_realizable_subset(enc, core)
+        for lab in core:
+            assert is_realizable_subset(enc, [x for x in core if x != lab])

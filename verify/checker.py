@@ -24,25 +24,29 @@ against an environment that keeps its assumptions satisfies the spec's guarantee
 A failure carries a counterexample: a path of node ids from an initial node (``prefix``) and,
 for liveness, the ``cycle`` repeated for ever, together with the states of the nodes on them.
 
-This module shares no code with the BDD synthesizer (``gaitopt.synth``); it only uses the
-explicit evaluator :func:`gaitopt.spec.model.evaluate`.
+This module shares no code with the BDD synthesizer (``gaitopt.synth``); clauses are evaluated
+explicitly, compiled once into closures (:mod:`.evalc`, equal to
+:func:`gaitopt.spec.model.evaluate`).
 """
 
 from __future__ import annotations
 
 import itertools
 from collections import deque
-from collections.abc import Hashable, Iterable, Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import networkx as nx
 
 from gaitopt.errors import InputError
-from gaitopt.spec.model import Clause, Spec, Var, evaluate
+from gaitopt.spec.model import CLAUSE_KINDS, Clause, Spec, Var
+
+from .evalc import Compiled, compile_expr
 
 __all__ = [
     "CheckResult",
+    "CompiledSpec",
     "Strategy",
     "check_strategy",
     "env_moves",
@@ -222,47 +226,87 @@ def load_strategy(strategy: Any, spec: Spec, source: str = "strategy") -> Strate
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _holds(clause: Clause, cur: Mapping[str, Value], nxt: Mapping[str, Value] | None) -> bool:
-    try:
-        return bool(evaluate(clause.formula, cur, nxt))
-    except KeyError as exc:
-        raise InputError(
-            "clause", clause.label, f"reads {exc.args[0]!r}, which the state does not give"
-            f" ({clause.kind} may not read it)", str(clause.loc)
-        ) from None
-    except ValueError as exc:
-        raise InputError("clause", clause.label, str(exc), str(clause.loc)) from None
-
-
-def _first_broken(
-    clauses: Iterable[Clause], cur: Mapping[str, Value], nxt: Mapping[str, Value] | None
-) -> Clause | None:
-    for c in clauses:
-        if not _holds(c, cur, nxt):
-            return c
-    return None
-
-
 def _valuations(variables: Sequence[Var]) -> list[dict[str, Value]]:
     names = [v.name for v in variables]
     return [dict(zip(names, vals, strict=True))
             for vals in itertools.product(*(v.values for v in variables))]
 
 
-def env_moves(spec: Spec, cur: Mapping[str, Value] | None) -> list[dict[str, Value]]:
+class CompiledSpec:
+    """A spec's clauses compiled once (:func:`.evalc.compile_expr`), grouped by kind.
+
+    ``holds``/``first_broken``/``broken`` evaluate clauses on ``(cur, nxt)``; a clause that
+    reads a variable the state does not give (e.g. env safety reading a system next value)
+    raises :class:`~gaitopt.errors.InputError` naming the clause and its source location.
+    """
+
+    _cache: dict[int, tuple[Spec, CompiledSpec]] = {}  # noqa: RUF012 -- a shared memo
+
+    @classmethod
+    def of(cls, spec: Spec) -> CompiledSpec:
+        """The compiled form of ``spec``, memoized by identity (a few recent specs are kept)."""
+        hit = cls._cache.get(id(spec))
+        if hit is not None and hit[0] is spec:
+            return hit[1]
+        cs = cls(spec)
+        if len(cls._cache) >= 16:
+            cls._cache.pop(next(iter(cls._cache)))
+        cls._cache[id(spec)] = (spec, cs)
+        return cs
+
+    def __init__(self, spec: Spec) -> None:
+        self.spec = spec
+        self.kinds: dict[str, list[tuple[Clause, Compiled]]] = {
+            k: [(c, compile_expr(c.formula)) for c in spec.of_kind(k)] for k in CLAUSE_KINDS}
+        self.env_all = _valuations(spec.env_vars)
+
+    @staticmethod
+    def holds(item: tuple[Clause, Compiled], cur: Mapping[str, Value],
+              nxt: Mapping[str, Value] | None) -> bool:
+        """Whether the compiled clause ``item`` holds on ``(cur, nxt)``."""
+        clause, fn = item
+        try:
+            return bool(fn(cur, nxt))
+        except KeyError as exc:
+            raise InputError(
+                "clause", clause.label, f"reads {exc.args[0]!r}, which the state does not give"
+                f" ({clause.kind} may not read it)", str(clause.loc)
+            ) from None
+        except ValueError as exc:
+            raise InputError("clause", clause.label, str(exc), str(clause.loc)) from None
+
+    def first_broken(self, kind: str, cur: Mapping[str, Value],
+                     nxt: Mapping[str, Value] | None) -> Clause | None:
+        """The first clause of ``kind`` (file order) broken on ``(cur, nxt)``, or None."""
+        for item in self.kinds[kind]:
+            if not self.holds(item, cur, nxt):
+                return item[0]
+        return None
+
+    def broken(self, kind: str, cur: Mapping[str, Value],
+               nxt: Mapping[str, Value] | None) -> list[Clause]:
+        """Every clause of ``kind`` broken on ``(cur, nxt)``, in file order."""
+        return [it[0] for it in self.kinds[kind] if not self.holds(it, cur, nxt)]
+
+    def env_moves(self, cur: Mapping[str, Value] | None) -> list[dict[str, Value]]:
+        """See :func:`env_moves`."""
+        if cur is None:
+            return [e for e in self.env_all if self.first_broken("env_init", e, None) is None]
+        return [e for e in self.env_all if self.first_broken("env_safety", cur, e) is None]
+
+
+def env_moves(spec: Spec | CompiledSpec,
+              cur: Mapping[str, Value] | None) -> list[dict[str, Value]]:
     """Every environment valuation the assumptions allow.
 
     With ``cur=None``: the valuations of the environment variables satisfying every
     ``env_init`` clause. With a state ``cur`` (all variables): the next environment valuations
     ``e'`` satisfying every ``env_safety`` clause read on ``(cur, e')``. Enumerates the product
-    of the environment domains (the spec's environment is small: M limit bits).
+    of the environment domains (the spec's environment is small: M limit bits). Pass a
+    :class:`CompiledSpec` to avoid recompiling the clauses on every call.
     """
-    allv = _valuations(spec.env_vars)
-    if cur is None:
-        inits = spec.of_kind("env_init")
-        return [e for e in allv if _first_broken(inits, e, None) is None]
-    safety = spec.of_kind("env_safety")
-    return [e for e in allv if _first_broken(safety, cur, e) is None]
+    cs = spec if isinstance(spec, CompiledSpec) else CompiledSpec.of(spec)
+    return cs.env_moves(cur)
 
 
 # ----------------------------------------------------------------------------- the check
@@ -299,12 +343,9 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
     malformed strategy (see :func:`load_strategy`).
     """
     st = strategy if isinstance(strategy, Strategy) else load_strategy(strategy, spec)
+    cs = CompiledSpec.of(spec)
     env_names = [v.name for v in spec.env_vars]
     env_init = spec.of_kind("env_init")
-    sys_init = spec.of_kind("sys_init")
-    sys_safety = spec.of_kind("sys_safety")
-    env_live = spec.of_kind("env_liveness")
-    sys_live = spec.of_kind("sys_liveness")
     stats = {"nodes": len(st.states), "reachable": 0, "env_moves": 0, "transitions": 0}
 
     def ekey(state: Mapping[str, Value]) -> tuple[Value, ...]:
@@ -315,15 +356,15 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
     covered: set[tuple[Value, ...]] = set()
     for nid in st.initial:
         s = st.states[nid]
-        if _first_broken(env_init, s, None) is not None:
+        if cs.first_broken("env_init", s, None) is not None:
             continue  # never entered: the environment cannot start there
-        bad = _first_broken(sys_init, s, None)
+        bad = cs.first_broken("sys_init", s, None)
         if bad is not None:
             return CheckResult(False, bad.label, _cx(
                 st, "init", f"initial node {nid!r} breaks {bad.label}", [nid]), stats)
         roots.append(nid)
         covered.add(ekey(s))
-    for e in env_moves(spec, None):
+    for e in cs.env_moves(None):
         if ekey(e) not in covered:
             return CheckResult(False, "unanswered_init", {
                 "kind": "init", "prefix": [], "cycle": [], "states": {},
@@ -344,7 +385,7 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
         by_env: dict[tuple[Value, ...], list[NodeId]] = {}
         for m in dict.fromkeys(st.succ[n]):
             by_env.setdefault(ekey(st.states[m]), []).append(m)
-        for e in env_moves(spec, cur):
+        for e in cs.env_moves(cur):
             stats["env_moves"] += 1
             answers = by_env.get(ekey(e), [])
             if not answers:
@@ -360,7 +401,7 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
                     f"move {e}", _path(parent, n), env_move=e, answers=answers), stats)
             m = answers[0]
             stats["transitions"] += 1
-            bad = _first_broken(sys_safety, cur, st.states[m])
+            bad = cs.first_broken("sys_safety", cur, st.states[m])
             if bad is not None:
                 return CheckResult(False, bad.label, _cx(
                     st, "safety", f"transition {n!r} -> {m!r} breaks {bad.label}",
@@ -372,9 +413,12 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
     stats["reachable"] = len(parent)
 
     # 4. liveness: a fair cycle inside the goal-free subgraph refutes the goal
-    env_sets = [{n for n in graph if _holds(c, st.states[n], None)} for c in env_live]
-    for goal in sys_live:
-        free = [n for n in graph if not _holds(goal, st.states[n], None)]
+    env_live = [it[0] for it in cs.kinds["env_liveness"]]
+    env_sets = [{n for n in graph if cs.holds(it, st.states[n], None)}
+                for it in cs.kinds["env_liveness"]]
+    for goal_item in cs.kinds["sys_liveness"]:
+        goal = goal_item[0]
+        free = [n for n in graph if not cs.holds(goal_item, st.states[n], None)]
         sub = graph.subgraph(free)
         for comp in nx.strongly_connected_components(sub):
             if len(comp) == 1:

@@ -43,7 +43,7 @@ from gaitopt.spec.model import (
     disj,
 )
 
-from .checker import env_moves
+from .checker import CompiledSpec
 
 __all__ = [
     "controller_policy",
@@ -200,13 +200,14 @@ def strategy_from_policy(
         nodes[nid]["initial"] = nodes[nid]["initial"] or initial
         return nid
 
-    for e0 in env_moves(spec, None):
+    cs = CompiledSpec.of(spec)
+    for e0 in cs.env_moves(None):
         s0, m0 = init(e0)
         node_for({**e0, **s0}, m0, initial=True)
     while queue:
         nid = queue.popleft()
         cur, mem = nodes[nid]["state"], nodes[nid]["goal"]
-        for e in env_moves(spec, cur):
+        for e in cs.env_moves(cur):
             s, m = policy(cur, mem, e)
             succ = node_for({**e, **s}, m)
             if succ not in nodes[nid]["succ"]:

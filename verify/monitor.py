@@ -29,9 +29,9 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from gaitopt.errors import InputError
-from gaitopt.spec.model import Clause, Spec
+from gaitopt.spec.model import Spec
 
-from .checker import _first_broken, _holds, normalize_state
+from .checker import CompiledSpec, normalize_state
 
 __all__ = ["Monitor", "Violation", "check_trace"]
 
@@ -65,26 +65,30 @@ class Monitor:
     of the spec to its value (bool or int in range), ``time`` is in seconds and non-decreasing.
     """
 
+    #: every violation seen, in order
+    violations: list[Violation]
+
     def __init__(self, spec: Spec) -> None:
         if not isinstance(spec, Spec):
             raise InputError("spec", type(spec).__name__, "Monitor needs a gaitopt Spec",
                              "Monitor")
         self.spec = spec
-        self.violations: list[Violation] = []
+        self.violations = []
         self.steps = 0
         self._prev: dict[str, bool | int] | None = None
         self._prev_time = -math.inf
-        self._env_init: tuple[Clause, ...] = spec.of_kind("env_init")
-        self._sys_init: tuple[Clause, ...] = spec.of_kind("sys_init")
-        self._env_safety: tuple[Clause, ...] = spec.of_kind("env_safety")
-        self._sys_safety: tuple[Clause, ...] = spec.of_kind("sys_safety")
-        self._live = [*spec.of_kind("env_liveness"), *spec.of_kind("sys_liveness")]
-        self._last_seen: dict[str, int | None] = {c.label: None for c in self._live}
+        self._cs = CompiledSpec.of(spec)
+        self._live = [*self._cs.kinds["env_liveness"], *self._cs.kinds["sys_liveness"]]
+        self._last_seen: dict[str, int | None] = {c.label: None for c, _ in self._live}
 
     @property
     def first(self) -> Violation | None:
         """The first violation seen, or None."""
         return self.violations[0] if self.violations else None
+
+    def violations_list(self) -> list[Violation]:
+        """A copy of :attr:`violations`."""
+        return list(self.violations)
 
     @property
     def assumptions_broken(self) -> bool:
@@ -106,26 +110,26 @@ class Monitor:
         cur = normalize_state(self.spec, state, f"Monitor.step {k}")
         prev = self._prev
         if prev is None:
-            groups = [("assumption", self._env_init), ("guarantee", self._sys_init)]
+            groups = [("assumption", "env_init"), ("guarantee", "sys_init")]
             nxt = None
             base = cur
         else:
-            groups = [("assumption", self._env_safety), ("guarantee", self._sys_safety)]
+            groups = [("assumption", "env_safety"), ("guarantee", "sys_safety")]
             nxt = cur
             base = prev
         found: list[Violation] = []
         excused = self.assumptions_broken
-        for kind, clauses in groups:
-            for c in _broken_all(clauses, base, nxt):
+        for kind, ckind in groups:
+            for c in self._cs.broken(ckind, base, nxt):
                 excused = excused or kind == "assumption"
                 found.append(Violation(
                     c.label, k, float(time),
                     f"step {k} (t = {time:.3f} s): {c.kind} clause {c.label} broken"
                     + (f" [{c.text}]" if c.text else ""),
                     kind, c.kind, excused and kind == "guarantee"))
-        for c in self._live:
-            if _holds(c, cur, None):
-                self._last_seen[c.label] = k
+        for item in self._live:
+            if self._cs.holds(item, cur, None):
+                self._last_seen[item[0].label] = k
         self.violations.extend(found)
         self._prev = cur
         self._prev_time = float(time)
@@ -139,7 +143,7 @@ class Monitor:
         "steps_since": int | None, "note": str}}``.
         """
         out: dict[str, dict[str, Any]] = {}
-        for c in self._live:
+        for c, _ in self._live:
             seen = self._last_seen[c.label]
             since = None if seen is None else self.steps - 1 - seen
             out[c.label] = {
@@ -160,11 +164,6 @@ class Monitor:
             "violations": [v.to_json() for v in self.violations],
             "liveness": self.liveness(),
         }
-
-
-def _broken_all(clauses: Iterable[Clause], cur: Mapping[str, Any],
-                nxt: Mapping[str, Any] | None) -> list[Clause]:
-    return [c for c in clauses if _first_broken((c,), cur, nxt) is not None]
 
 
 def check_trace(spec: Spec, states: Iterable[Mapping[str, Any]],

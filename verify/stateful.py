@@ -49,7 +49,7 @@ from hypothesis.stateful import (
 
 from gaitopt.spec.model import Spec, evaluate
 
-from .checker import Strategy, env_moves, load_strategy
+from .checker import CompiledSpec, Strategy, load_strategy
 from .monitor import Monitor
 
 __all__ = [
@@ -69,15 +69,14 @@ class MachineViolation(Exception):
         super().__init__(f"{clause}: {message}")
 
 
-def _play_graph(st_: Strategy, spec: Spec) -> nx.DiGraph:
-    env = [v.name for v in spec.env_vars]
+def _play_graph(st_: Strategy, cs: CompiledSpec) -> nx.DiGraph:
+    env = [v.name for v in cs.spec.env_vars]
     g = nx.DiGraph()
-    todo = [n for n in st_.initial
-            if all(evaluate(c.formula, st_.states[n]) for c in spec.of_kind("env_init"))]
+    todo = [n for n in st_.initial if cs.first_broken("env_init", st_.states[n], None) is None]
     g.add_nodes_from(todo)
     while todo:
         n = todo.pop()
-        for e in env_moves(spec, st_.states[n]):
+        for e in cs.env_moves(st_.states[n]):
             for m in st_.succ[n]:
                 if all(st_.states[m][k] == e[k] for k in env):
                     if m not in g:
@@ -94,10 +93,12 @@ def response_bounds(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> dict[
     node.
     """
     st_ = strategy if isinstance(strategy, Strategy) else load_strategy(strategy, spec)
-    g = _play_graph(st_, spec)
+    cs = CompiledSpec.of(spec)
+    g = _play_graph(st_, cs)
     out: dict[str, int] = {}
-    for goal in spec.of_kind("sys_liveness"):
-        free = [n for n in g if not evaluate(goal.formula, st_.states[n])]
+    for item in cs.kinds["sys_liveness"]:
+        goal = item[0]
+        free = [n for n in g if not cs.holds(item, st_.states[n], None)]
         if not free:
             out[goal.label] = 0
             continue
@@ -109,14 +110,12 @@ def response_bounds(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> dict[
 def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedStateMachine]:
     """A machine playing allowed environment moves against ``strategy`` (see module docstring)."""
     st_ = load_strategy(strategy, spec, "strategy_machine")
+    cs = CompiledSpec.of(spec)
     env = [v.name for v in spec.env_vars]
-    env_init = spec.of_kind("env_init")
-    sys_safety = spec.of_kind("sys_safety")
-    env_live = spec.of_kind("env_liveness")
-    goals = spec.of_kind("sys_liveness")
+    env_live = cs.kinds["env_liveness"]
+    goals = cs.kinds["sys_liveness"]
     bounds = response_bounds(st_, spec)
-    roots = [n for n in st_.initial
-             if all(evaluate(c.formula, st_.states[n]) for c in env_init)]
+    roots = [n for n in st_.initial if cs.first_broken("env_init", st_.states[n], None) is None]
     # memo tables (filled on first visit; the machine stays a plain play of the strategy)
     moves_of: dict[Any, list[dict[str, Any]]] = {}
     broken_on: dict[tuple[Any, Any], str | None] = {}
@@ -132,27 +131,28 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
             self.node = data.draw(st.sampled_from(roots), label="initial node")
             self.prev = None
             self.visited: set[int] = set()
-            self.rounds = {g.label: 0 for g in goals}
+            self.rounds = {g.label: 0 for g, _ in goals}
             self._account()
 
         def _account(self) -> None:
             s = st_.states[self.node]
-            hit = {k for k, c in enumerate(env_live) if evaluate(c.formula, s)}
+            hit = {k for k, it in enumerate(env_live) if cs.holds(it, s, None)}
             self.visited |= hit
             done = len(self.visited) == len(env_live)
             if done:
                 self.visited = set()
-            for g in goals:
-                if evaluate(g.formula, s):
-                    self.rounds[g.label] = 0
+            for item in goals:
+                label = item[0].label
+                if cs.holds(item, s, None):
+                    self.rounds[label] = 0
                 elif done:
-                    self.rounds[g.label] += 1
+                    self.rounds[label] += 1
 
         @precondition(lambda self: self.node is not None)
         @rule(data=st.data())
         def env_move(self, data: st.DataObject) -> None:
             if self.node not in moves_of:
-                moves_of[self.node] = env_moves(spec, st_.states[self.node])
+                moves_of[self.node] = cs.env_moves(st_.states[self.node])
             moves = moves_of[self.node]
             if not moves:
                 return  # the environment has no allowed move: it has lost, nothing to check
@@ -171,9 +171,8 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
                 return
             edge = (self.prev, self.node)
             if edge not in broken_on:
-                cur, nxt = st_.states[self.prev], st_.states[self.node]
-                broken_on[edge] = next(
-                    (c.label for c in sys_safety if not evaluate(c.formula, cur, nxt)), None)
+                bad = cs.first_broken("sys_safety", st_.states[self.prev], st_.states[self.node])
+                broken_on[edge] = None if bad is None else bad.label
             label = broken_on[edge]
             if label is not None:
                 raise MachineViolation(label, f"transition {self.prev!r} -> {self.node!r} "
@@ -183,7 +182,7 @@ def strategy_machine(strategy: Mapping[str, Any], spec: Spec) -> type[RuleBasedS
         def goals_recur_within_bound(self) -> None:
             if self.node is None:
                 return
-            for g in goals:
+            for g, _ in goals:
                 if self.rounds[g.label] > bounds[g.label]:
                     raise MachineViolation(
                         g.label, f"{self.rounds[g.label]} env-liveness rounds without the goal"
@@ -197,13 +196,12 @@ def assumption_breaking_machine(strategy: Mapping[str, Any],
                                 spec: Spec) -> type[RuleBasedStateMachine]:
     """A machine whose environment may break its safety; checks the monitor names the break."""
     st_ = load_strategy(strategy, spec, "assumption_breaking_machine")
+    cs = CompiledSpec.of(spec)
     env = [v.name for v in spec.env_vars]
-    env_safety = spec.of_kind("env_safety")
-    env_init = spec.of_kind("env_init")
     all_env = [dict(zip(env, vals, strict=True))
                for vals in itertools.product(*(v.values for v in spec.env_vars))]
-    roots = [n for n in st_.initial
-             if all(evaluate(c.formula, st_.states[n]) for c in env_init)]
+    roots = [n for n in st_.initial if cs.first_broken("env_init", st_.states[n], None) is None]
+    env_safety = spec.of_kind("env_safety")
 
     class BreakingMachine(RuleBasedStateMachine):
         @initialize(data=st.data())
@@ -220,6 +218,7 @@ def assumption_breaking_machine(strategy: Mapping[str, Any],
         @rule(data=st.data(), dt=st.floats(0.0, 2.0, allow_nan=False))
         def move(self, data: st.DataObject, dt: float) -> None:
             e = data.draw(st.sampled_from(all_env), label="env move (maybe breaking)")
+            # the reference evaluator, not the monitor's compiled clauses: an independent answer
             broken = [c.label for c in env_safety if not evaluate(c.formula, self.state, e)]
             answers = [] if self.node is None else [
                 m for m in st_.succ[self.node] if all(st_.states[m][k] == e[k] for k in env)]

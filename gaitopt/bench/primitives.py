@@ -11,7 +11,7 @@ the reference. Printed: solve-time median / p95 (the LP alone for ours, the whol
 both), mean ratio to the brute-force best, fraction of states at >= 95 % of best, the ratio of
 mean rotations ours / paper, and the gap between our predicted and achieved rotation.
 
-Finger Move: limit states at mu 20 and 25 deg (Table II's last row, a = .08, b = a). For every
+Finger Move: limit states at mu 20 and 25 deg on every Table II geometry (a, b). For every
 FC target on the grid, the paper's straight Cartesian trajectory from the parked auxiliary finger
 is checked with fcl; the states where all of them collide are the *hard* states. In each state
 our Finger Move places the auxiliary finger on our Grasp Select's choice (falling back to its
@@ -41,7 +41,12 @@ from gaitopt.primitives.finger_move import OursFingerMove
 from gaitopt.primitives.grasp_select import OursGraspSelect
 from gaitopt.primitives.limits import rotation_until_limit
 from gaitopt.primitives.manipulate import manipulate
-from gaitopt.primitives.paper import PaperFingerMove, PaperGraspSelect, cartesian_trajectory
+from gaitopt.primitives.paper import (
+    PaperFingerMove,
+    PaperGraspSelect,
+    cartesian_trajectory,
+    trajectory_collides,
+)
 from gaitopt.primitives.scenarios import LimitState, sample_limit_state
 from gaitopt.primitives.state import GraspChoice, HandState
 from gaitopt.primitives.verify import verify_path
@@ -51,16 +56,19 @@ TABLE_II = [
     (45, 0.06, 1.3), (40, 0.07, 1.1), (35, 0.07, 1.1), (30, 0.07, 1.1), (45, 0.08, 1.1),
     (45, 0.065, 1.25), (35, 0.065, 1.25), (30, 0.08, 1.0), (25, 0.08, 1.0), (20, 0.08, 1.0),
 ]
-LOW_MU = [(25, 0.08, 1.0), (20, 0.08, 1.0)]
+#: Finger Move at low friction: every Table II geometry at mu = 25 and 20 deg (the last row's
+#: circle alone rarely offers an FC target the auxiliary finger can reach at all)
+GEOMETRIES = sorted({(a, ba) for _, a, ba in TABLE_II})
+LOW_MU = [(mu, a, ba) for mu in (25, 20) for a, ba in GEOMETRIES]
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--samples", type=int, default=200,
-                        help="Grasp Select states (default 200); Finger Move uses a quarter "
-                             "per friction angle (at least 5)")
+                        help="Grasp Select states (default 200); Finger Move uses samples/20 "
+                             "per low-friction cell (5 geometries x mu 25, 20)")
     parser.add_argument("--fm-samples", type=int, default=None,
-                        help="Finger Move states per low friction angle (default samples/4)")
+                        help="Finger Move states per low-friction cell (default samples/20)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--grid-deg", type=float, default=1.0,
                         help="brute-force target grid step, degrees (default 1)")
@@ -237,14 +245,15 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
         fm_p = PaperFingerMove(hand, shape)
         states = hard = ours_hard_ok = ours_ok = paper_ok = 0
         lift_ok = lift_n = 0
-        attempts = 0
-        while states < n_per_mu and attempts < 400 * n_per_mu:
+        attempts = no_target = 0
+        while states < n_per_mu and attempts < 15 * n_per_mu:
             attempts += 1
             ls = sample_limit_state(hand, shape, db, rng)
             if ls is None:
                 continue
             c_o = gs_o.select(ls.state, ls.stay, ls.aux, ls.direction)
             if not isinstance(c_o, GraspChoice):
+                no_target += 1
                 continue  # no FC target reachable at all: nothing for any Finger Move to do
             states += 1
             # hard state: every straight line to a grid target collides (fcl)
@@ -258,8 +267,9 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
                 for u in np.linspace(lo, hi, nn):
                     traj = cartesian_trajectory(hand, ls.aux, np.asarray(ls.state.theta[ls.aux]),
                                                 se2.transform(g_po, shape.point(u)))
-                    if traj is None:
-                        continue
+                    if traj is None or trajectory_collides(
+                            hand, shape, ls.aux, traj, np.asarray(ls.state.pose)):
+                        continue  # link axes inside: the capsules collide too (fcl skipped)
                     chk = verify_path(hand, shape, fm_p.scene, ls.aux, traj,
                                       np.asarray(ls.state.pose), others, "place", fm_p.margin)
                     if chk.ok:
@@ -298,25 +308,37 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
                 if tp:
                     paper_ms.append(float(tp.info["solve_ms"]))  # type: ignore[union-attr]
                     paper_ok += bool(tp.collision_free)  # type: ignore[union-attr]
-            if log and states % 10 == 0:
-                log(f"  finger move mu={mu}: {states}/{n_per_mu} states")
-        per_mu[str(mu)] = {"states": states, "hard_states": hard,
-                           "ours_success_hard": ours_hard_ok / hard if hard else None,
-                           "ours_success": ours_ok / states if states else None,
-                           "paper_success": paper_ok / states if states else None,
-                           "ours_lift_success": lift_ok / lift_n if lift_n else None}
+        if log:
+            log(f"  finger move mu={mu} a={a} b={ba}a: {states} states ({attempts} drawn)")
+        cell = f"mu={mu} a={a} b={ba}a"
+        per_mu[cell] = {"mu": mu, "states": states, "hard_states": hard,
+                        "ours_ok": ours_ok, "paper_ok": paper_ok, "ours_hard_ok": ours_hard_ok,
+                        "drawn_without_reachable_target": no_target,
+                        "ours_success_hard": ours_hard_ok / hard if hard else None,
+                        "ours_success": ours_ok / states if states else None,
+                        "paper_success": paper_ok / states if states else None,
+                        "ours_lift_success": lift_ok / lift_n if lift_n else None}
     tot_hard = sum(v["hard_states"] for v in per_mu.values())
-    ok_hard = sum((v["ours_success_hard"] or 0.0) * v["hard_states"] for v in per_mu.values())
+    ok_hard = sum(v["ours_hard_ok"] for v in per_mu.values())
     tot = sum(v["states"] for v in per_mu.values())
+
+    def by_mu(key: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for mu in (25, 20):
+            vs = [v for v in per_mu.values() if v["mu"] == mu]
+            n_s = sum(v["states"] for v in vs)
+            out[str(mu)] = sum(v[key] for v in vs) / n_s if n_s else None
+        return out
+
     ours = _stats(ours_ms)
     ours.update({
-        "success_low_mu": {k: v["ours_success"] for k, v in per_mu.items()},
+        "success_low_mu": by_mu("ours_ok"),
         "success_hard_states": ok_hard / tot_hard if tot_hard else None,
         "lift": _stats(ours_lift_ms),
         "all_returned_fcl_verified": bool(all_verified),
     })
     paper_d = _stats(paper_ms)
-    paper_d.update({"success_low_mu": {k: v["paper_success"] for k, v in per_mu.items()}})
+    paper_d.update({"success_low_mu": by_mu("paper_ok")})
     return {"ours": ours, "paper": paper_d, "per_mu": per_mu, "states": tot,
             "hard_states": tot_hard}
 
@@ -329,7 +351,7 @@ def main(args: argparse.Namespace) -> int:
                          "gaitopt bench primitives")
     if args.top < 1:
         raise InputError("--top", args.top, "must be >= 1", "gaitopt bench primitives")
-    n_fm = args.fm_samples if args.fm_samples is not None else max(5, args.samples // 4)
+    n_fm = args.fm_samples if args.fm_samples is not None else max(2, args.samples // 20)
     if n_fm < 1:
         raise InputError("--fm-samples", n_fm, "must be >= 1", "gaitopt bench primitives")
     import sys
@@ -372,9 +394,12 @@ def main(args: argparse.Namespace) -> int:
     print(f"Finger Move at mu 20/25 deg over {fm['states']} states "
           f"({fm['hard_states']} where every straight line collides)")
     for k, v in fm["per_mu"].items():
-        print(f"  mu={k}: {v['states']} states, {v['hard_states']} hard; ours success "
+        print(f"  {k}: {v['states']} states, {v['hard_states']} hard; ours success "
               f"{f(v['ours_success'], '.3f')} (hard {f(v['ours_success_hard'], '.3f')}), "
               f"paper {f(v['paper_success'], '.3f')}; ours lift {f(v['ours_lift_success'], '.3f')}")
+    sl, pl = fo["success_low_mu"], fp["success_low_mu"]
+    print(f"  success at mu 25 / 20: ours {f(sl['25'], '.3f')} / {f(sl['20'], '.3f')}, "
+          f"paper {f(pl['25'], '.3f')} / {f(pl['20'], '.3f')}")
     print(f"  ours in hard states: {f(fo['success_hard_states'], '.3f')}; place solve median "
           f"{f(fo['median_ms'])} ms, p95 {f(fo['p95_ms'])} ms; lift median "
           f"{f(fo['lift']['median_ms'])} ms; all fcl-verified: {fo['all_returned_fcl_verified']}")

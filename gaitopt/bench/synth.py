@@ -160,13 +160,13 @@ def _print_targets(rows: list[dict[str, Any]]) -> None:
             continue
         g = r["gaitopt"]
         if "ratio" in r:
-            ratio = f"{r['ratio']:.1f}x"
+            ratio = f"{r['ratio']:.1f}x (solve only {r['ratio_solve']:.1f}x)"
+            ok = "met" if r["ratio"] >= 10 else "NOT met"
         elif "ratio_lower_bound" in r:
             ratio = f">{r['ratio_lower_bound']:.0f}x (omega timed out)"
+            ok = "met" if r["ratio_lower_bound"] >= 10 else "not decided"
         else:
-            ratio = "n/a"
-        ok = "met" if ("ratio" in r and r["ratio"] >= 10) or "ratio_lower_bound" in r else \
-            "NOT met"
+            ratio, ok = "not measured", "not measured"
         print(f"target: Planner 2 N={r['N']}: gaitopt vs omega {ratio} (>= 10x: {ok})")
         if r["N"] == 256:
             total = g["real"] + g["strategy"]

@@ -29,7 +29,13 @@ import numpy as np
 
 from gaitopt.errors import InputError
 
-__all__ = ["FclScene", "capsule_transform"]
+__all__ = ["GJK_TOL", "FclScene", "capsule_transform"]
+
+#: fcl's GJK stops at a tolerance on curved shapes (python-fcl exposes no setting for it). Against
+#: the exact signed distance of the ellipse (2000 random spheres, r = 2 mm) it over-reported
+#: distances below 3 mm by at most 1.4e-5 m (larger distances by up to ~8 %, where it cannot
+#: change a verdict at millimetre margins). Every clearance test adds this tolerance.
+GJK_TOL = 2e-5
 
 
 def capsule_transform(p0: np.ndarray, p1: np.ndarray) -> fcl.Transform:

@@ -16,9 +16,11 @@ required 0.01 deg; checked in the tests against bisection on the closed-form IK 
 * the requested angle ``phi_stop``; a sector boundary (``sector_bounds = (lo, hi)``, rad);
 * the safety horizon ``max_rotation`` (default one full turn).
 
-After a limit event the reported ``limits`` are the hand's own WS_LIMIT / COLLISION_DETECT
-evaluated a hair (1e-6 rad) past the event, OR-ed with the finger whose event fired (the
-hand's collision test has a 1e-6 m tolerance, so exactly at the event it may still read clear).
+After a limit event the object is left a hair (1e-6 rad, 6e-5 deg) past the event, so that the
+hand's own WS_LIMIT / COLLISION_DETECT, which the executor reads from the measured state, see
+it (the hand's collision test has a 1e-6 m tolerance, so exactly at the event it may still read
+clear); the reported ``limits`` are those tests OR-ed with the finger whose event fired. A start
+within 1e-9 of a limit counts as limited ("already_limited", the paper's loop does not run).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from gaitopt.primitives.state import HandState, ManipulateResult
 __all__ = ["finger_limited", "manipulate"]
 
 _SRC = "manipulate"
+_PAST = 1e-6  #: rad past a limit event where Manipulate leaves the object
 
 
 def finger_limited(hand: Hand, shape: ConvexShape, theta_i: np.ndarray, i: int,
@@ -121,10 +124,14 @@ def manipulate(
     def pose_at(phi: float) -> np.ndarray:
         return np.array([cx, cy, phi])
 
-    # already limited: the paper's loop body never runs
+    # already limited: the paper's loop body never runs (a margin within 1e-9 of a limit
+    # counts, so a state Manipulate itself stopped at is never restarted into the limit)
     lim0 = np.zeros(M, dtype=bool)
     for f in (i, j):
-        lim0[f] = finger_limited(hand, shape, theta0[f], f, pose0)
+        t2 = abs(math.atan2(math.sin(theta0[f][1]), math.cos(theta0[f][1])))
+        near = (t2 - hand.theta_preset < 1e-9 or hand.theta2_max - t2 < 1e-9
+                or _link_margin(hand, shape, theta0[f], f, pose0) < 1e-9)
+        lim0[f] = near or finger_limited(hand, shape, theta0[f], f, pose0)
     if lim0.any():
         return ManipulateResult(theta0, phi0, lim0, "already_limited", theta0[None],
                                 np.array([phi0]), state, 0.0)
@@ -221,10 +228,18 @@ def manipulate(
     theta_f = traj[-1].copy()
     phi_f = phi0 + d * s_stop
     limits = np.zeros(M, dtype=bool)
+    if reason == "limit":
+        # step a hair (1e-6 rad) past the event so that the hand's own tests, which the
+        # executor reads from the measured state, see the limit the event located
+        y_f = np.concatenate([theta_f[i], theta_f[j]])
+        y_past = y_f + rhs(s_stop, y_f) * _PAST
+        theta_f[i], theta_f[j] = y_past[:2], y_past[2:]
+        s_stop += _PAST
+        phi_f = phi0 + d * s_stop
+        traj[-1] = theta_f
+        ss[-1] = s_stop
     for f in (i, j):
-        th_past = theta_f[f] + rhs(s_stop, np.concatenate([theta_f[i], theta_f[j]]))[
-            (0 if f == i else 2):(2 if f == i else 4)] * 1e-6
-        limits[f] = finger_limited(hand, shape, th_past, f, pose_at(phi_f + d * 1e-6))
+        limits[f] = finger_limited(hand, shape, theta_f[f], f, pose_at(phi_f))
     if reason == "limit" and fired is not None:
         owner = owners[fired]
         if owner is not None:

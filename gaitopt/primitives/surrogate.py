@@ -144,6 +144,9 @@ class SurrogateLP:
         self.problem = cp.Problem(obj, cons)
         if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction invariant
             raise RuntimeError("surrogate LP is not DPP")
+        # compile once now (cvxpy canonicalizes on the first solve), so no selection pays it
+        z = np.zeros(P)
+        self.solve(z, z, np.zeros((P, S, K)), np.zeros((P, S, K)), np.zeros((P, S)))
 
     def solve(
         self,

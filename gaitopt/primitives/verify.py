@@ -17,7 +17,8 @@ the tip travels between the contact and a point ``d_app`` outside it:
   end of the interval must clear with ``margin`` in full.
 
 Everywhere else every capsule must clear the object by ``margin``, and on the whole path the
-finger must clear the other fingers by ``margin``.
+finger must clear the other fingers by ``margin`` (fcl distances are compared with ``margin +
+GJK_TOL``, see :data:`gaitopt.primitives.collision.GJK_TOL`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 from gaitopt.core import se2
 from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import Ellipse
-from gaitopt.primitives.collision import FclScene
+from gaitopt.primitives.collision import GJK_TOL, FclScene
 
 __all__ = ["PathCheck", "densify", "verify_path"]
 
@@ -84,6 +85,7 @@ def verify_path(
     (no contact at either end). ``margin`` (m) as in the module docstring."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
+    need = margin + GJK_TOL  # fcl may over-report small distances by up to GJK_TOL
     ex = 2.0 * r if tip_exclusion is None else tip_exclusion
     th, seg = densify(path, hand, step)
     K = len(path)
@@ -102,7 +104,7 @@ def verify_path(
             # (the hand's COLLISION_DETECT); the retreat knot itself is checked in full below
             ok = not hand.collision_detect(th[n], finger, shape, pose)
             d_obj, d_fin = scene.clearance(caps)
-            ok = ok and d_fin >= margin
+            ok = ok and d_fin >= need
             min_fin = min(min_fin, d_fin)
             if not ok and first_bad < 0:
                 first_bad = n
@@ -113,12 +115,12 @@ def verify_path(
             d1, f1 = scene.clearance(caps[:1])
             d2, f2 = scene.clearance(l2[None])
             tip_b = se2.transform(g_op, caps[1, 1])
-            ok = (d1 >= margin and d2 >= 0.0 and float(shape.omega(tip_b)) >= -1e-9
-                  and min(f1, f2) >= margin)
+            ok = (d1 >= need and d2 >= GJK_TOL and float(shape.omega(tip_b)) >= -1e-9
+                  and min(f1, f2) >= need)
             d_obj, d_fin = min(d1, d2), min(f1, f2)
         else:
             d_obj, d_fin = scene.clearance(caps)
-            ok = d_obj >= margin and d_fin >= margin
+            ok = d_obj >= need and d_fin >= need
         min_obj = min(min_obj, d_obj)
         min_fin = min(min_fin, d_fin)
         if not ok and first_bad < 0:

@@ -29,7 +29,8 @@ system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``))
 4. **Transition.** The successor of ``n`` that carries the measured environment valuation. If
    there is none, the environment broke an assumption: the violation is recorded (with the
    clause a :class:`gaitopt_verify.monitor.Monitor` names, when the monitor is available) and
-   the run stops, since the strategy has no answer.
+   the run stops, since the strategy has no answer; or, with ``on_violation="resync"``, goes on
+   from a node agreeing with the measured state (the violation stays in the record).
 
 Sectors: ``t = floor((phi - phi0) / w + 1/2) mod N`` with ``w = 2 pi / N``: sector 0 is centred
 on the start angle ``phi0`` (the paper's "begins in t0"), so plant noise at the start cannot
@@ -89,7 +90,9 @@ class ExecutorSettings:
     ``max_steps``: strategy steps; ``max_manipulate_deg``: cap on one Manipulate call (None: until
     a limit); ``alternations``: Gait Planner 2 stops after this many t1 -> t3 -> t1 rounds;
     ``drift_bound_m``: drop threshold on the object centre; ``mu_deg``: friction angle for the
-    FC check of drops; ``N``: sectors (planners).
+    FC check of drops; ``N``: sectors (planners); ``on_violation``: ``"stop"`` the run at an
+    assumption violation, or ``"resync"``: record it and go on from a strategy node that agrees
+    with the measured state (:meth:`Executor._resync`).
     """
 
     direction: int = 1
@@ -105,6 +108,7 @@ class ExecutorSettings:
     mu_deg: float = 45.0
     N: int = 8
     frames: bool = True
+    on_violation: str = "stop"
 
 
 class PrimitiveSet:
@@ -412,6 +416,11 @@ class Executor:
     def _loop(self) -> None:
         cfg = self.cfg
         st = self.plant.state()
+        on0 = [i for i in range(self.M) if st.p[i]]
+        if len(on0) >= 2:
+            # let the squeeze build up before anything moves
+            st = self._execute(self._hold_segment(st.theta, cfg.settle_s,
+                                                  [(on0[0], on0[1])], "settle"))
         self.center0 = st.pose[:2].copy()
         self.phi0 = float(st.pose[2])
         self.rec.phi0 = self.rec.phi = self.phi0
@@ -479,8 +488,17 @@ class Executor:
             if not succ:
                 self._record_step(step, run, rule, st0, st, env, t_meas, notes)
                 self._violation(step, st, env, run)
-                self.rec.stop_reason = "assumption violation"
-                return self._end(st)
+                nxt_r = self._resync(env, st, t_meas) if cfg.on_violation == "resync" else None
+                if nxt_r is None:
+                    self.rec.stop_reason = "assumption violation"
+                    return self._end(st)
+                self.rec.assumption_violations[-1]["resynced_to"] = nxt_r
+                self.rec.resyncs += 1
+                # the monitor's trace is broken here; later violations are still caught (no
+                # successor) and named by the direct A1-A5 check
+                self.monitor = None
+                run.node = nxt_r
+                continue
             nxt = succ[0]
             t_pred = self.strat.state(nxt).get("t") if self.strat.has_sectors else None
             if t_meas is not None and t_pred is not None and int(t_pred) != t_meas:
@@ -501,14 +519,16 @@ class Executor:
                             self.rec.stop_reason = f"goal t{goal1} reached"
                             return self._end(st)
                     else:
-                        if t_meas == planner2_goals[run.goal_index]:
-                            run.goal_index = (run.goal_index + 1) % 2
-                            if run.goal_index == 0:
-                                self.rec.alternations += 1
-                                if self.rec.alternations >= cfg.alternations:
-                                    self.rec.goal_reached = True
-                                    self.rec.stop_reason = "alternations done"
-                                    return self._end(st)
+                        # one alternation: t_A -> t_B -> t_A (the paper's t1 -> t3 -> t1)
+                        if t_meas == planner2_goals[1]:
+                            run.goal_index = 1
+                        elif t_meas == planner2_goals[0] and run.goal_index == 1:
+                            run.goal_index = 0
+                            self.rec.alternations += 1
+                            if self.rec.alternations >= cfg.alternations:
+                                self.rec.goal_reached = True
+                                self.rec.stop_reason = "alternations done"
+                                return self._end(st)
             elif not self.strat.has_sectors:
                 net = math.degrees(float(st.pose[2]) - self.phi0) * cfg.direction
                 if net >= cfg.rotation_goal_deg - 1e-6:
@@ -517,6 +537,28 @@ class Executor:
                     return self._end(st)
         self.rec.stop_reason = "max steps"
         return self._end(st)
+
+    def _resync(self, env: dict[str, bool], st: PlantState, t_meas: int | None) -> int | None:
+        """After an assumption violation: a strategy node that agrees with what is measured
+        (the environment, the sector) with ``flag`` down and every touching, unlimited finger
+        on (no healthy grasping finger is lifted), agreeing with the most measured contacts; or
+        None. A winning strategy wins from any of its nodes, so the run can go on from there
+        (the paper's suggested remedy, re-planning, in its simplest form); the violation stays
+        recorded."""
+        healthy = [i for i in range(self.M) if st.p[i] and not env.get(f"l{i}", False)]
+        best, best_score = None, -1
+        for nid in sorted(self.strat.nodes):
+            sv = self.strat.state(nid)
+            if any(sv[k] != v for k, v in env.items()):
+                continue
+            if t_meas is not None and "t" in sv and int(sv["t"]) != t_meas:
+                continue
+            if sv.get("flag", False) or not all(sv[f"p{i}"] for i in healthy):
+                continue
+            score = sum(bool(sv[f"p{i}"]) == bool(st.p[i]) for i in range(self.M))
+            if score > best_score:
+                best, best_score = nid, score
+        return best
 
     def _primitive(self, rule: Rule, run: _Run, st: PlantState, node_state: dict[str, Any],
                    step: int, notes: list[str]) -> tuple[PlantState, str | None]:
@@ -533,6 +575,11 @@ class Executor:
                 res = self.prims.manipulate(hs, run.pair, run.direction, stop_phi, cfg.phi_dot)
                 st_before = st
                 st = self._execute(self._manip_segment(res, run.pair, st))
+                if not all(st.p[f] for f in run.pair):
+                    # a tip let go: squeeze for a moment before calling it a drop (a tip
+                    # bouncing off for a few milliseconds comes back)
+                    st = self._execute(self._hold_segment(st.theta, cfg.settle_s, [run.pair],
+                                                          "settle"))
                 run.planned_limits = np.asarray(res.limits, dtype=bool)
                 run.planned_theta = np.asarray(res.theta, dtype=float)
                 if st.link_contact is not None:

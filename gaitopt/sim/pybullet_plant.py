@@ -29,12 +29,12 @@ Model (built in code with ``createMultiBody``; no files are written):
   torques ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T f_sq`` clipped to
   ``joint_force_limit``:
 
-  - ``e = J^-1 (dg x - x)`` and ``r = J^-1 v`` come from the *object*: ``dg`` is the rigid
-    motion from the measured object pose to the planned one (the segment's ``pose``, or the
-    pose at the segment start when it has none: the grasp then holds the object still), ``x``
-    the measured fingertip, ``v`` the planned object velocity at it. Object-level tracking:
-    small slips and lags never make the fingers fight each other through the object, and the
-    object centre is held where the plan has it;
+  - ``e = J^-1 (x_d - x)`` and ``r = J^-1 v`` come from the *object*: ``x_d`` is the body
+    point the tip held at the segment start, carried by the planned object pose (the
+    segment's ``pose``, or the pose at the segment start when it has none: the grasp then
+    holds the object still), ``x`` the measured fingertip, ``v`` the planned velocity of that
+    body point. Object-level tracking: both tips are referred to one planned rigid motion, so
+    the fingers never fight each other through the object, and the object follows the plan;
   - ``P`` is the identity for finger ``i`` (it holds the object's place along the squeeze
     line) and, for finger ``j``, removes the component along that line (hybrid
     force/position control: its normal force is the squeeze alone);
@@ -55,6 +55,8 @@ fingertip position in the object frame while touching.
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -78,6 +80,9 @@ POSITION_GAIN = 0.3
 #: torque limit of that motor (N m): enough to move a free finger, too little to shove the
 #: object when a finger lands on it (about 1 N at the fingertip)
 FREE_FORCE_LIMIT = 0.02
+#: refer grasping tips to the body points they held at the segment start (True) or to where
+#: they are now (False: only the object's pose error is corrected)
+HOLD_BODY_POINTS = False
 #: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
 OBJECT_DAMPING = 0.002
 
@@ -88,6 +93,23 @@ def _quat_z(yaw: float) -> list[float]:
 
 # capsules are along their local z: turn z onto x (rotation of +90 deg about y)
 _Z_TO_X = [0.0, float(np.sin(np.pi / 4)), 0.0, float(np.cos(np.pi / 4))]
+
+
+def _quiet_client() -> Any:
+    """A DIRECT-mode client; Bullet's C code prints ``argv[0]=`` on stdout when it connects,
+    which would corrupt ``--json`` output, so file descriptor 1 is pointed at /dev/null for
+    the call."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                return bullet_client.BulletClient(connection_mode=pb.DIRECT)
+            finally:
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
 
 
 def offset_boundary(shape: Any, offset: float, n: int = MESH_VERTICES) -> np.ndarray:
@@ -118,6 +140,7 @@ class PybulletPlant:
         self._kd = np.zeros(2)
         self.mesh_margin = 0.0
         self._radius = 0.0
+        self._hold_points: dict[int, np.ndarray] = {}
         self._modes: dict[int, str] = {}
         #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
         self.step_hooks: list[Any] = []
@@ -138,7 +161,7 @@ class PybulletPlant:
         self._geo, self._shape, self._cfg = geometry, shape, config
         self._time = 0.0
         self._modes = {}
-        bc = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+        bc = _quiet_client()
         self._bc = bc
         bc.resetSimulation()
         bc.setGravity(0.0, 0.0, 0.0)
@@ -319,9 +342,12 @@ class PybulletPlant:
             tip = geo.fingertip(th[i], i)
             for c in bc.getClosestPoints(fid, self._obj, CONTACT_DIST_M, linkIndexB=2):
                 near = float(np.hypot(c[5][0] - tip[0], c[5][1] - tip[1])) <= cap_tol
-                at_tip = c[3] == 1 and near
-                if at_tip:
+                if c[3] == 1:
+                    # link 2 touching: the finger holds; away from the tip it is also a
+                    # link collision (the link rolled onto the object near a limit)
                     p[i] = True
+                    if not near:
+                        link_hit[i] = True
                 elif c[8] < 0.0:
                     link_hit[i] = True
             for c in bc.getContactPoints(bodyA=fid, bodyB=self._obj, linkIndexA=1):
@@ -363,15 +389,13 @@ class PybulletPlant:
     def _grasp_reference(self, theta: np.ndarray, fingers: list[int], pose_d: np.ndarray,
                          pose_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object-level tracking for the grasping fingers: joint errors (M, 2) rad and rate
-        references (M, 2) rad/s that move each fingertip with the rigid motion taking the
-        *measured* object pose to the planned one ``pose_d`` (3,), plus the plan's object
-        velocity ``pose_rate`` (3,) at the fingertip. Because every grasping tip is driven by
-        the same rigid motion from where it really is, a small slip or lag never makes the
-        fingers fight each other through the object; the object pose is held to the plan."""
+        references (M, 2) rad/s that bring each fingertip to the body point it held at the
+        segment start, carried by the *planned* object pose ``pose_d`` (3,), plus the plan's
+        object velocity ``pose_rate`` (3,) at that point. Every grasping tip is referred to the
+        same planned rigid motion, so the fingers never fight each other through the object,
+        a tip that slid is pulled back to its contact, and the object is held to the plan."""
         _, geo = self._require()
-        pose_m = self.object_pose()
-        dg = g(float(pose_d[0]), float(pose_d[1]), float(pose_d[2])) @ g_inv(
-            g(float(pose_m[0]), float(pose_m[1]), float(pose_m[2])))
+        g_pd = g(float(pose_d[0]), float(pose_d[1]), float(pose_d[2]))
         err = np.zeros((geo.M, 2))
         ref = np.zeros((geo.M, 2))
         for i in fingers:
@@ -379,10 +403,15 @@ class PybulletPlant:
             J = geo.tip_jacobian(theta[i], i)
             if abs(float(np.linalg.det(J))) < 1e-12:
                 continue
-            e_x = transform(dg, x) - x
-            r = x - pose_d[:2]
+            if HOLD_BODY_POINTS:
+                x_d = transform(g_pd, self._hold_points[i])
+            else:
+                pose_m = self.object_pose()
+                x_d = transform(g_pd @ g_inv(g(float(pose_m[0]), float(pose_m[1]),
+                                               float(pose_m[2]))), x)
+            r = x_d - pose_d[:2]
             v = pose_rate[:2] + pose_rate[2] * np.array([-r[1], r[0]])
-            err[i] = np.linalg.solve(J, e_x)
+            err[i] = np.linalg.solve(J, x_d - x)
             ref[i] = np.linalg.solve(J, v)
         return err, ref
 
@@ -438,6 +467,11 @@ class PybulletPlant:
             dpose_seg = np.diff(pose_plan, axis=0) / np.diff(ts)[:, None]
         else:
             dpose_seg = np.zeros((0, 3))
+        # the body points the grasping tips hold (body frame, at the segment start)
+        pose0 = self.object_pose()
+        g_op0 = g_inv(g(float(pose0[0]), float(pose0[1]), float(pose0[2])))
+        th0, _ = self.joint_state()
+        self._hold_points = {i: transform(g_op0, geo.fingertip(th0[i], i)) for i in squeezing}
         for k in range(1, n_steps + 1):
             tk = min(k * dt, segment.duration)
             if ts.size > 1:

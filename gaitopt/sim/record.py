@@ -96,6 +96,7 @@ class RunRecord:
     phi0: float = 0.0
     phi: float = 0.0
     grasp_switches: int = 0
+    resyncs: int = 0
     dropped: bool = False
     drop_reason: str | None = None
     max_center_drift_m: float = 0.0
@@ -156,6 +157,7 @@ class RunRecord:
             "primitive_failures": self.primitive_failures,
             "steps": len(self.steps),
             "alternations": self.alternations,
+            "resyncs": self.resyncs,
             "visited_sectors": sorted(set(self.visited_sectors)),
             "stop_reason": self.stop_reason,
             "error": self.error,

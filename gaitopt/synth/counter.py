@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from gaitopt.errors import GaitoptError, InputError
@@ -39,16 +39,21 @@ class CounterStrategy(Strategy):
     """An explicit environment strategy (same JSON as :class:`Strategy` plus ``"player": "env"``).
 
     ``goal`` of a node is the system liveness clause index the environment denies there;
+    ``initial_env`` the initial environment valuation it plays;
     ``complete`` is True when the environment's computed winning region equals the complement
     of the system's (checked on every construction).
     """
 
     complete: bool = True
+    initial_env: dict[str, Value] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """The strategy-file dict with ``"player": "env"``."""
+        """The strategy-file dict with ``"player": "env"`` and ``"initial_env"`` (the initial
+        environment valuation it picks; kept even when the system has no allowed initial
+        answer at all and there are no initial nodes)."""
         d = super().to_json()
         d["player"] = "env"
+        d["initial_env"] = dict(self.initial_env)
         return d
 
     def step(self, node_id: int, sys_values: Mapping[str, Any]) -> int:
@@ -211,4 +216,5 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
     if minimize:
         cs = minimize_machine(cs)
     cs.complete = complete
+    cs.initial_env = enc.decode(e0, evars)
     return cs

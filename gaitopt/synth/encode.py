@@ -86,8 +86,8 @@ class Encoding:
         be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
             else backend
         enc = cls(spec=spec, backend=be)
+        be.set_reordering(False)  # keep the interleaved order while building
         enc._declare()
-        be.set_reordering(False)
         enc.clause_bdd = [enc._clause(c) for c in spec.clauses]
         be.set_reordering(reordering)
         return enc
@@ -174,6 +174,14 @@ class Encoding:
     def prime(self, u: Node) -> Node:
         """Rename every current bit of ``u`` to its next copy."""
         return self.backend.bdd.let(self.rename_map, u)
+
+    def swap(self, u: Node) -> Node:
+        """Exchange every current bit of ``u`` with its next copy (``x <-> x'``)."""
+        return self.backend.bdd.let(self.rename_map | self.unprime_map, u)
+
+    def unprime(self, u: Node) -> Node:
+        """Rename every next bit of ``u`` (a set over next bits only) to its current copy."""
+        return self.backend.bdd.let(self.unprime_map, u)
 
     # ------------------------------------------------------------------ expressions
     def _where(self, clause: Clause | None) -> str:

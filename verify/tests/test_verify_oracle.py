@@ -5,17 +5,21 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
+import pytest
 from gaitopt_verify import handmade
 from gaitopt_verify.checker import check_strategy
+from gaitopt_verify.evalc import compile_expr
 from gaitopt_verify.oracle import oracle_verdict
 from hypothesis import event, given
 from hypothesis import strategies as st
 
 from gaitopt.spec.model import (
+    And,
     Arith,
     Clause,
     Cmp,
     Const,
+    Iff,
     Implies,
     Not,
     Or,
@@ -112,3 +116,52 @@ def test_oracle_on_fixtures_and_a_cut_goal():
     assert oracle_verdict(s, spec) == (False, "liveness:G_free")
     for which in (1, 2):
         assert oracle_verdict(handmade.planner_strategy(which), handmade.planner_spec(which))[0]
+
+
+# ----------------------------------------------------------------------------- compiled clauses
+
+LEAVES = st.sampled_from([a, b, x, a_, b_, x_, Const(True), Const(False)])
+INTS = st.sampled_from([n, n_, Const(0), Const(1), Const(2), Const(-3)])
+
+
+def _exprs() -> st.SearchStrategy[Any]:
+    ints = st.recursive(INTS, lambda t: st.builds(
+        Arith, st.sampled_from(["+", "-", "*", "%"]), t,
+        st.one_of(t.filter(lambda e: not (isinstance(e, Const) and e.value == 0)),
+                  st.just(Const(3)))), max_leaves=4)
+    # % by an expression that may be 0 raises ZeroDivisionError in both evaluators alike
+    bools = st.one_of(LEAVES, st.builds(Cmp, st.sampled_from(["=", "!=", "<", "<=", ">", ">="]),
+                                        ints, ints))
+    return st.recursive(bools, lambda t: st.one_of(
+        st.builds(Not, t), st.builds(Implies, t, t), st.builds(Iff, t, t),
+        st.builds(And, st.tuples(t, t, t)), st.builds(Or, st.tuples(t, t))), max_leaves=12)
+
+
+@given(_exprs(), st.sampled_from(STATES), st.sampled_from(STATES))
+def test_compiled_clauses_equal_the_reference_evaluator(e, cur, nxt):
+    f = compile_expr(e)
+    try:
+        want: Any = evaluate(e, cur, nxt)
+    except ZeroDivisionError:
+        with pytest.raises(ZeroDivisionError):
+            f(cur, nxt)
+        return
+    got = f(cur, nxt)
+    assert got == want and type(got) is type(want)
+
+
+def test_indexed_sector_conjunctions_equal_the_reference_evaluator():
+    """The GP1/GP2/GP4 shape, AND_k (t = k & tau & !l' -> t' = k+1), is evaluated through an
+    index on t; every (cur, next) pair of a 12-sector domain gives the reference's value."""
+    N = 12
+    t, t_, tau, lim_ = Ref("t"), Ref("t", True), Ref("tau"), Ref("l", True)
+    gp1 = And(tuple(Implies(And((Cmp("=", t, Const(k)), tau, Not(lim_))),
+                            Cmp("=", t_, Const((k + 1) % N))) for k in range(N)))
+    gp4 = And((*(Implies(And((Cmp("=", Const(k), t), Not(tau))), Cmp("=", t_, Const(k)))
+                 for k in range(N)), Or((tau, Not(lim_)))))
+    for e in (gp1, gp4):
+        f = compile_expr(e)
+        for tv, tv_, tau_v, l_v in itertools.product(range(N), range(N), [False, True],
+                                                      [False, True]):
+            cur, nxt = {"t": tv, "tau": tau_v}, {"t": tv_, "l": l_v}
+            assert f(cur, nxt) == evaluate(e, cur, nxt)

@@ -83,10 +83,11 @@ def test_breaking_machine_fails_on_a_monitor_that_misses_a_clause(monkeypatch):
     spec = handmade.controller_spec(3)
 
     class Forgetful(monitor.Monitor):
-        def __init__(self, spec: Spec) -> None:
-            super().__init__(spec)
-            keep = tuple(c for c in spec.of_kind("env_safety") if c.label != "A1")
-            self._env_safety = keep
+        def step(self, state: dict[str, Any], time: float) -> monitor.Violation | None:
+            super().step(state, time)
+            every: list[monitor.Violation] = super().violations_list()
+            self.violations = [v for v in every if v.clause != "A1"]
+            return self.violations[-1] if self.violations else None
 
     monkeypatch.setattr(stateful, "Monitor", Forgetful)
     v = run_machine(assumption_breaking_machine(handmade.figure3_strategy(3), spec), 200, 30)

@@ -1,0 +1,53 @@
+"""The fcl scene against an independent distance: the core's exact signed distance of the
+ellipse minimized along the capsule axis (convex along a segment, golden section)."""
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gaitopt.core.hand import segment_min_signed_distance
+from gaitopt.core.shapes import Ellipse
+from gaitopt.primitives.collision import GJK_TOL, FclScene
+from gaitopt.primitives.geometry import segment_segment_distance
+
+SHAPE = Ellipse(0.06, 0.078)
+SCENE = FclScene(0.06, 0.078, 0.002)
+
+
+@given(st.floats(0.0, 2 * np.pi), st.floats(0.0, 2 * np.pi), st.floats(0.004, 0.03),
+       st.floats(0.0, 0.02), st.floats(-np.pi, np.pi))
+def test_capsule_object_distance_matches_exact_signed_distance(ang, dirn, gap, length, phi):
+    # a segment starting outside the object at a given gap along a radius, in any direction
+    r0 = SHAPE.radius(ang) + gap + 0.002
+    p0 = r0 * np.array([np.cos(ang), np.sin(ang)])
+    p1 = p0 + length * np.array([np.cos(dirn), np.sin(dirn)])
+    c, s = np.cos(phi), np.sin(phi)
+    R = np.array([[c, -s], [s, c]])
+    SCENE.set_object_pose((0.01, -0.02, phi))
+    seg_p = np.stack([p0, p1]) @ R.T + np.array([0.01, -0.02])
+    d_fcl, _ = SCENE.clearance(seg_p[None])
+    exact = float(segment_min_signed_distance(SHAPE, np.stack([p0, p1])[None])[0]) - 0.002
+    if 1e-4 < exact < 3e-3:  # the range where margins are decided: within GJK_TOL
+        assert abs(d_fcl - exact) < GJK_TOL
+    elif exact >= 3e-3:  # far: GJK's relative tolerance, never reported as contact
+        assert exact - GJK_TOL <= d_fcl <= 1.1 * exact
+    elif exact < -1e-4:
+        assert d_fcl <= 0.0
+
+
+@given(st.lists(st.floats(-0.05, 0.05), min_size=8, max_size=8))
+def test_finger_distance_matches_dense_sampling(v):
+    a0, a1, b0, b1 = (np.array(v[k:k + 2]) for k in range(0, 8, 2))
+    d = float(segment_segment_distance(a0, a1, b0, b1))
+    t = np.linspace(0, 1, 401)[:, None]
+    pa = a0 + t * (a1 - a0)
+    pb = b0 + t * (b1 - b0)
+    brute = np.min(np.linalg.norm(pa[:, None] - pb[None], axis=-1))
+    assert d <= brute + 1e-12
+    assert brute - d < 0.1 * 0.05  # within the sampling resolution
+    SCENE.set_object_pose((10.0, 10.0, 0.0))  # object far away
+    SCENE.set_static(np.stack([b0, b1])[None])
+    _, d_f = SCENE.clearance(np.stack([a0, a1])[None])
+    if d > 0.005:
+        assert abs(d_f - (d - 0.004)) < 1e-6
+    SCENE.set_static(np.zeros((0, 2, 2)))

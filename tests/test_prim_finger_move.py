@@ -1,0 +1,118 @@
+"""Finger Move, ours (casadi/IPOPT + fcl) and the paper's straight line.
+
+Every returned path of ours is re-checked here independently of fcl: the exact signed distance
+of the core (Eberly closest point, golden-section along each link) on a denser sampling than the
+verifier's, with the same tip exclusion on the approach segment.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from gaitopt.core import se2
+from gaitopt.errors import InputError
+from gaitopt.primitives import FINGER_MOVE, GRASP_SELECT, GraspChoice, MoveFailure, Trajectory
+from gaitopt.primitives.paper import cartesian_trajectory, lspb
+from gaitopt.primitives.verify import densify
+from test_prim_helpers import limit_states, setup
+
+
+@pytest.fixture(scope="module")
+def movers():
+    shape, hand, db = setup()
+    return (FINGER_MOVE.get("ours")(hand, shape), FINGER_MOVE.get("paper")(hand, shape),
+            GRASP_SELECT.get("ours")(hand, shape, 45.0, database=db))
+
+
+def _exact_check(hand, shape, tr, state, margin):
+    """Independent clearance check with the core's exact signed distance (not fcl)."""
+    th, seg = densify(tr.theta, hand, 0.1 * hand.link_radius)
+    approach = {"place": len(tr.theta) - 2, "lift": 0}[tr.kind]
+    r = hand.link_radius
+    worst = math.inf
+    for t, sg in zip(th[::3], seg[::3], strict=True):
+        if sg == approach:
+            continue
+        d = hand.link_clearance(t, tr.finger, shape, state.pose) - r
+        worst = min(worst, float(d.min()))
+    return worst >= margin - 1e-6, worst
+
+
+def test_place_and_lift_are_clear_and_end_where_asked(movers):
+    shape, hand, _ = setup()
+    ours, _, gs = movers
+    n_place = n_lift = 0
+    for ls in limit_states(6):
+        c = gs.select(ls.state, ls.stay, ls.aux, ls.direction)
+        if not isinstance(c, GraspChoice):
+            continue
+        tr = ours.place(ls.state, ls.aux, c.u, c.elbow)
+        assert isinstance(tr, Trajectory), tr
+        n_place += 1
+        assert tr.collision_free and tr.min_clearance >= tr.margin
+        assert np.allclose(tr.theta[0], ls.state.theta[ls.aux])
+        x = se2.transform(se2.g(*ls.state.pose), shape.point(c.u))
+        assert np.allclose(hand.fk(tr.end, ls.aux), x, atol=1e-9)
+        ok, worst = _exact_check(hand, shape, tr, ls.state, tr.margin)
+        assert ok, worst
+        # three-finger grasp, then lift the released finger
+        th = np.array(ls.state.theta)
+        th[ls.aux] = tr.end
+        p = np.array(ls.state.p)
+        p[ls.aux] = True
+        u = np.array(ls.state.u)
+        u[ls.aux] = c.u
+        st3 = ls.state.with_(theta=th, p=p, u=u)
+        tl = ours.lift(st3, ls.release)
+        if isinstance(tl, MoveFailure):
+            assert tl.reason in ("collides", "infeasible", "unreachable") and tl.detail
+            continue
+        n_lift += 1
+        assert np.allclose(tl.theta[0], st3.theta[ls.release])
+        dpark = tl.end - ours.park(ls.release)
+        assert np.allclose(np.arctan2(np.sin(dpark), np.cos(dpark)), 0.0, atol=1e-9)
+        assert not hand.ws_limit(tl.end)
+        ok, worst = _exact_check(hand, shape, tl, st3, tl.margin)
+        assert ok, worst
+    assert n_place >= 4 and n_lift >= 3
+    # the NLPs were built once per (finger, kind, nearby segments) and re-solved
+    assert len(ours._nlps) <= 2 * hand.M * 5
+
+
+def test_unreachable_target_is_a_typed_failure(movers):
+    shape, hand, _ = setup()
+    ours, paper, _ = movers
+    ls = limit_states(6)[0]
+    # the point of the object farthest from the aux finger's base
+    base = hand.bases[ls.aux, :2, 2]
+    g = se2.g(*ls.state.pose)
+    us = np.linspace(0, 2 * np.pi, 73)
+    far = us[np.argmax(np.linalg.norm(se2.transform(g, shape.point(us)) - base, axis=1))]
+    res = ours.place(ls.state, ls.aux, float(far))
+    assert isinstance(res, MoveFailure) and res.reason == "unreachable"
+    res = paper.place(ls.state, ls.aux, float(far))
+    assert isinstance(res, MoveFailure) and res.reason == "unreachable"
+    with pytest.raises(InputError, match="elbow"):
+        ours.place(ls.state, ls.aux, 0.0, elbow=2)
+    with pytest.raises(InputError, match="finger"):
+        ours.lift(ls.state, ls.aux)  # not in contact
+
+
+def test_paper_cartesian_trajectory_is_a_straight_lspb_line():
+    shape, hand, _ = setup()
+    s = lspb(50)
+    assert s[0] == 0 and s[-1] == pytest.approx(1.0) and np.all(np.diff(s) >= 0)
+    # trapezoid: constant speed in the middle third
+    v = np.diff(s)
+    assert np.allclose(v[20:28], v[24], rtol=1e-9)
+    th0 = np.array([0.3, 1.2])
+    p0 = hand.fk(th0, 0)
+    p1 = p0 + np.array([0.004, -0.003])
+    traj = cartesian_trajectory(hand, 0, th0, p1, 50)
+    pts = np.array([hand.fk(t, 0) for t in traj])
+    d = p1 - p0
+    cross = (pts[:, 0] - p0[0]) * d[1] - (pts[:, 1] - p0[1]) * d[0]
+    assert np.allclose(cross, 0.0, atol=1e-12)
+    assert np.allclose(traj[0], th0) and np.allclose(pts[-1], p1)
+    assert np.all(traj[:, 1] > 0)  # kept the initial elbow branch
