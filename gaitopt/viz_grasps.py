@@ -108,14 +108,28 @@ def figure2(db: GraspDatabase, interval: int | None = None, n_grid: int = 512) -
 
 
 def save_figure2(
-    db: GraspDatabase, path: str | Path, interval: int | None = None, n_grid: int = 512
+    db: GraspDatabase,
+    path: str | Path,
+    interval: int | None = None,
+    n_grid: int = 512,
+    *,
+    source: str = "save_figure2",
 ) -> Path:
-    """Draw Figure 2 (:func:`figure2`) and write it to ``path`` (PNG). Returns the path."""
+    """Draw Figure 2 (:func:`figure2`) and write it to ``path`` (PNG). Returns the path.
+
+    A bad or unwritable path raises :class:`InputError` (param ``plot``, from ``source``)
+    instead of the imaging library's ``OSError``.
+    """
     p = Path(path)
     if p.suffix.lower() != ".png":
-        raise InputError("--plot", str(path), "must be a .png file", "gaitopt grasps")
-    if not p.parent.exists():
-        raise InputError("--plot", str(path), "directory does not exist", "gaitopt grasps")
+        raise InputError("plot", str(path), "must be a .png file", source)
+    if not p.parent.is_dir():
+        raise InputError("plot", str(path), f"directory {str(p.parent)!r} does not exist",
+                         source)
     fig = figure2(db, interval, n_grid)
-    fig.savefig(p)
+    try:
+        fig.savefig(p)
+    except OSError as exc:
+        raise InputError("plot", str(path), f"cannot write: {exc.strerror or exc}",
+                         source) from None
     return p

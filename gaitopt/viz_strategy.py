@@ -72,7 +72,10 @@ def _columns(nodes: list[dict[str, Any]], key: str) -> dict[int, tuple[float, fl
 
 def write_dot(strategy: Any, path: str | Path) -> None:
     """Write :func:`to_dot` of ``strategy`` to ``path``."""
-    Path(path).write_text(to_dot(strategy))
+    try:
+        Path(path).write_text(to_dot(strategy))
+    except OSError as exc:
+        raise InputError("path", str(path), f"cannot write: {exc.strerror}", "write_dot") from None
 
 
 def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: int = 0) -> None:
@@ -140,5 +143,9 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     ax.set_xlim(min(xs) - (2.0 if layered else 3 * r), max(xs) + (2.0 if layered else 3 * r))
     ax.set_ylim(min(ys) - 3 * r, max(ys) + 4 * r)
     ax.set_title(title or f"{d['spec']} ({len(d['nodes'])} states)")
-    fig.savefig(str(path), dpi=90, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        fig.savefig(str(path), dpi=90, bbox_inches="tight")
+    except OSError as exc:
+        raise InputError("path", str(path), f"cannot write: {exc.strerror}", "draw_png") from None
+    finally:
+        plt.close(fig)

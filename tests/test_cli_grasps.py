@@ -99,3 +99,47 @@ def test_sweep_prints_rising_coverage(capsys):
     table = {int(r[0]): float(r[3]) for r in rows if r and r[0].isdigit()}
     assert sorted(table) == [32, 64, 128, 256]
     assert table[32] < table[64] < table[128] < table[256] and table[256] >= 0.95
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--a", "abc"], "gaitopt grasps --a: a='abc': must be a number"),
+        (["--mu", "x"], "gaitopt grasps --mu: mu='x': must be a number"),
+        (["--N", "2.5"], "gaitopt grasps --N: N='2.5': must be an integer"),
+        (["--N", "0"], "gaitopt grasps --N: N=0: must be in 4..1024"),
+        (["--interval", "x"], "gaitopt grasps --interval: interval='x': must be an integer"),
+        (["--plot", "/nonexistent/dir/x.png"], "directory '/nonexistent/dir' does not exist"),
+        (["--sweep", "--json"], "gaitopt grasps --sweep: sweep=True"),  # before: --json ignored
+    ],
+)
+def test_malformed_values_get_the_one_line_error_not_argparse_usage(argv, needle, capsys):
+    # before: argparse printed its usage block (4 lines) for --a abc / --N 2.5
+    rc = cli.main(["grasps", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err
+    assert err.count("\n") == 1 and "usage" not in err
+
+
+def test_plot_into_a_file_as_directory_is_rejected_before_any_work(tmp_path, capsys):
+    notdir = tmp_path / "file"
+    notdir.write_text("x")
+    rc = cli.main(["grasps", "--N", "8", "--json", "--plot", str(notdir / "x.png")])
+    out, err = capsys.readouterr()
+    assert rc == 2 and out == ""  # validated up front: nothing built, nothing printed
+    assert f"plot='{notdir / 'x.png'}'" in err and "is not a directory" in err
+
+
+def test_plot_write_failure_is_one_line_and_keeps_the_results(tmp_path, capsys, monkeypatch):
+    # before: an unwritable target (e.g. --plot /proc/x.png) gave a PIL/matplotlib traceback
+    from matplotlib.figure import Figure
+
+    def refuse(self, *a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Figure, "savefig", refuse)
+    rc = cli.main(["grasps", "--N", "8", "--json", "--plot", str(tmp_path / "x.png")])
+    out, err = capsys.readouterr()
+    assert rc == 2
+    assert err.count("\n") == 1 and "cannot write: Permission denied" in err and "--plot" in err
+    assert json.loads(out)["N"] == 8  # the database was printed before the plot failed

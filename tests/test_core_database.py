@@ -139,3 +139,17 @@ def test_fc_area_of_a_circle_is_analytic(mu):
     assert db.fc_fraction == pytest.approx(exact, abs=2e-3)
     assert db.rectangle_fraction <= exact
     assert db.rectangle_fraction / exact > 0.9
+
+
+@pytest.mark.parametrize("k", [1.0, 1.3])
+def test_database_is_scale_invariant_down_to_tiny_and_up_to_huge_objects(k):
+    # FC depends only on the shape, not its size. Before the fix, a = 1e300 overflowed in the
+    # tangent norm and in the Lipschitz bound (R^2), a = 1e-200 underflowed: 0 rectangles,
+    # coverage 0, silently.
+    ref = GraspDatabase(Ellipse(0.06, k * 0.06), 40.0, 32, n_grid=128)
+    assert ref.matrix.sum() > 0
+    for scale in (1e-200, 1e300):
+        with np.errstate(all="raise"):  # and no overflow / invalid value on the way
+            db = GraspDatabase(Ellipse(scale, k * scale), 40.0, 32, n_grid=128)
+            np.testing.assert_array_equal(db.matrix, ref.matrix)
+            assert db.coverage == pytest.approx(ref.coverage, abs=1e-12)

@@ -115,3 +115,12 @@ def test_bad_friction_angle(mu):
         is_force_closure(0.0, 3.0, Ellipse(0.06, 0.078), mu)
     assert ei.value.param == "mu_deg"
     assert "degrees" in str(ei.value)
+
+
+def test_lp_check_rejects_malformed_contacts():
+    E = Ellipse(0.06, 0.078)
+    us = np.array([0.0, 3.0])
+    with pytest.raises(InputError, match="must be finite"):
+        fc_margin_lp([[0.06, 0.0], [np.nan, 0.0]], E.normal(us), 45.0)
+    with pytest.raises(InputError, match="one normal per contact"):
+        edge_wrenches(E.point(us), E.normal(us[:1]), 45.0)

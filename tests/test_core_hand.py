@@ -157,3 +157,15 @@ def test_explicit_base_radius_must_be_in_window():
     np.testing.assert_allclose(np.linalg.norm(hand.base_positions, axis=1), lo)
     with pytest.raises(InputError, match="R="):
         default_hand(E, R=hi + 0.001)
+
+
+@pytest.mark.parametrize("bad", [[float("nan"), 0.5], [0.2, float("inf")], [0.1, 0.2, 0.3]])
+def test_limits_reject_non_finite_joint_angles(bad):
+    # before: NaN angles gave ws_limit False and collision_detect False ("no limit, no
+    # collision"), so a diverged integration would never stop at a limit
+    with pytest.raises(InputError, match="theta_i"):
+        H.ws_limit(bad)
+    with pytest.raises(InputError, match="theta_i"):
+        H.collision_detect(bad, 0, E)
+    with pytest.raises(InputError, match="theta_i"):
+        H.link_clearance(bad, 0, E)

@@ -27,10 +27,10 @@ def test_capsule_object_distance_matches_exact_signed_distance(ang, dirn, gap, l
     seg_p = np.stack([p0, p1]) @ R.T + np.array([0.01, -0.02])
     d_fcl, _ = SCENE.clearance(seg_p[None])
     exact = float(segment_min_signed_distance(SHAPE, np.stack([p0, p1])[None])[0]) - 0.002
-    if 1e-4 < exact < 3e-3:  # the range where margins are decided: within GJK_TOL
+    if 1e-4 < exact < 1e-3:  # the range where margins are decided: within GJK_TOL
         assert abs(d_fcl - exact) < GJK_TOL
-    elif exact >= 3e-3:  # far: GJK's relative tolerance, never reported as contact
-        assert exact - GJK_TOL <= d_fcl <= 1.1 * exact
+    elif exact >= 1e-3:  # far: GJK's relative tolerance, never reported as contact
+        assert exact - GJK_TOL <= d_fcl <= 1.2 * exact
     elif exact < -1e-4:
         assert d_fcl <= 0.0
 

@@ -5,15 +5,15 @@ import math
 
 import numpy as np
 import pytest
+from test_prim_helpers import limit_states, setup
 
+from gaitopt.bench.primitives import brute_force_best, measured_rotation
 from gaitopt.core import se2
 from gaitopt.core.fc import is_force_closure, is_force_closure_lp
 from gaitopt.errors import InputError
 from gaitopt.primitives import GRASP_SELECT, GraspChoice, GraspFailure
 from gaitopt.primitives.grasp_select import UncertaintyModel
 from gaitopt.primitives.paper import paper_stay
-from gaitopt.bench.primitives import brute_force_best, measured_rotation
-from test_prim_helpers import limit_states, setup
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,7 @@ def test_every_choice_is_fc_reachable_and_near_the_brute_force_best(selectors):
 
 
 def test_typed_failures_and_bad_input(selectors):
-    shape, hand, db = setup()
+    shape, hand, _ = setup()
     ours, _ = selectors
     ls = limit_states(6)[0]
     with pytest.raises(InputError, match="aux"):

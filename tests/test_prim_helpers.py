@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from gaitopt.core.shapes import Ellipse
 from gaitopt.primitives.scenarios import LimitState, sample_limit_state
 
 
-@lru_cache(maxsize=None)
+@cache
 def setup(a: float = 0.06, ba: float = 1.3, mu: float = 45.0):
     shape = Ellipse(a, ba * a)
     hand = default_hand(shape)
@@ -20,7 +20,7 @@ def setup(a: float = 0.06, ba: float = 1.3, mu: float = 45.0):
     return shape, hand, db
 
 
-@lru_cache(maxsize=None)
+@cache
 def limit_states(n: int, a: float = 0.06, ba: float = 1.3, mu: float = 45.0,
                  seed: int = 0) -> tuple[LimitState, ...]:
     shape, hand, db = setup(a, ba, mu)

@@ -9,12 +9,12 @@ import math
 
 import numpy as np
 import pytest
+from test_prim_helpers import limit_states, setup
 
 from gaitopt.core import se2
 from gaitopt.errors import InputError
 from gaitopt.primitives import manipulate
 from gaitopt.primitives.manipulate import finger_limited
-from test_prim_helpers import limit_states, setup
 
 
 def _start_state(ls):

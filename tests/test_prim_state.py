@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from gaitopt.errors import InputError
-from gaitopt.primitives import GRASP_SELECT, FINGER_MOVE, GraspFailure, HandState, MoveFailure
-from gaitopt.errors import UnknownNameError
+from gaitopt.errors import InputError, UnknownNameError
+from gaitopt.primitives import FINGER_MOVE, GRASP_SELECT, GraspFailure, HandState, MoveFailure
 
 
 def test_handstate_validates_and_freezes():

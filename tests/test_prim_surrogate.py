@@ -67,7 +67,7 @@ def test_lp_matches_brute_force_and_reuses_compilation():
     lp = SurrogateLP(P, S, K, tie_weight=lam)
     assert lp.problem.is_dcp(dpp=True)
     first_prog = None
-    for trial in range(4):
+    for _ in range(4):
         lo, hi, alpha, beta, cap = _random_data(rng, P, S, K)
         sol = lp.solve(lo, hi, alpha, beta, cap)
         assert sol.status == "optimal"

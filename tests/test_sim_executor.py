@@ -97,16 +97,26 @@ def _executor(strategy: StrategyTable, env_override, settings: ExecutorSettings 
 
 
 def _scripted_env(script: dict[int, list[int]]):  # type: ignore[no-untyped-def]
-    """An environment that adds limits on the listed fingers at the listed steps (and keeps
-    them, as A1 says, while the finger stays on); everything else is measured."""
+    """An environment that adds limits on the listed fingers at the first step >= the listed
+    one where the hand is in free manipulation (no limit now or in the current node, two
+    fingers on, the listed ones among them), so the injection respects A4; everything else is
+    measured. ``env.injected`` logs ``(step, fingers)``."""
+    pending = sorted(script.items())
+    injected: list[tuple[int, list[int]]] = []
+    last = [False]  # whether the previous environment (the current node's l's) had a limit
 
     def env(step, measured, st):  # type: ignore[no-untyped-def]
         out = dict(measured)
-        for i in script.get(step, []):
-            if st.p[i]:
+        free = not any(measured.values()) and not last[0] and int(np.sum(st.p)) == 2
+        if pending and step >= pending[0][0] and free and all(st.p[i] for i in pending[0][1]):
+            _, fingers = pending.pop(0)
+            for i in fingers:
                 out[f"l{i}"] = True
+            injected.append((step, fingers))
+        last[0] = any(out.values())
         return out
 
+    env.injected = injected  # type: ignore[attr-defined]
     return env
 
 
@@ -117,10 +127,12 @@ def _scripted_env(script: dict[int, list[int]]):  # type: ignore[no-untyped-def]
 ])
 def test_executor_answers_each_scripted_limit_with_the_strategys_move(script):
     strat = strategy_table("gait_controller", M=3)
-    ex, rec = _executor(strat, _scripted_env(script))
+    env = _scripted_env(script)
+    ex, rec = _executor(strat, env)
     ex.run()
     assert rec.error is None, rec.error
     assert not rec.primitive_failures, rec.primitive_failures
+    assert not rec.assumption_violations, rec.assumption_violations
     steps = rec.steps
     assert len(steps) >= 12
     for a, b in itertools.pairwise(steps):
@@ -130,16 +142,18 @@ def test_executor_answers_each_scripted_limit_with_the_strategys_move(script):
         # and the plant's contacts after b's contact phase are the node's p's
         want = [bool(strat.state(b.node)[f"p{i}"]) for i in range(3)]
         assert b.p_measured == want, (b.step, b.p_measured, want)
-    # every injected limit got the gait of Figure 3: aux placed, limited finger lifted
-    for k, fingers in script.items():
-        limited = [s for s in steps if s.step == k]
-        assert limited, k
-        assert all(limited[0].env_measured[f"l{i}"] for i in fingers)
-        later = [s for s in steps if s.step > k]
+    # every injected limit was answered with the gait of Figure 3: the auxiliary finger
+    # placed (all three on), then the limited finger lifted
+    assert [f for _, f in env.injected] == [f for _, f in sorted(script.items())]
+    for k, fingers in env.injected:
+        # env of step k is measured at the end of step k - 1 and drives the move into step k
+        at = next(s for s in steps if s.step == k - 1)
+        assert all(at.env_measured[f"l{i}"] for i in fingers)
+        later = [s for s in steps if s.step >= k]
+        assert any(all(s.p_measured) for s in later[:3]), "auxiliary finger not placed"
         for i in fingers:
             assert any(not s.p_measured[i] for s in later), f"finger {i} never lifted"
     assert rec.grasp_switches >= sum(len(v) for v in script.values())
-    assert not rec.assumption_violations
 
 
 def test_scripted_limits_on_figure3_handmade_strategy():
@@ -342,8 +356,9 @@ def test_gait_planner_2_limit_right_after_a_gait_is_an_A5_violation():
     """The paper's Planner 2 failure: at N = 8 a sector (45 deg) is longer than a grasp's
     free rotation here, so a limit comes right after a gait. The executor stops with the
     monitor's A5 and returns the record."""
-    from gaitopt.spec import load
     from gaitopt_verify.monitor import Monitor
+
+    from gaitopt.spec import load
 
     strat = strategy_table("gait_planner_2", M=3, N=8)
     cfg = ExecutorSettings(mu_deg=MU, max_steps=200, N=8, frames=False)

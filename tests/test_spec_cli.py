@@ -63,3 +63,21 @@ def test_convert_to_file_and_back(tmp_path, capsys):
 def test_output_without_to_is_an_error(tmp_path, capsys):
     assert main(["spec", "gait_controller", "-o", str(tmp_path / "x")]) == 2
     assert "only with --to" in capsys.readouterr().err
+
+
+def test_reader_going_away_is_not_an_error():
+    """``gaitopt spec ... | head -1``: exit 0 and nothing on stderr (handled once, in cli)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gaitopt.cli", "spec", "gait_planner_2", "--set", "N=320",
+         "--to", "structuredslugs"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    first = proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0
+    assert first.startswith(b"# written by gaitopt") and err == b""

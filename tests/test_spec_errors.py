@@ -163,3 +163,76 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
     assert cli_main(["spec", "gait_controller", "--set", "Q=1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown parameter Q" in err and "Traceback" not in err
+
+
+def test_modulo_by_a_variable_is_rejected():
+    # before: accepted, and evaluate() raised ZeroDivisionError at x = 0 in monitors/checkers
+    # while the BDD encoder refused the same formula
+    with pytest.raises(SourceError) as info:
+        parse(HEAD + "gar S1: G next(x) = 3 % x;\n", file="bad.gr1")
+    err = info.value
+    assert (err.line, err.col, err.clause) == (6, 25, "S1")
+    assert "'%' needs a constant divisor" in str(err)
+    # constant divisors (parameters, quantified variables) stay fine
+    spec = parse(HEAD + "gar S1: G forall k in 1..2 . next(x) = (x + 1) % (k + M);\n")
+    assert spec.labels == ["S1"]
+
+
+def test_gr1_check_and_parser_give_the_same_placement_messages():
+    """The GR(1) placement rules are written once (gr1.placement_problem): a hand-built Spec
+    checked with gr1.check and the same clause parsed from text get the same message."""
+    from dataclasses import replace
+
+    from gaitopt.spec import gr1
+
+    cases = [  # (clause text, label, kind, formula)
+        ("asm A1: G l[0] -> next(p[0]);", "A1", "env_safety", "l[0] -> next(p[0])"),
+        ("gar ini I1: next(p[0]);", "I1", "sys_init", "next(p[0])"),
+        ("gar L1: GF next(p[0]);", "L1", "sys_liveness", "next(p[0])"),
+        ("asm ini I1: p[0];", "I1", "env_init", "p[0]"),
+    ]
+    for text, label, kind, formula in cases:
+        with pytest.raises(SourceError) as parsed:
+            parse(HEAD + text + "\n", file="bad.gr1")
+        # the same formula as a legal sys safety clause, relabelled with the bad kind
+        spec = parse(HEAD + f"gar Z: G {formula};\n")
+        bad = spec.with_clauses([replace(spec.clause("Z"), label=label, kind=kind)])
+        with pytest.raises(SourceError) as checked:
+            gr1.check(bad)
+        assert checked.value.message == parsed.value.message
+        assert checked.value.clause == parsed.value.clause == label
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--to", "nonsense"], "gaitopt spec --to: format='nonsense': unknown format; valid: spc, "
+                               "structuredslugs"),
+        (["--set", "M=abc"], "--set='M=abc': value of M must be an integer, got 'abc'"),
+        (["--set", "M"], "--set='M': expected K=V"),
+        (["--set", "N=99999999999999999999"], "value of N is too large"),
+    ],
+)
+def test_cli_bad_options_one_line(argv, needle, capsys):
+    # before: --to nonsense was argparse's 4-line usage block
+    assert cli_main(["spec", "gait_controller", *argv]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1 and "usage" not in err
+
+
+def test_cli_bad_spec_files_one_line(tmp_path, capsys):
+    binary = tmp_path / "bin.gr1"
+    binary.write_bytes(bytes(range(256)) * 4)
+    nul = tmp_path / "nul.gr1"
+    nul.write_bytes(b"\x00\x01binary")
+    cases = [
+        (tmp_path / "missing.gr1", "no such file"),
+        (tmp_path, "is a directory"),  # before: "no such file"
+        (binary, f"{binary}:1:1: not UTF-8 text"),
+        (nul, f"{nul}:1:1: syntax error: unexpected character"),
+    ]
+    for path, needle in cases:
+        assert cli_main(["spec", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1 and "Traceback" not in err, err
+        assert str(path) in err

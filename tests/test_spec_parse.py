@@ -287,3 +287,22 @@ def test_any_M_N_gives_the_same_clauses_and_consistent_variables(name, M, N):
     # ... and free manipulation may continue forever (self-loop keeps every safety clause)
     assert all(evaluate(c.formula, s, s) for c in spec.of_kind("env_safety") + spec.of_kind(
         "sys_safety"))
+
+
+@pytest.mark.parametrize("params", [None, {"M": 4, "N": 16}])
+def test_clauses_copied_between_the_spec_files_stay_identical(params):
+    """The spec language has no include, so the planners repeat the controller's clauses (and
+    planner 2 repeats planner 1's): an edit to one copy only would silently split them."""
+    con = load("gait_controller", params)
+    p1, p2 = load("gait_planner_1", params), load("gait_planner_2", params)
+    for other in (p1, p2):
+        for c in con.clauses:
+            if c.kind.endswith("_liveness"):
+                continue  # each spec has its own goals
+            o = other.clause(c.label)
+            assert (o.kind, o.formula, o.text, o.note) == (c.kind, c.formula, c.text, c.note), \
+                (other.name, c.label)
+    for c in p1.clauses:
+        if c.label != "G_plan1":
+            o = p2.clause(c.label)
+            assert (o.kind, o.formula, o.text, o.note) == (c.kind, c.formula, c.text, c.note)

@@ -53,6 +53,8 @@ def test_synth_unrealizable_exit_3_and_core(tmp_path: Path,
     ["synth", "gait_controller", "--backend", "sylvan"],
     ["synth", "gait_controller", "--set", "M=x"],
     ["synth", "gait_controller", "--set", "Q=3"],
+    ["synth", "gait_controller", "--out", "/nonexistent-dir/s.json"],
+    ["synth", "gait_controller", "--png", "/nonexistent-dir/s.png"],
 ])
 def test_synth_bad_input_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2

@@ -9,14 +9,18 @@ checked there:
     Grasp Select returns a grasp, and the finger that stays with the auxiliary finger at the
     chosen contact is force closure (Proposition 1, :func:`gaitopt.core.fc.is_force_closure`).
 ``FM_place``
-    Finger Move finds a collision-free path putting the auxiliary finger on that contact (the
-    strategy assumes the superposition is always reachable).
+    Finger Move finds a collision-free path putting the auxiliary finger on the chosen contact,
+    or on one of Grasp Select's alternatives (tried in order, at most 5, as a caller would): the
+    strategy assumes the superposition is always reachable. ``GS_FC`` is checked on the contact
+    actually used.
 ``A4``
     No new limit arises during the switch: after the auxiliary finger is placed, neither it nor
     the finger that stays is limited (COLLISION_DETECT or WS_LIMIT on the placed configuration).
+``FM_lift``
+    Finger Move finds a collision-free path lifting the limited finger off and parking it.
 ``A2``
-    Lifting a finger clears its limit: Finger Move lifts the limited finger, and in its parked
-    configuration it is not limited.
+    Lifting a finger clears its limit: in its parked configuration the lifted finger is not
+    limited.
 ``A5``
     After the switch the new grasp rotates the object, in the demanded direction, past the
     boundary of the current sector (``N`` sectors of ``2 pi / N``) before any limit: Manipulate
@@ -47,7 +51,7 @@ from gaitopt.errors import GaitoptError, InputError
 
 __all__ = ["CONTRACTS", "TABLE_II", "ContractResult", "contract_case", "main", "table2_sweep"]
 
-CONTRACTS = ("GS_FC", "FM_place", "A4", "A2", "A5")
+CONTRACTS = ("GS_FC", "FM_place", "A4", "FM_lift", "A2", "A5")
 
 #: the paper's Table II geometries: (mu_deg values, a in m, b / a)
 TABLE_II: tuple[tuple[tuple[float, ...], float, float], ...] = (
@@ -129,27 +133,38 @@ def contract_case(a: float, b: float, mu_deg: float, seed: int = 0, psi0: float 
     if not choice:
         res("GS_FC", "fails", f"Grasp Select returned no grasp: {choice.reason}: {choice.detail}")
         return skip_rest("no grasp selected")
-    fc = bool(is_force_closure(ls.u_stay, choice.u, shape, mu_deg))
-    res("GS_FC", "holds" if fc else "fails",
-        f"stay {stay} at u={ls.u_stay:.4f}, aux {aux} at u={choice.u:.4f}: "
-        + ("force closure" if fc else "not force closure"))
-
     mover = make_fm(hand, shape)
-    place = mover.place(st, aux, choice.u, choice.elbow)
-    if not place:
-        res("FM_place", "fails", f"Finger Move could not place finger {aux}: {place.reason}: "
-            f"{place.detail}")
+    tried: list[str] = []
+    place: Any = None
+    u_aux = choice.u
+    for u_c, elbow in [(choice.u, choice.elbow), *choice.alternatives][:5]:
+        got = mover.place(st, aux, u_c, elbow)
+        if got and getattr(got, "collision_free", True):
+            place, u_aux = got, u_c
+            break
+        tried.append(f"u={u_c:.4f}: " + (f"{got.reason}: {got.detail}" if not got
+                                          else "fcl finds contact along the path"))
+        if got and place is None:
+            place, u_aux = got, u_c  # the paper's mover returns its line regardless
+    fc = bool(is_force_closure(ls.u_stay, u_aux, shape, mu_deg))
+    res("GS_FC", "holds" if fc else "fails",
+        f"stay {stay} at u={ls.u_stay:.4f}, aux {aux} at u={u_aux:.4f}: "
+        + ("force closure" if fc else "not force closure"))
+    if place is None:
+        res("FM_place", "fails", f"Finger Move could not place finger {aux} on any of "
+            f"{len(tried)} candidate(s): " + "; ".join(tried))
         return skip_rest("the auxiliary finger was not placed")
     clear = bool(getattr(place, "collision_free", True))
     res("FM_place", "holds" if clear else "fails",
         f"path of {len(place.theta)} samples, min clearance {place.min_clearance:.2e} m"
-        + ("" if clear else " (fcl finds contact along it)"))
+        + (f" ({len(tried)} earlier candidate(s) failed)" if tried and clear else "")
+        + ("" if clear else " (fcl finds contact along it; the paper's mover goes on)"))
     theta = np.array(st.theta, float)
     theta[aux] = place.end
     p = np.array(st.p, bool)
     p[aux] = True
     u = np.array(st.u if st.u is not None else np.full(3, np.nan), float)
-    u[aux] = choice.u
+    u[aux] = u_aux
     pose = np.asarray(st.pose, float)
     st3 = st.with_(theta=theta, p=p, u=u)
     new = [f for f in (aux, stay) if finger_limited(hand, shape, theta[f], f, tuple(pose))]
@@ -158,9 +173,13 @@ def contract_case(a: float, b: float, mu_deg: float, seed: int = 0, psi0: float 
 
     lift = mover.lift(st3, rel)
     if not lift:
-        res("A2", "fails", f"Finger Move could not lift finger {rel}: {lift.reason}: "
+        res("FM_lift", "fails", f"Finger Move could not lift finger {rel}: {lift.reason}: "
             f"{lift.detail}")
         return skip_rest("the limited finger was not lifted")
+    lclear = bool(getattr(lift, "collision_free", True))
+    res("FM_lift", "holds" if lclear else "fails",
+        f"path of {len(lift.theta)} samples, min clearance {lift.min_clearance:.2e} m"
+        + ("" if lclear else " (fcl finds contact along it; the paper's mover goes on)"))
     theta[rel] = lift.end
     p[rel] = False
     u[rel] = np.nan

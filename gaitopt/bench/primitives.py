@@ -113,7 +113,7 @@ def brute_force_best(hand: Any, shape: Ellipse, db: GraspDatabase, ls: LimitStat
     others = [ls.stay, ls.release]
     x, y, phi = (float(v) for v in ls.state.pose)
     for lo, hi in ranges:
-        n = max(2, int(math.ceil((hi - lo) / grid)) + 1)
+        n = max(2, math.ceil((hi - lo) / grid) + 1)
         eps = 1e-6 * (hi - lo)
         ug = np.linspace(lo + eps, hi - eps, n) % TWO_PI
         for e in (1, -1):
@@ -146,8 +146,10 @@ def brute_force_best(hand: Any, shape: Ellipse, db: GraspDatabase, ls: LimitStat
 def bench_grasp_select(n: int, seed: int, grid: float, top: int,
                        log: Any) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
-    rows = []
-    ours_solve, ours_total, paper_total = [], [], []
+    rows: list[tuple[Any, float, float, float, float, float]] = []
+    ours_solve: list[float] = []
+    ours_total: list[float] = []
+    paper_total: list[float] = []
     fc_ok = True
     no_target = 0
     cells = {}
@@ -165,7 +167,7 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
         attempts += 1
         key = TABLE_II[k % len(TABLE_II)]
         k += 1
-        shape, hand, db, ours, paper = cells[key]
+        shape, hand, db, sel_o, sel_p = cells[key]
         ls = sample_limit_state(hand, shape, db, rng)
         if ls is None:
             continue
@@ -173,25 +175,25 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
         if n_cand == 0 or best <= 0.0:
             no_target += 1
             continue
-        c_o = ours.select(ls.state, ls.stay, ls.aux, ls.direction)
+        c_o = sel_o.select(ls.state, ls.stay, ls.aux, ls.direction)
         r_o = 0.0
-        pred = pred_nom = float("nan")
+        p_exp = p_nom = float("nan")
         if isinstance(c_o, GraspChoice):
             ours_solve.append(float(c_o.info["solve_ms"]))  # type: ignore[arg-type]
             ours_total.append(float(c_o.info["total_ms"]))  # type: ignore[arg-type]
             r_o = measured_rotation(hand, shape, ls, c_o.u, c_o.theta_target)
-            pred = c_o.predicted_rotation
-            pred_nom = float(c_o.info["predicted_nominal"])  # type: ignore[arg-type]
+            p_exp = c_o.predicted_rotation
+            p_nom = float(c_o.info["predicted_nominal"])  # type: ignore[arg-type]
             pts = np.stack([shape.point(ls.u_stay), shape.point(c_o.u)])
             nrm = np.stack([shape.normal(ls.u_stay), shape.normal(c_o.u)])
             fc_ok &= is_force_closure_lp(pts, nrm, key[0])
         t0 = time.perf_counter()
-        c_p = paper.select(ls.state, ls.stay, ls.aux, ls.direction)
+        c_p = sel_p.select(ls.state, ls.stay, ls.aux, ls.direction)
         paper_total.append((time.perf_counter() - t0) * 1e3)
         r_p = 0.0
         if isinstance(c_p, GraspChoice):
             r_p = measured_rotation(hand, shape, ls, c_p.u, c_p.theta_target)
-        rows.append((key, r_o, r_p, best, pred, pred_nom))
+        rows.append((key, r_o, r_p, best, p_exp, p_nom))
         if log and len(rows) % 20 == 0:
             log(f"  grasp select: {len(rows)}/{n} states")
     ro = np.array([r[1] for r in rows])
@@ -263,7 +265,7 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
             g_po = se2.g(*(float(v) for v in ls.state.pose))
             any_clear = False
             for lo, hi in target_ranges(db, ls.u_stay):
-                nn = max(2, int(math.ceil((hi - lo) / grid)) + 1)
+                nn = max(2, math.ceil((hi - lo) / grid) + 1)
                 for u in np.linspace(lo, hi, nn):
                     traj = cartesian_trajectory(hand, ls.aux, np.asarray(ls.state.theta[ls.aux]),
                                                 se2.transform(g_po, shape.point(u)))
@@ -283,7 +285,7 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
             for u, e in [(c_o.u, c_o.elbow), *c_o.alternatives]:
                 tr = fm_o.place(ls.state, ls.aux, u, e)
                 if tr:
-                    ours_ms.append(float(tr.info["solve_ms"]))  # type: ignore[union-attr]
+                    ours_ms.append(float(tr.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
                     success = True
                     all_verified &= tr.collision_free  # type: ignore[union-attr]
                     # and lift the released finger from the three-finger grasp
@@ -298,7 +300,7 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
                     lift_n += 1
                     if tl:
                         lift_ok += 1
-                        ours_lift_ms.append(float(tl.info["solve_ms"]))  # type: ignore[union-attr]
+                        ours_lift_ms.append(float(tl.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
                     break
             ours_ok += success
             ours_hard_ok += success and not any_clear
@@ -306,7 +308,7 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
             if isinstance(c_p, GraspChoice):
                 tp = fm_p.place(ls.state, ls.aux, c_p.u)
                 if tp:
-                    paper_ms.append(float(tp.info["solve_ms"]))  # type: ignore[union-attr]
+                    paper_ms.append(float(tp.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
                     paper_ok += bool(tp.collision_free)  # type: ignore[union-attr]
         if log:
             log(f"  finger move mu={mu} a={a} b={ba}a: {states} states ({attempts} drawn)")
@@ -369,6 +371,13 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    print_text(out)
+    return 0
+
+
+def print_text(out: dict[str, Any]) -> None:
+    """Print the human summary of a benchmark result (the ``--json`` object)."""
+    gs, fm = out["grasp_select"], out["finger_move"]
 
     def f(v: Any, fmt: str = ".2f") -> str:
         return "n/a" if v is None else format(v, fmt)
@@ -405,4 +414,3 @@ def main(args: argparse.Namespace) -> int:
           f"{f(fo['lift']['median_ms'])} ms; all fcl-verified: {fo['all_returned_fcl_verified']}")
     print(f"  paper place: median {f(fp['median_ms'])} ms, p95 {f(fp['p95_ms'])} ms")
     print(f"wall {out['wall_seconds']:.1f} s")
-    return 0

@@ -16,30 +16,37 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 from gaitopt.core.database import GraspDatabase
 from gaitopt.core.fc import check_mu_deg
-from gaitopt.core.hand import default_hand
-from gaitopt.core.shapes import Ellipse
+from gaitopt.core.hand import Hand, default_hand
+from gaitopt.core.shapes import Ellipse, check_positive
 from gaitopt.errors import InputError
 
 SOURCE = "gaitopt grasps"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the ``gaitopt grasps`` options to ``parser``."""
-    parser.add_argument("--a", type=float, default=0.06, help="semi-axis along body x (m)")
-    parser.add_argument("--b", type=float, default=0.078, help="semi-axis along body y (m)")
+    """Add the ``gaitopt grasps`` options to ``parser``.
+
+    Numbers are read as text and converted in :func:`main`, so that a malformed value gets the
+    project's one-line error naming the option (argparse would print its usage block too).
+    """
+    parser.add_argument("--a", default="0.06", metavar="A", help="semi-axis along body x (m)")
+    parser.add_argument("--b", default="0.078", metavar="B", help="semi-axis along body y (m)")
     parser.add_argument(
-        "--mu", type=float, default=45.0, help="friction angle (degrees, in (0, 90))"
+        "--mu", default="45", metavar="DEG", help="friction angle (degrees, in (0, 90))"
     )
-    parser.add_argument("--N", type=int, default=64, help="number of boundary intervals")
+    parser.add_argument("--N", default="64", metavar="N",
+                        help="number of boundary intervals (4..1024)")
     parser.add_argument("--json", action="store_true", help="print the database as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="draw Figure 2 to FILE.png")
     parser.add_argument(
-        "--interval", type=int, default=None, metavar="K",
+        "--interval", default=None, metavar="K",
         help="start interval shown in the plot (default: the one with most targets)",
     )
     parser.add_argument(
@@ -52,12 +59,39 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _finite_positive(name: str, value: float) -> float:
-    if not math.isfinite(value):
-        raise InputError(name, value, "must be finite", f"{SOURCE} --{name}")
-    if value <= 0.0:
-        raise InputError(name, value, "must be > 0 (metres)", f"{SOURCE} --{name}")
-    return value
+def _number(name: str, value: object) -> float:
+    """``--name``'s value as a float (non-finite values pass; the range checks follow)."""
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(name, value, "must be a number", f"{SOURCE} --{name}") from None
+
+
+def _integer(name: str, value: object) -> int:
+    """``--name``'s value as an int; ``2.5`` or ``abc`` is an :class:`InputError`."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    try:
+        return int(str(value).strip())
+    except ValueError:
+        raise InputError(name, value, "must be an integer", f"{SOURCE} --{name}") from None
+
+
+def _check_plot_path(plot: str) -> Path:
+    """Validate ``--plot`` before any work: a ``.png`` path in an existing, writable directory."""
+    path = Path(plot)
+    src = f"{SOURCE} --plot"
+    if path.suffix.lower() != ".png":
+        raise InputError("plot", plot, "must be a .png file", src)
+    parent = path.parent
+    if not parent.is_dir():
+        raise InputError("plot", plot, f"directory {str(parent)!r} does not exist"
+                         if not parent.exists() else f"{str(parent)!r} is not a directory", src)
+    if path.is_dir():
+        raise InputError("plot", plot, "is a directory", src)
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError("plot", plot, "is not writable", src)
+    return path
 
 
 def _sweep(shape: Ellipse, mu: float) -> int:
@@ -77,45 +111,59 @@ def _sweep(shape: Ellipse, mu: float) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run ``gaitopt grasps``; returns 0 (bad input raises InputError, exit 2 via the CLI)."""
-    a = _finite_positive("a", args.a)
-    b = _finite_positive("b", args.b)
-    mu = check_mu_deg(args.mu, f"{SOURCE} --mu")
-    if not 4 <= args.N <= 1024:
-        raise InputError("N", args.N, "must be in 4..1024", f"{SOURCE} --N")
-    if args.interval is not None and not 0 <= args.interval < args.N:
-        raise InputError(
-            "interval", args.interval, f"must be in 0..{args.N - 1}", f"{SOURCE} --interval"
-        )
-    if args.plot is not None and not str(args.plot).lower().endswith(".png"):
-        raise InputError("plot", args.plot, "must be a .png file", f"{SOURCE} --plot")
+    """Run ``gaitopt grasps``; returns 0 (bad input raises InputError, exit 2 via the CLI).
+
+    Every option is validated before the database is built; the results are printed before the
+    plot is drawn, so a failing plot loses no data.
+    """
+    a = check_positive("a", _number("a", args.a), f"{SOURCE} --a")
+    b = check_positive("b", _number("b", args.b), f"{SOURCE} --b")
+    mu = check_mu_deg(_number("mu", args.mu), f"{SOURCE} --mu")
+    N = _integer("N", args.N)
+    if not 4 <= N <= 1024:
+        raise InputError("N", N, "must be in 4..1024", f"{SOURCE} --N")
+    interval = None if args.interval is None else _integer("interval", args.interval)
+    if interval is not None and not 0 <= interval < N:
+        raise InputError("interval", interval, f"must be in 0..{N - 1}", f"{SOURCE} --interval")
+    plot = None if args.plot is None else _check_plot_path(str(args.plot))
+    if args.sweep and (args.json or plot is not None):
+        raise InputError("sweep", True, "prints its own table; drop --json and --plot",
+                         f"{SOURCE} --sweep")
     shape = Ellipse(a, b)
     hand = None
     if not args.skip_hand_check:
         hand = default_hand(shape)
     if args.sweep:
         return _sweep(shape, mu)
-    db = GraspDatabase(shape, mu, args.N)
-    if args.plot is not None:
-        from gaitopt.viz_grasps import save_figure2  # matplotlib only when asked
-
-        save_figure2(db, args.plot, args.interval)
+    db = GraspDatabase(shape, mu, N)
     if args.json:
         doc = {"a": a, "b": b, **db.to_dict()}
         json.dump(doc, sys.stdout)
         sys.stdout.write("\n")
-        return 0
-    n_rect = int(db.matrix.sum())
+    else:
+        _print_summary(shape, db, hand)
+    if plot is not None:
+        sys.stdout.flush()
+        from gaitopt.viz_grasps import save_figure2  # matplotlib only when asked
+
+        save_figure2(db, plot, interval, source=f"{SOURCE} --plot")
+        if not args.json:
+            print(f"wrote {plot}")
+    return 0
+
+
+def _print_summary(shape: Ellipse, db: GraspDatabase, hand: Hand | None) -> None:
+    """The human-readable database: one line per start interval with its target ranges."""
+    mu = db.mu_deg
     coef = math.tan(math.radians(mu))
-    print(f"ellipse a={a:g} m, b={b:g} m; friction angle mu={mu:g} deg (tan mu = {coef:.3f})")
+    print(f"ellipse a={shape.a:g} m, b={shape.b:g} m; friction angle mu={mu:g} deg "
+          f"(tan mu = {coef:.3f})")
     if hand is not None:
         R = float(((hand.base_positions**2).sum(axis=1) ** 0.5)[0])
         print(f"default hand: {hand.M} fingers, bases on a circle of radius {R:.4f} m")
+    n_rect = int(db.matrix.sum())
     print(f"N={db.N} intervals, {n_rect} FC rectangles, coverage {db.coverage:.4f} of FC region")
     for i in range(db.N):
         lo, hi = db.intervals[i]
         tg = ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in db.targets(i)) or "none"
         print(f"  {i:4d} [{lo:.3f}, {hi:.3f}] -> {tg}")
-    if args.plot is not None:
-        print(f"wrote {args.plot}")
-    return 0

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gaitopt.errors import InputError
+from gaitopt.errors import GaitoptError, InputError
 
 DEFAULT_FRAMES = "out/gait_frames.png"
 
@@ -51,6 +51,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strategy", default=None, metavar="FILE",
                         help="strategy JSON to run instead of synthesizing the spec")
     parser.add_argument("--max-steps", type=int, default=600)
+    parser.add_argument("--on-violation", default="stop", choices=["stop", "resync"],
+                        help="at an assumption violation: stop (default), or record it and "
+                             "resync the strategy to the measured state")
     parser.add_argument("--jsonl", default=None, metavar="FILE",
                         help="append every step to FILE as it happens")
     parser.add_argument("--json", action="store_true", help="print the record summary as JSON")
@@ -85,7 +88,7 @@ def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
                      mu_deg=float(cell["mu_deg"]), plant=args.plant, primitives=primitives,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
-                     frames=True)
+                     frames=True, on_violation=args.on_violation)
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
@@ -119,6 +122,13 @@ def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
     return "\n".join(lines)
 
 
+def _failed_cell(message: str) -> dict[str, Any]:
+    return {"works": False, "net_rotation_deg": 0.0, "sim_seconds": 0.0, "wall_seconds": 0.0,
+            "dropped": False, "max_center_drift_m": 0.0, "grasp_switches": 0,
+            "stop_reason": "could not start", "assumption_violations": [],
+            "primitive_failures": [], "error": message}
+
+
 def _table2(args: argparse.Namespace) -> int:
     from gaitopt.sim.api import run, table2
 
@@ -134,8 +144,10 @@ def _table2(args: argparse.Namespace) -> int:
             for prim in ("paper", "ours"):
                 key = (float(c["mu_deg"]), float(r["a"]), b, prim)
                 if key not in results:
-                    rec = run(_config(args, cell, prim, rotation))
-                    results[key] = rec.summary()
+                    try:
+                        results[key] = run(_config(args, cell, prim, rotation)).summary()
+                    except GaitoptError as exc:  # a cell that cannot start is reported
+                        results[key] = _failed_cell(str(exc))
                     if not args.json:
                         s = results[key]
                         print(f"  ran row {r['row']} mu {c['mu_deg']} {prim}: "
@@ -146,7 +158,7 @@ def _table2(args: argparse.Namespace) -> int:
                                                  "wall_seconds", "dropped",
                                                  "max_center_drift_m", "grasp_switches",
                                                  "stop_reason", "assumption_violations",
-                                                 "primitive_failures")}
+                                                 "primitive_failures", "error")}
             rows_out.append(entry)
     if args.json:
         print(json.dumps({"rotation_goal_deg": rotation, "plant": args.plant,

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
-from gaitopt.errors import InputError
+from gaitopt.errors import InputError, UnknownNameError
 from gaitopt.spec import add_set_argument, cli_params, load
 from gaitopt.spec.interchange import to_spc, to_structuredslugs
 from gaitopt.spec.model import CLAUSE_KINDS, Spec, walk
@@ -32,7 +31,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("spec", metavar="SPEC", help="spec path or shipped spec name")
     add_set_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--to", choices=sorted(FORMATS), help="convert to this format")
+    # validated in main (not argparse ``choices``): an unknown format is the one-line
+    # UnknownNameError listing the valid ones, like every other pick-by-name
+    parser.add_argument("--to", metavar="FORMAT",
+                        help=f"convert to this format ({', '.join(sorted(FORMATS))})")
     parser.add_argument("-o", "--output", metavar="FILE",
                         help="write the converted spec here instead of stdout")
 
@@ -72,16 +74,12 @@ def _text(spec: Spec) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run ``gaitopt spec``; returns the exit code (errors propagate as ``GaitoptError``)."""
-    try:
-        return _run(args)
-    except BrokenPipeError:
-        # the reader (e.g. ``| head``) went away: not an error of ours
-        sys.stdout = open(os.devnull, "w")  # silences the flush at exit
-        return 0
-
-
-def _run(args: argparse.Namespace) -> int:
+    """Run ``gaitopt spec``; returns the exit code (errors propagate as ``GaitoptError``; a
+    reader that goes away, ``| head``, is handled by :func:`gaitopt.cli.main`)."""
+    if args.to is not None and args.to not in FORMATS:
+        raise UnknownNameError("format", args.to, list(FORMATS), "gaitopt spec --to")
+    if args.output and not args.to:
+        raise InputError("-o", args.output, "only with --to", "gaitopt spec")
     spec = load(args.spec, cli_params(args) or None)
     if args.to:
         out = FORMATS[args.to](spec)
@@ -94,8 +92,6 @@ def _run(args: argparse.Namespace) -> int:
         else:
             sys.stdout.write(out + "\n")
         return 0
-    if args.output:
-        raise InputError("-o", args.output, "only with --to", "gaitopt spec")
     if args.json:
         print(json.dumps(summary(spec), indent=1))
     else:

@@ -135,7 +135,7 @@ def fc_lipschitz(shape: ConvexShape, mu_deg: float) -> tuple[float, float]:
     mu = friction_coefficient(mu_deg)
     R, r = shape.r_max, shape.r_min
     e = math.sqrt(1.0 + mu * mu)
-    return e * (R + 2.0 * R * R / r), e * R
+    return e * (R + 2.0 * R * (R / r)), e * R  # R (R / r): no overflow of R^2 for huge R
 
 
 def fc_region(shape: ConvexShape, mu_deg: float, n: int = 512) -> tuple[Array, NDArray[np.bool_]]:
@@ -165,6 +165,11 @@ def edge_wrenches(points: ArrayLike, normals: ArrayLike, mu_deg: float) -> Array
     mu = friction_coefficient(mu_deg)
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     nrm = np.asarray(normals, dtype=float).reshape(-1, 2)
+    if p.shape != nrm.shape or len(p) == 0:
+        raise InputError("normals", nrm.shape, f"need one normal per contact point {p.shape}",
+                         "edge_wrenches")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(nrm))):
+        raise InputError("points/normals", "non-finite", "must be finite", "edge_wrenches")
     t = np.stack([nrm[:, 1], -nrm[:, 0]], axis=-1)
     c = p.mean(axis=0)
     scale = max(float(np.max(np.linalg.norm(p - c, axis=1))), 1e-12)

@@ -99,6 +99,16 @@ def _pose_matrix(pose: ArrayLike) -> Array:
     return se2.g(float(p[0]), float(p[1]), float(p[2]))
 
 
+def _finite_theta_i(theta_i: ArrayLike, source: str) -> Array:
+    """``theta_i`` as a finite (2,) array (rad), else :class:`InputError`: a NaN joint angle
+    would make WS_LIMIT and COLLISION_DETECT silently report "no limit"."""
+    th = np.asarray(theta_i, dtype=float)
+    if th.shape != (2,) or not np.all(np.isfinite(th)):
+        raise InputError("theta_i", np.asarray(theta_i).tolist(),
+                         "must be two finite joint angles (rad)", source)
+    return th
+
+
 class Hand:
     """M two-link planar fingers with fixed bases ``g_ps_i``.
 
@@ -277,7 +287,7 @@ class Hand:
         """WS_LIMIT: True if ``|theta_2| < theta_preset`` (near the straight singularity) or
         ``|theta_2| > theta2_max`` (folded back). ``theta_i`` (2,) rad; ``theta_2`` is taken
         modulo 2 pi into (-pi, pi]."""
-        th = np.asarray(theta_i, dtype=float)
+        th = _finite_theta_i(theta_i, "Hand.ws_limit")
         t2 = abs(math.atan2(math.sin(th[1]), math.cos(th[1])))
         return bool(t2 < self.theta_preset or t2 > self.theta2_max)
 
@@ -315,7 +325,8 @@ class Hand:
         """COLLISION_DETECT: True if a discretized link point of finger ``i`` is strictly inside
         ``shape`` at ``pose`` ((x, y, phi) of O in P, or g_po (3, 3)), i.e. its signed distance
         is below ``-tol`` (m). A fingertip in contact (on the boundary) never fires it."""
-        pts = self.link_points(theta_i, i, n_per_link)
+        th = _finite_theta_i(theta_i, "Hand.collision_detect")
+        pts = self.link_points(th, i, n_per_link)
         g_op = se2.g_inv(_pose_matrix(pose))
         pb = se2.transform(g_op, pts)
         om = shape.omega(pb)
@@ -340,7 +351,8 @@ class Hand:
         Exact up to ~1e-9 m: the signed distance to a convex set is convex along a segment, so a
         coarse sampling followed by golden-section search finds the global minimum.
         """
-        seg = se2.transform(se2.g_inv(_pose_matrix(pose)), self.capsules(theta_i, i))
+        th = _finite_theta_i(theta_i, "Hand.link_clearance")
+        seg = se2.transform(se2.g_inv(_pose_matrix(pose)), self.capsules(th, i))
         ex = float(exclude_tip)
         if not (math.isfinite(ex) and 0.0 <= ex < self.len2):
             raise InputError("exclude_tip", exclude_tip, "must be in [0, len2)", "link_clearance")
@@ -424,9 +436,10 @@ def default_hand(
         raise InputError(
             "shape",
             shape,
-            f"unreachable: a base clear of the swept disc (R >= {lo:.4f} m) is too far for the "
-            f"finger to reach the boundary at r_min (R <= {hi:.4f} m); r_max - r_min = "
-            f"{shape.r_max - shape.r_min:.4f} m exceeds {hi - lo + shape.r_max - shape.r_min:.4f}",
+            f"unreachable: a base clear of the swept disc (R >= {lo:.4g} m) is too far for the "
+            f"finger to reach the boundary at r_min (R <= {hi:.4g} m); r_max - r_min = "
+            f"{shape.r_max - shape.r_min:.4g} m exceeds "
+            f"{(hi - shape.r_min) - (lo - shape.r_max):.4g} m",
             "default_hand",
         )
     if R is None:

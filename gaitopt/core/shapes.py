@@ -146,7 +146,8 @@ class Ellipse:
     def tangent(self, u: ArrayLike) -> Array:
         """Unit tangent along dx/du (counter-clockwise), shape ``u.shape + (2,)``."""
         d = self.d_point(u)
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        # hypot, not sqrt(x^2 + y^2): no overflow or underflow for very large or small axes
+        return d / np.hypot(d[..., 0], d[..., 1])[..., None]
 
     def normal(self, u: ArrayLike) -> Array:
         """Unit inward normal ``-(b cos u, a sin u)/|.|`` = tangent rotated by +90 deg."""

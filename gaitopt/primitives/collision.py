@@ -6,11 +6,12 @@ trajectory it returns is re-checked here with exact geometry and a different alg
 fcl):
 
 * each link is an ``fcl.Capsule`` (radius = the hand's link radius) lying in the plane z = 0;
-* the object is its true shape: an ``fcl.Ellipsoid(a, b, c)`` with a large z semi-axis
-  ``c = 20 max(a, b)``, whose cross-section with the plane z = 0 is exactly the ellipse
-  (fcl has no ellipse or elliptic-cylinder primitive; the ellipsoid is exact in the plane of
-  the links because every capsule axis lies in z = 0, so the nearest points do too, to within
-  the capsule's own radius of curvature in z which only makes the check conservative);
+* the object is its true shape: an ``fcl.Ellipsoid(a, b, c)`` whose cross-section with the
+  plane z = 0 is exactly the ellipse (fcl has no ellipse or elliptic-cylinder primitive). Every
+  capsule lies in z = 0 and both shapes are symmetric about that plane, so the nearest points
+  are in it and the distance is the planar one whatever ``c``; we take ``c = min(a, b)``
+  because a long z axis (we tried ``20 max(a, b)``) made fcl's GJK misreport capsule distances
+  by up to a millimetre for rotated objects;
 * other fingers are capsules too (finger-finger clearance).
 
 The check is a dense sampling of the joint path: consecutive knots are subdivided so that no
@@ -32,10 +33,11 @@ from gaitopt.errors import InputError
 __all__ = ["GJK_TOL", "FclScene", "capsule_transform"]
 
 #: fcl's GJK stops at a tolerance on curved shapes (python-fcl exposes no setting for it). Against
-#: the exact signed distance of the ellipse (2000 random spheres, r = 2 mm) it over-reported
-#: distances below 3 mm by at most 1.4e-5 m (larger distances by up to ~8 %, where it cannot
-#: change a verdict at millimetre margins). Every clearance test adds this tolerance.
-GJK_TOL = 2e-5
+#: the exact distance (core's signed distance minimized along the axis) on 3000 random capsules
+#: and object poses it never under-reported, and over-reported distances below 1 mm by at most
+#: 2.4e-6 m (1-3 mm: 4e-5 m; farther: up to ~13 %, where no verdict at a sub-millimetre margin
+#: can change). Every clearance test adds this tolerance.
+GJK_TOL = 1e-5
 
 
 def capsule_transform(p0: np.ndarray, p1: np.ndarray) -> fcl.Transform:
@@ -69,7 +71,7 @@ class FclScene:
             raise InputError("radius", radius, "must be a non-negative length in metres",
                              "FclScene")
         self.a, self.b, self.radius = float(a), float(b), float(radius)
-        c = 20.0 * max(a, b)
+        c = min(a, b)
         self._obj = fcl.CollisionObject(fcl.Ellipsoid(self.a, self.b, c), fcl.Transform())
         self._caps: dict[float, fcl.CollisionObject] = {}
         self._static: list[fcl.CollisionObject] = []

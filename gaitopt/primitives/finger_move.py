@@ -20,9 +20,10 @@ included) with the smooth conservative surrogate ``d(p) = (rho(p) - 1) min(a, b)
 ``rho = sqrt((x/a)^2 + (y/b)^2)`` in the body frame (a lower bound on the true distance, see
 :func:`gaitopt.primitives.common.surrogate_distance`); clearance from the other fingers' links
 (parameters: their segments, only those within the finger's reach of its base, so one NLP is
-kept per number of nearby segments) for 4 points per configuration with the squared point-to-segment distance
-``>= 2 r + m`` (clamped projection, ``fmin``/``fmax``); all clearances in mm for scaling. Objective: the squared second
-differences (smoothness) plus ``1e-2`` times the squared first differences (length).
+kept per number of nearby segments) for 4 points per configuration, point-to-segment distance
+``>= 2 r + m`` (clamped projection, ``fmin``/``fmax``); all clearances in mm for scaling.
+Objective: the squared second differences (smoothness) plus ``1e-2`` times the squared first
+differences (length).
 
 Every solution is checked with :func:`gaitopt.primitives.verify.verify_path` (fcl capsules
 against an fcl ellipsoid, dense sampling, tip contact excluded on the approach segment only). If
@@ -231,7 +232,7 @@ class OursFingerMove:
         self.nlp_margins = tuple(float(m) for m in nlp_margins)
         self.d_app = hand.link_radius + 2e-3 if d_app is None else float(d_app)
         self.scene = FclScene(shape.a, shape.b, hand.link_radius)
-        self._nlps: dict[tuple[int, str], MoveNLP] = {}
+        self._nlps: dict[tuple[int, str, int], MoveNLP] = {}
         self._park: dict[int, np.ndarray] = {}
 
     def park(self, finger: int, center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:

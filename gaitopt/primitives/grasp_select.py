@@ -189,7 +189,7 @@ class OursGraspSelect:
         others = [stay, release]
         cands: list[tuple[np.ndarray, np.ndarray, int, int]] = []  # (u, R (S, n), elbow, range)
         for ri, (lo, hi) in enumerate(ranges):
-            n = max(2, int(math.ceil((hi - lo) / self.grid_step)) + 1)
+            n = max(2, math.ceil((hi - lo) / self.grid_step) + 1)
             eps = 1e-6 * (hi - lo)
             ug = np.linspace(lo + eps, hi - eps, n)
             per_elbow = []
@@ -233,14 +233,14 @@ class OursGraspSelect:
         best_sample = [float(np.minimum(R, cap).mean(axis=0).max()) for _, R, _, _ in cands]
         order = np.argsort(best_sample)[::-1][: self.P]
         P, S, K = self.P, self.S, self.K
-        lo = np.zeros(P)
-        hi = np.zeros(P)
+        lo_p = np.zeros(P)
+        hi_p = np.zeros(P)
         alpha = np.zeros((P, S, K))
         beta = np.zeros((P, S, K))
         caps = np.zeros((P, S))
         for slot, ci in enumerate(order):
             ug, R, _, _ = cands[ci]
-            lo[slot], hi[slot] = ug[0], ug[-1]
+            lo_p[slot], hi_p[slot] = ug[0], ug[-1]
             caps[slot] = R_stay
             for s in range(S):
                 if ug.size == 1:
@@ -249,7 +249,7 @@ class OursGraspSelect:
                     al, be = concave_envelope(ug, R[s], K)
                 alpha[slot, s, : al.size], beta[slot, s, : al.size] = al, be
                 alpha[slot, s, al.size:], beta[slot, s, al.size:] = al[-1], be[-1]
-        sol = self.lp.solve(lo, hi, alpha, beta, caps)
+        sol = self.lp.solve(lo_p, hi_p, alpha, beta, caps)
         if sol.status not in ("optimal", "optimal_inaccurate"):
             return GraspFailure("solver", f"Clarabel status {sol.status}", stay, aux)
         n_used = len(order)

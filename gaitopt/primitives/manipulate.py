@@ -26,7 +26,7 @@ within 1e-9 of a limit counts as limited ("already_limited", the paper's loop do
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -43,7 +43,7 @@ from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.errors import InputError
 from gaitopt.primitives.limits import seg_omega_min
-from gaitopt.primitives.state import HandState, ManipulateResult
+from gaitopt.primitives.state import HandState, ManipulateResult, StopReason
 
 __all__ = ["finger_limited", "manipulate"]
 
@@ -52,7 +52,7 @@ _PAST = 1e-6  #: rad past a limit event where Manipulate leaves the object
 
 
 def finger_limited(hand: Hand, shape: ConvexShape, theta_i: np.ndarray, i: int,
-                   pose: Sequence[float]) -> bool:
+                   pose: Sequence[float] | np.ndarray) -> bool:
     """The paper's ``l_i``: WS_LIMIT(theta_i) or COLLISION_DETECT(theta_i, phi) (hand's own
     tests). ``theta_i`` (2,) rad, ``pose`` (x, y, phi) of the object in P."""
     return bool(hand.ws_limit(theta_i) or hand.collision_detect(theta_i, i, shape, pose))
@@ -160,7 +160,7 @@ def manipulate(
                        np.concatenate([td0[i], td0[j]]), rtol=1e-9, atol=1e-12):
         raise RuntimeError("manipulate: eq. (4) kernel disagrees with core")  # pragma: no cover
 
-    events = []
+    events: list[Callable[..., float]] = []
     owners: list[int | None] = []
     for k, f in enumerate((i, j)):
         off = 2 * k
@@ -205,7 +205,8 @@ def manipulate(
         raise SingularGrasp(f"J_h singular while rotating with fingers {fingers}") from None
     ss = np.asarray(sol.t)
     ys = np.asarray(sol.y).T
-    reason = "phi_stop" if phi_stop is not None and s_end < max_rotation else "horizon"
+    reason: StopReason = ("phi_stop" if phi_stop is not None and s_end < max_rotation
+                          else "horizon")
     fired: int | None = None
     s_stop = float(ss[-1])
     if sol.status == 1:
@@ -249,4 +250,4 @@ def manipulate(
         u_new = state.u
     final = state.with_(theta=theta_f, pose=pose_at(phi_f), u=u_new)
     return ManipulateResult(theta_f, phi_f, limits, reason, traj, phi0 + d * ss, final,
-                            d * s_stop)  # type: ignore[arg-type]
+                            d * s_stop)

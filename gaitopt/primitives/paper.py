@@ -143,7 +143,7 @@ class PaperGraspSelect:
         th_aux = np.asarray(state.theta[aux], float)
         out = []
         for lo, hi in target_ranges(self.db, u_stay):
-            n = max(2, int(math.ceil((hi - lo) * self.n_per_rad)) + 1)
+            n = max(2, math.ceil((hi - lo) * self.n_per_rad) + 1)
             eps = 1e-6 * (hi - lo)
             for u in np.linspace(lo + eps, hi - eps, n):
                 x = se2.transform(g_po, self.shape.point(u))

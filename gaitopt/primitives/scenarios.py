@@ -7,7 +7,6 @@ FC grasp, one of them just limited (``release``), the other not (``stay``), the 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,7 +84,7 @@ def sample_limit_state(hand: Hand, shape: Ellipse, db: GraspDatabase,
                 break
         if found is None:
             continue
-        uj, ej, th_j = found
+        uj, _, th_j = found
         th_i = hand.ik(se2.transform(g_po, shape.point(ui)), i, ei)
         if th_i is None:
             continue

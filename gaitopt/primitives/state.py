@@ -46,7 +46,7 @@ class HandState:
 
     theta: np.ndarray
     p: np.ndarray
-    pose: np.ndarray
+    pose: np.ndarray | tuple[float, float, float]
     u: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -88,6 +88,11 @@ class HandState:
     def phi(self) -> float:
         """Object angle phi in the palm frame, rad."""
         return float(self.pose[2])
+
+    @property
+    def pose_array(self) -> np.ndarray:
+        """The pose as a (3,) float array ``(x, y, phi)``."""
+        return np.asarray(self.pose, dtype=float)
 
     def with_(self, **changes: object) -> HandState:
         """A copy with some fields replaced (validated again)."""

@@ -142,7 +142,7 @@ class SurrogateLP:
         self._rep = rep
         obj = cp.Maximize((cp.sum(self.t) + tie_weight * cp.sum(self.w)) / S)
         self.problem = cp.Problem(obj, cons)
-        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction invariant
+        if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise RuntimeError("surrogate LP is not DPP")
         # compile once now (cvxpy canonicalizes on the first solve), so no selection pays it
         z = np.zeros(P)

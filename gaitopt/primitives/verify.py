@@ -78,11 +78,14 @@ def verify_path(
     margin: float,
     step: float | None = None,
     tip_exclusion: float | None = None,
+    early_exit: bool = True,
 ) -> PathCheck:
     """Check the path (K, 2) of ``finger`` against the object at ``pose`` (x, y, phi) and the
     fingers ``static_fingers`` [(index, theta (2,)), ...] with python-fcl. ``kind`` is
     ``"place"`` (approach segment last), ``"lift"`` (approach segment first) or ``"free"``
-    (no contact at either end). ``margin`` (m) as in the module docstring."""
+    (no contact at either end). ``margin`` (m) as in the module docstring. With ``early_exit``
+    the check stops at the first failing sample (the minima then cover the samples up to it).
+    ``samples`` counts the configurations of the dense sampling."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
     need = margin + GJK_TOL  # fcl may over-report small distances by up to GJK_TOL
@@ -90,7 +93,7 @@ def verify_path(
     th, seg = densify(path, hand, step)
     K = len(path)
     approach = {"place": K - 2, "lift": 0}.get(kind, -1)
-    scene.set_object_pose(pose)
+    scene.set_object_pose([float(v) for v in pose])
     statics = [hand.capsules(t, k) for k, t in static_fingers]
     scene.set_static(np.concatenate(statics) if statics else np.zeros((0, 2, 2)))
     g_op = se2.g_inv(se2.g(*(float(v) for v in pose)))
@@ -108,6 +111,8 @@ def verify_path(
             min_fin = min(min_fin, d_fin)
             if not ok and first_bad < 0:
                 first_bad = n
+                if early_exit:
+                    break
             continue
         if in_approach and kind == "place":
             l2 = caps[1].copy()
@@ -125,4 +130,6 @@ def verify_path(
         min_fin = min(min_fin, d_fin)
         if not ok and first_bad < 0:
             first_bad = n
+            if early_exit:
+                break
     return PathCheck(first_bad < 0, min_obj, min_fin, len(th), first_bad)

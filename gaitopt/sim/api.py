@@ -59,7 +59,8 @@ class RunConfig:
     ``strategy_file``: a strategy JSON to use instead of synthesizing; ``jsonl``: write every
     step to this JSON-lines file as it happens; ``plant_settings``: overrides of
     :class:`~gaitopt.sim.plant.PlantConfig` fields; ``spec_params``: overrides of the spec
-    parameters (:func:`spec_params`).
+    parameters (:func:`spec_params`); ``on_violation``: ``stop`` at an assumption violation
+    or ``resync`` (record it and go on from a strategy node agreeing with the measured state).
     """
 
     controller: str = "gait_controller"
@@ -80,6 +81,7 @@ class RunConfig:
     frames: bool = True
     plant_settings: dict[str, Any] = field(default_factory=dict)
     spec_params: dict[str, int] = field(default_factory=dict)
+    on_violation: str = "stop"
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -120,6 +122,8 @@ class RunConfig:
             raise InputError("N", self.N, "must be an integer >= 3", source)
         if not (math.isfinite(self.phi_dot) and self.phi_dot > 0):
             raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
+        if self.on_violation not in ("stop", "resync"):
+            raise InputError("on_violation", self.on_violation, "valid: resync, stop", source)
         if self.max_steps < 1 or self.alternations < 1:
             raise InputError("max_steps/alternations", (self.max_steps, self.alternations),
                              "must be >= 1", source)
@@ -239,6 +243,12 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
     theta0 = initial_configuration(hand, shape, config.mu_deg, on, direction)
+    known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
+    for k in config.plant_settings:
+        if k not in known:
+            raise InputError(f"plant_settings.{k}", config.plant_settings[k],
+                             f"unknown plant setting; valid: {', '.join(sorted(known))}",
+                             "RunConfig")
     pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
     plant = make_plant(config.plant, "--plant")
     record = RunRecord(config=config.to_dict(), jsonl_path=config.jsonl)
@@ -248,7 +258,9 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
             direction=direction, rotation_goal_deg=abs(config.rotation_deg),
             phi_dot=config.phi_dot, max_steps=int(config.max_steps),
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
-            mu_deg=config.mu_deg, N=int(config.N), frames=config.frames)
+            mu_deg=config.mu_deg, N=int(config.N), frames=config.frames,
+            on_violation=config.on_violation,
+            limit_early_deg=0.0 if config.plant == "kinematic" else 1.5)
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
                       monitor=_monitor(config.controller, spec_params(

@@ -92,7 +92,11 @@ class ExecutorSettings:
     ``drift_bound_m``: drop threshold on the object centre; ``mu_deg``: friction angle for the
     FC check of drops; ``N``: sectors (planners); ``on_violation``: ``"stop"`` the run at an
     assumption violation, or ``"resync"``: record it and go on from a strategy node that agrees
-    with the measured state (:meth:`Executor._resync`).
+    with the measured state (:meth:`Executor._resync`); ``limit_early_deg``: declare a planned
+    limit this much object rotation before the plan reaches it (the paper's "about to
+    collide / approaches a singularity"; the run API uses 1.5 deg in pybullet, where the last
+    degrees before a nearly straight finger are the hardest to track, and 0 in the kinematic
+    plant).
     """
 
     direction: int = 1
@@ -109,6 +113,7 @@ class ExecutorSettings:
     N: int = 8
     frames: bool = True
     on_violation: str = "stop"
+    limit_early_deg: float = 0.0
 
 
 class PrimitiveSet:
@@ -574,7 +579,15 @@ class Executor:
                 hs = self.hand_state(st)
                 res = self.prims.manipulate(hs, run.pair, run.direction, stop_phi, cfg.phi_dot)
                 st_before = st
+                early = cfg.limit_early_deg > 0 and res.reason == "limit" and bool(
+                    np.any(res.limits))
+                if early:
+                    res = _truncate(res, math.radians(cfg.limit_early_deg))
                 st = self._execute(self._manip_segment(res, run.pair, st))
+                if early:
+                    for f in run.pair:
+                        if st.p[f] and res.limits[f]:
+                            run.latched[f] = True  # about to reach the planned limit
                 if not all(st.p[f] for f in run.pair):
                     # a tip let go: squeeze for a moment before calling it a drop (a tip
                     # bouncing off for a few milliseconds comes back)
@@ -609,8 +622,11 @@ class Executor:
                     return st, "stall"
             notes.append(f"manipulate {res.reason}")
             on = [i for i in range(self.M) if st.p[i]]
-            stay = on[0]
-            self._frame("end of Manipulate", st, self.prims.targets(self.hand_state(st), stay))
+            free = [i for i in on if not run.latched[i]]
+            if on:
+                stay = (free or on)[0]  # Figure 4b: the targets of the finger that stays
+                self._frame("end of Manipulate", st,
+                            self.prims.targets(self.hand_state(st), stay))
             return st, None
         if rule.primitive == "grasp_select":
             env = {f"l{i}": bool(node_state.get(f"l{i}", False)) for i in range(self.M)}
@@ -723,6 +739,17 @@ class Executor:
         self.rec.phi = float(st.pose[2])
         self.rec.sim_seconds = st.time
         self._frame("final configuration", st)
+
+
+def _truncate(res: ManipulateResult, margin: float) -> ManipulateResult:
+    """``res`` with its trajectory cut ``margin`` (rad of object rotation) before its end (at
+    least the first sample is kept); the limits stay those of the full plan."""
+    phis = np.asarray(res.phi_traj, dtype=float)
+    done = np.abs(phis - phis[0])
+    keep = max(1, int(np.searchsorted(done, max(0.0, float(done[-1]) - margin), side="right")))
+    traj = np.asarray(res.traj)[:keep]
+    return ManipulateResult(traj[-1], float(phis[keep - 1]), res.limits, res.reason, traj,
+                            phis[:keep], res.state, float(phis[keep - 1] - phis[0]))
 
 
 def _guess_clause(cur: dict[str, Any], env: dict[str, bool], M: int) -> str:

@@ -184,8 +184,9 @@ class PlantConfig:
 
     ``mu_deg`` friction angle (deg), Coulomb coefficient ``tan(mu)`` on fingertips and object;
     ``dt`` physics time step (s); ``squeeze_N`` internal (squeezing) force of a grasping pair
-    (N); ``joint_force_limit`` max joint torque (N m); ``kp``, ``kd`` joint tracking gains
-    (N m/rad, N m s/rad); ``solver_iterations`` for pybullet's constraint solver;
+    (N); ``joint_force_limit`` max joint torque (N m); ``track_bandwidth`` the grasping
+    fingers' tracking bandwidth (rad/s; gains ``kp = I w^2``, ``kd = 2 I w``);
+    ``solver_iterations`` for pybullet's constraint solver;
     ``link_radius`` the capsule radius of the simulated links (m; ``None``: the hand's
     ``link_radius``, at most that). The fingertip is the round end of link 2, so it rolls on
     the object as the finger turns relative to it (the paper's model is a point contact): the
@@ -196,8 +197,7 @@ class PlantConfig:
     dt: float = 1.0 / 2000.0
     squeeze_N: float = 1.0
     joint_force_limit: float = 0.2
-    kp: float = 0.3
-    kd: float = 0.002
+    track_bandwidth: float = 500.0
     solver_iterations: int = 100
     object_mass: float = 0.05
     object_thickness: float = 0.01
@@ -207,13 +207,11 @@ class PlantConfig:
         if not (np.isfinite(self.mu_deg) and 0.0 < self.mu_deg < 90.0):
             raise InputError("mu_deg", self.mu_deg, "friction angle must be in (0, 90) deg",
                              source)
-        for name in ("dt", "squeeze_N", "joint_force_limit", "kp", "object_mass",
+        for name in ("dt", "squeeze_N", "joint_force_limit", "track_bandwidth", "object_mass",
                      "object_thickness"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InputError(name, v, "must be a positive finite number", source)
-        if not (np.isfinite(self.kd) and self.kd >= 0):
-            raise InputError("kd", self.kd, "must be >= 0", source)
         if int(self.solver_iterations) < 1:
             raise InputError("solver_iterations", self.solver_iterations, "must be >= 1", source)
 

@@ -42,7 +42,7 @@ Model (built in code with ``createMultiBody``; no files are written):
     two fingertips, pointing inward (for a force-closure antipodal pair this line lies inside
     both friction cones, so the squeeze holds the object without slip).
 
-  The joint gains are ``kp = I w^2``, ``kd = 2 I w`` with ``w = TRACK_BANDWIDTH`` and ``I``
+  The joint gains are ``kp = I w^2``, ``kd = 2 I w`` with ``w = track_bandwidth`` and ``I``
   the joint's largest link inertia: a critically damped loop inside the explicit-torque
   stability margin at the fixed time step.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
@@ -71,8 +71,6 @@ from gaitopt.sim.plant import PLANTS, HandGeometry, PlantConfig, PlantState, Seg
 CONTACT_DIST_M = 2e-4
 #: number of boundary vertices of the object mesh (per face)
 MESH_VERTICES = 256
-#: joint tracking bandwidth (rad/s)
-TRACK_BANDWIDTH = 500.0
 #: finger link mass (kg); light aluminium-like links
 LINK_MASS = 0.01
 #: position gain of Bullet's motor for fingers that do not squeeze (dimensionless)
@@ -285,7 +283,7 @@ class PybulletPlant:
         # largest inertia each joint sees (joint 1: both links stretched out; joint 2: link 2)
         inertia1 = i1 + m * (l1 / 2) ** 2 + i2 + m * (l1 + l2 / 2) ** 2
         inertia2 = i2 + m * (l2 / 2) ** 2
-        w = TRACK_BANDWIDTH
+        w = float(self._cfg.track_bandwidth)
         self._kp = np.array([inertia1, inertia2]) * w * w
         self._kd = 2.0 * np.array([inertia1, inertia2]) * w
 

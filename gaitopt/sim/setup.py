@@ -2,8 +2,8 @@
 
 The paper starts every gait with fingers 0 and 1 on the object (``p0 & p1 & !p2``, no limit)
 but does not say where. We choose, over a 2-degree grid of contact parameters ``u`` and both
-elbow branches, among the force-closure pairs (Proposition 1 at ``FC_MARGIN`` times the run's
-friction angle, a margin inside the cones) that
+elbow branches, among the force-closure pairs (Proposition 1 at a fraction ``FC_MARGINS`` of
+the run's friction angle, a margin inside the cones) that
 can also turn ``BACK_MARGIN`` against the demanded direction (a grasp right at its backward
 limit has a link tangent to the object, touching it), the one whose free rotations in the
 demanded direction (until each finger is limited,
@@ -28,9 +28,10 @@ from gaitopt.primitives.limits import finger_margins, rotation_until_limit
 
 #: grid of contact parameters (rad)
 U_GRID = np.radians(np.arange(0.0, 360.0, 2.0))
-#: the start grasp is force closure with this fraction of the friction angle (a margin inside
-#: the friction cones, so the simulated grasp does not start at the edge of slipping)
-FC_MARGIN = 0.7
+#: the start grasp is force closure with the first of these fractions of the friction angle
+#: that admits one (a margin inside the friction cones, so the simulated grasp does not start
+#: at the edge of slipping; at low friction the margin shrinks to none)
+FC_MARGINS = (0.7, 0.85, 1.0)
 #: free rotation required against the demanded direction at the start (rad)
 BACK_MARGIN = np.radians(3.0)
 
@@ -67,8 +68,11 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                              "without a limit", "initial_configuration")
         cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths)))
     (ui, ri, thi), (uj, rj, thj) = cands
-    fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, FC_MARGIN * mu_deg),
-                    dtype=bool)
+    for margin in FC_MARGINS:
+        fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, margin * mu_deg),
+                        dtype=bool)
+        if np.any(fc):
+            break
     r_first = np.minimum(ri[:, None], rj[None, :])
     r_second = np.maximum(ri[:, None], rj[None, :])
     score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)

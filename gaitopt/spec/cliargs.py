@@ -35,8 +35,10 @@ def parse_set_args(items: Iterable[str] | None) -> dict[str, int]:
         if not _KEY.match(key):
             raise InputError("--set", item, f"bad parameter name {key!r}", "command line")
         if not _VAL.match(val):
-            raise InputError("--set", item, f"value of {key} must be an integer, got {val!r}",
-                             "command line")
+            problem = (f"value of {key} is too large (at most 19 digits)"
+                       if re.fullmatch(r"[+-]?[0-9]+", val)
+                       else f"value of {key} must be an integer, got {val!r}")
+            raise InputError("--set", item, problem, "command line")
         if key in out:
             raise InputError("--set", item, f"{key} given twice", "command line")
         out[key] = int(val)

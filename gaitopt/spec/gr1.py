@@ -6,7 +6,7 @@ other formats and anyone building a :class:`Spec` by hand use :func:`problems` /
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 from gaitopt.errors import SourceError
 from gaitopt.spec.model import (
@@ -83,6 +83,36 @@ def expr_type(e: Expr, vars: Mapping[str, Var]) -> str:
     return types[id(e)]
 
 
+def placement_problem(
+    kind: ClauseKind, reads: Iterable[tuple[str, bool]], vars: Mapping[str, Var]
+) -> tuple[str, tuple[str, bool]] | None:
+    """The GR(1) rule on *which* variables a clause of ``kind`` may read, applied to the
+    ``(name, next)`` pairs it ``reads``: ``(message, offending pair)``, or ``None`` if allowed.
+
+    No ``next`` in initial conditions or goals; environment safety never reads the system's next
+    values (the environment moves first); environment init reads only environment variables.
+    The one place these rules are written: the parser (which then locates the offending
+    reference) and :func:`clause_problem` both use it.
+    """
+    rs = sorted(set(reads))
+    primed = [k for k in rs if k[1]]
+    if kind.endswith("_init") and primed:
+        return f"next({primed[0][0]}) in an initial condition (outside GR(1))", primed[0]
+    if kind.endswith("_liveness") and primed:
+        return (f"next({primed[0][0]}) inside a GF goal: a goal is a state predicate "
+                f"(outside GR(1))", primed[0])
+    if kind == "env_safety":
+        bad = [k for k in primed if vars[k[0]].owner == "sys"]
+        if bad:
+            return (f"environment safety reads the system's next value next({bad[0][0]}); the "
+                    f"environment moves first (outside GR(1))", bad[0])
+    if kind == "env_init":
+        bad = [k for k in rs if vars[k[0]].owner == "sys"]
+        if bad:
+            return f"environment initial condition reads system variable {bad[0][0]}", bad[0]
+    return None
+
+
 def clause_problem(kind: ClauseKind, formula: Expr, vars: Mapping[str, Var]) -> str | None:
     """Why ``formula`` is not a valid GR(1) clause of ``kind`` over ``vars`` (``None`` if it is)."""
     try:
@@ -91,22 +121,8 @@ def clause_problem(kind: ClauseKind, formula: Expr, vars: Mapping[str, Var]) -> 
         return f"type error: {exc}"
     if t != "bool":
         return "an integer expression is not a formula"
-    rs = refs(formula)
-    primed = sorted(n for n, nx in rs if nx)
-    if kind.endswith("_init") and primed:
-        return f"next({primed[0]}) in an initial condition (outside GR(1))"
-    if kind.endswith("_liveness") and primed:
-        return f"next({primed[0]}) inside a GF goal (outside GR(1))"
-    if kind == "env_safety":
-        bad = [n for n in primed if vars[n].owner == "sys"]
-        if bad:
-            return (f"environment safety reads the system's next value next({bad[0]}) "
-                    f"(outside GR(1))")
-    if kind == "env_init":
-        bad = sorted(n for n, _ in rs if vars[n].owner == "sys")
-        if bad:
-            return f"environment initial condition reads system variable {bad[0]}"
-    return None
+    found = placement_problem(kind, refs(formula), vars)
+    return None if found is None else found[0]
 
 
 def problems(spec: Spec) -> list[tuple[Clause, str]]:

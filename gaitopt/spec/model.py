@@ -81,6 +81,8 @@ class Var:
 
 @dataclass(frozen=True)
 class Const:
+    """A constant: ``bool`` for formulas, ``int`` for integer expressions."""
+
     value: bool | int
 
 
@@ -94,27 +96,37 @@ class Ref:
 
 @dataclass(frozen=True)
 class Not:
+    """Negation ``!arg`` of a boolean expression."""
+
     arg: Expr
 
 
 @dataclass(frozen=True)
 class And:
+    """Conjunction of two or more boolean expressions."""
+
     args: tuple[Expr, ...]
 
 
 @dataclass(frozen=True)
 class Or:
+    """Disjunction of two or more boolean expressions."""
+
     args: tuple[Expr, ...]
 
 
 @dataclass(frozen=True)
 class Implies:
+    """Implication ``left -> right``."""
+
     left: Expr
     right: Expr
 
 
 @dataclass(frozen=True)
 class Iff:
+    """Equivalence ``left <-> right``."""
+
     left: Expr
     right: Expr
 
@@ -273,6 +285,7 @@ class Spec:
 
     # -- lookups
     def var(self, name: str) -> Var:
+        """The variable called ``name``; ``KeyError`` if there is none."""
         for v in self.vars:
             if v.name == name:
                 return v
@@ -280,16 +293,20 @@ class Spec:
 
     @property
     def env_vars(self) -> tuple[Var, ...]:
+        """The environment's variables, in declaration order."""
         return tuple(v for v in self.vars if v.owner == "env")
 
     @property
     def sys_vars(self) -> tuple[Var, ...]:
+        """The system's variables, in declaration order."""
         return tuple(v for v in self.vars if v.owner == "sys")
 
     def of_kind(self, kind: ClauseKind) -> tuple[Clause, ...]:
+        """The clauses of one kind, in file order."""
         return tuple(c for c in self.clauses if c.kind == kind)
 
     def clause(self, label: str) -> Clause:
+        """The clause labelled ``label``; ``KeyError`` if there is none."""
         for c in self.clauses:
             if c.label == label:
                 return c
@@ -297,16 +314,20 @@ class Spec:
 
     @property
     def labels(self) -> list[str]:
+        """Every clause label, in file order."""
         return [c.label for c in self.clauses]
 
     # -- derived specs (for cores and mutation)
     def without(self, labels: Iterable[str]) -> Spec:
+        """The same spec without the clauses labelled ``labels``."""
         drop = set(labels)
         return replace(self, clauses=tuple(c for c in self.clauses if c.label not in drop))
 
     def only(self, labels: Iterable[str]) -> Spec:
+        """The same spec with only the clauses labelled ``labels`` (file order kept)."""
         keep = set(labels)
         return replace(self, clauses=tuple(c for c in self.clauses if c.label in keep))
 
     def with_clauses(self, clauses: Iterable[Clause]) -> Spec:
+        """The same variables and params with ``clauses`` instead."""
         return replace(self, clauses=tuple(clauses))

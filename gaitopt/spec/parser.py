@@ -24,6 +24,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from gaitopt.errors import InputError, SourceError, UnknownNameError
+from gaitopt.spec import gr1
 from gaitopt.spec.model import (
     FALSE,
     TRUE,
@@ -301,6 +302,7 @@ class _Elaborator:
         self.ground_names: dict[str, str] = {}  # flattened var name -> declared name
         self.defines: dict[str, _Define] = {}
         self.out_vars: list[Var] = []
+        self.ground_vars: dict[str, Var] = {}  # flattened name -> its Var
         self.clauses: list[Clause] = []
         self.name: str | None = None
         self.nodes = 0
@@ -436,6 +438,7 @@ class _Elaborator:
                 raise self.err(f"variable {g} (from {name}) clashes with {other}", name_tok)
             self.ground_names[g] = name
             self.out_vars.append(Var(g, owner, kind, lo, hi, loc))
+            self.ground_vars[g] = self.out_vars[-1]
 
     def do_define(self, it: Tree) -> None:
         name_tok = it.children[0]
@@ -514,27 +517,11 @@ class _Elaborator:
         return " ".join(reversed(out))
 
     def check_gr1(self, kind: ClauseKind, formula: Expr, body: Any) -> None:
-        primed = sorted(k for k in self.ref_locs if k[1])
-        if kind.endswith("_init") and primed:
-            name = primed[0][0]
-            raise self.err(f"next({name}) in an initial condition (outside GR(1))",
-                           loc=self.ref_locs[primed[0]])
-        if kind.endswith("_liveness") and primed:
-            name = primed[0][0]
-            raise self.err(f"next({name}) inside a GF goal: a goal is a state predicate "
-                           f"(outside GR(1))", loc=self.ref_locs[primed[0]])
-        sys_names = {v.name for v in self.out_vars if v.owner == "sys"}
-        if kind == "env_safety":
-            bad = [k for k in primed if k[0] in sys_names]
-            if bad:
-                raise self.err(
-                    f"environment safety reads the system's next value next({bad[0][0]}); the "
-                    f"environment moves first (outside GR(1))", loc=self.ref_locs[bad[0]])
-        if kind == "env_init":
-            bad = sorted(k for k in self.ref_locs if k[0] in sys_names)
-            if bad:
-                raise self.err(f"environment initial condition reads system variable "
-                               f"{bad[0][0]}", loc=self.ref_locs[bad[0]])
+        # the rules live in gr1.placement_problem; here we only locate the offending reference
+        found = gr1.placement_problem(kind, self.ref_locs, self.ground_vars)
+        if found is not None:
+            msg, key = found
+            raise self.err(msg, loc=self.ref_locs[key])
 
     # -- expressions
     def count(self, node: Any, n: int = 1) -> None:
@@ -614,6 +601,11 @@ class _Elaborator:
                 op = str(ch[i])
                 rhs_node = ch[i + 1]
                 rhs = self.want(rhs_node, self.ex(rhs_node, scope, nxt), "int", f"'{op}'")
+                if op == "%" and not isinstance(rhs, Const):
+                    # a variable divisor could be 0, where the ground model has no value
+                    # (evaluate raises, the BDD encoder refuses): only constant divisors
+                    raise self.err("'%' needs a constant divisor (a parameter or a quantified "
+                                   "variable); a variable divisor could be 0", rhs_node)
                 if op in ("%", "/") and isinstance(rhs, Const) and int(rhs.value) == 0:
                     raise self.err("division by zero" if op == "/" else "modulo by zero",
                                    rhs_node)
@@ -856,6 +848,10 @@ def resolve(path_or_name: str | Path) -> Path:
         cand = root.joinpath(*f"{name}.gr1".split("/"))
         if cand.is_file():
             return Path(str(cand))
+    if p.exists():  # a directory, a device, a FIFO: never read it as spec text
+        what = "is a directory" if p.is_dir() else "is not a regular file"
+        raise InputError("spec", name, f"{what}; a spec is a .gr1 or .structuredslugs file "
+                         "or a shipped spec name", "spec path or name")
     if looks_like_path or (p.parent.is_dir() and str(p.parent) != "."):
         raise InputError("spec", name, "no such file (shipped specs: "
                          f"{', '.join(spec_names())})", "spec path or name")

@@ -172,8 +172,12 @@ def save_strategy(strategy: Strategy, path: str | Path) -> None:
     """Write ``strategy`` as JSON to ``path`` (atomically: a temporary file, then a rename)."""
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(strategy.to_json(), indent=1) + "\n")
-    tmp.replace(p)
+    try:
+        tmp.write_text(json.dumps(strategy.to_json(), indent=1) + "\n")
+        tmp.replace(p)
+    except OSError as exc:
+        raise InputError("path", str(p), f"cannot write: {exc.strerror}",
+                         "save_strategy") from None
 
 
 def load_strategy(path: str | Path) -> Strategy:

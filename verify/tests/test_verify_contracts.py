@@ -1,8 +1,8 @@
 """Contracts of the abstraction, hypothesis over geometry, friction and hand placement.
 
-What the primitives guarantee by construction is asserted (a returned grasp is force closure,
-a returned placement path is collision free, a lifted finger is parked without a limit); A4
-and A5 are properties of the geometry that the sweep maps (``python -m
+What our primitives guarantee by construction is asserted (a returned grasp is force closure,
+a returned path is collision free, a lifted finger is parked without a limit); A4 and A5 are
+properties of the geometry that the sweep maps (``python -m
 gaitopt_verify.contracts``): here every result must be reported with its parameters.
 """
 
@@ -35,8 +35,12 @@ def _check(a: float, ratio: float, mu: float, seed: int, psi0: float) -> None:
         assert by["GS_FC"].detail.startswith("Grasp Select returned no grasp")
     if by["FM_place"].status == "fails":
         assert by["FM_place"].detail.startswith("Finger Move could not place")
-    if by["A2"].status == "fails":
-        assert by["A2"].detail.startswith("Finger Move could not lift")
+    if by["FM_lift"].status == "fails":
+        assert by["FM_lift"].detail.startswith("Finger Move could not lift")
+    # the parked finger of a lift is off the object: its limit is cleared (A2) whenever the
+    # lift exists
+    if by["FM_lift"].status == "holds":
+        assert by["A2"].status == "holds", by["A2"].detail
     if by["A5"].status != "skipped":
         assert by["A5"].value is not None and by["A5"].value >= 0.0
 

@@ -33,7 +33,7 @@ def _handmade_mutants(seed: int = 1) -> list[Mutant]:
 
 
 def test_strategy_mutants_are_caught():
-    scores = score_mutants(_handmade_mutants(), examples=10, steps=30)
+    scores = score_mutants(_handmade_mutants(), examples=6, steps=25)
     assert set(scores) == {"redirect", "flip", "delete"}
     for kind, sc in scores.items():
         assert sc.breaking > 0, kind

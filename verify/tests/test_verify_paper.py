@@ -232,3 +232,25 @@ def test_parsed_and_handmade_specs_accept_each_others_strategies(which):
     my_strat = handmade.figure3_strategy(3) if which == 0 else handmade.planner_strategy(which)
     assert check_strategy(strat, mine).ok
     assert check_strategy(my_strat, spec).ok
+
+
+@pytest.mark.parametrize("name,params", CASES[:3], ids=IDS[:3])
+def test_stateful_machines_on_synthesized_strategies(name, params):
+    """The environment (hypothesis, the active profile's number of examples) plays the
+    synthesized strategy; the second machine breaks assumptions against the monitor."""
+    from gaitopt_verify.stateful import (
+        assumption_breaking_machine,
+        response_bounds,
+        run_machine,
+        strategy_machine,
+    )
+    from hypothesis import settings
+
+    spec, strat = paper(name, params)
+    profile = settings.default
+    n = max(8, (profile.max_examples if profile is not None else 60) // 5)
+    assert run_machine(strategy_machine(strat, spec), n, 50, seed=None) is None
+    assert run_machine(assumption_breaking_machine(strat, spec), n, 25, seed=None) is None
+    bounds = response_bounds(strat, spec)
+    assert set(bounds) == {c.label for c in spec.of_kind("sys_liveness")}
+    assert all(b >= 1 for b in bounds.values())
