@@ -51,3 +51,21 @@ def test_wrench_transform_preserves_power():
 def test_non_finite_pose_is_input_error():
     with pytest.raises(InputError, match="theta"):
         se2.g(0.0, 0.0, float("nan"))
+
+
+def test_core_imports_no_simulator_plotting_solver_or_cli():
+    """House rule: the math layer never pulls in pybullet, matplotlib, cvxpy, casadi or the CLI
+    (checked in a fresh interpreter, so other tests' imports do not hide a violation)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gaitopt.core.se2, gaitopt.core.shapes, gaitopt.core.hand, "
+        "gaitopt.core.grasp, gaitopt.core.fc, gaitopt.core.database, gaitopt.core.feasible\n"
+        "bad = [m for m in ('pybullet', 'matplotlib', 'cvxpy', 'casadi', 'gaitopt.cli', "
+        "'gaitopt.commands') if m in sys.modules]\n"
+        "print(','.join(bad))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == ""

@@ -236,3 +236,18 @@ def test_cli_bad_spec_files_one_line(tmp_path, capsys):
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1 and "Traceback" not in err, err
         assert str(path) in err
+
+
+def test_huge_spec_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    # before: load() read the whole file into memory and only then compared its size
+    big = tmp_path / "big.gr1"
+    big.write_text("sys boolean a;\n" * 10)
+    monkeypatch.setattr(P, "MAX_SLUGS_CHARS", 10)  # limit 40 bytes; the file has 150
+
+    def no_read(self):
+        raise AssertionError("read_bytes called on an over-size file")
+
+    monkeypatch.setattr(type(big), "read_bytes", no_read)
+    with pytest.raises(SourceError, match=r"spec file too large \(150 bytes; limit 40\)") as info:
+        load(big)
+    assert info.value.file == str(big)

@@ -1,18 +1,24 @@
 """Benchmark GR(1) synthesis: gaitopt beside omega on the three paper specs.
 
-Usage: gaitopt bench synth [--json] [--quick] [--omega-timeout S] [--no-omega] [--backend B]
-                           [--reordering]
+Usage: gaitopt bench synth [--json] [--quick] [--omega-timeout S] [--no-omega] [--repeat K]
+                           [--backend B] [--reordering]
 
 For each case (spec, M, N) it prints gaitopt's realizability time (BDD encoding + fixpoint),
 its strategy time (explicit extraction + minimization) and strategy size, and omega 0.4.0's
 times measured in the same run (build = parsing its formulas into BDDs, solve = its GR(1)
 fixpoint, strat = its symbolic transducer), with the ratios omega/gaitopt of realizability
-(build + solve against encode + solve) and of solve only. omega runs in a child process with a
-per-case timeout; a case over it is printed as ``timeout`` (and its ratio as ``>``, a lower
-bound). Cases: the Gait Controller at M in {3, 4, 5}; Planner 1 and 2 at N in {8, 16, 64, 256}
-and M in {3, 4, 5} (``--quick``: M = 3 only). Targets (printed, never asserted): gaitopt >= 10x
-faster than omega on Planner 2 at N = 64 and 256; Planner 2 at N = 256 (realizability and
-strategy) under 1 s. Spec parsing (``gaitopt.spec.load``) is timed separately.
+(build + solve against encode + solve) and of solve only.
+
+All figures are CPU seconds of the process doing the work. Both tools are single-threaded, so
+on an idle machine these equal the wall clock; on the shared 2-core machine CPU time is the
+figure that does not depend on what the other users run (``--json`` also has wall-clock times).
+omega runs in a child process with a per-case (wall-clock) timeout; a case over it is printed
+as ``timeout`` and its ratio as ``>``, a lower bound.
+
+Cases: the Gait Controller at M in {3, 4, 5}; Planner 1 and 2 at N in {8, 16, 64, 256} and M in
+{3, 4, 5} (``--quick``: M = 3 only). Targets (printed, never asserted): gaitopt >= 10x faster
+than omega on Planner 2 at N = 64 and 256; Planner 2 at N = 256 (realizability and strategy)
+under 1 s. Spec parsing (``gaitopt.spec.load``, column ``load``) is timed separately.
 """
 
 from __future__ import annotations
@@ -58,8 +64,9 @@ def _omega_child(name: str, params: dict[str, int], q: Any) -> None:
 
     spec = load(name, params)
     r = omega_solve(spec, states=False, transducer=True)
-    q.put({"realizable": r.realizable, "build": r.build_seconds, "solve": r.solve_seconds,
-           "strategy": r.strategy_seconds})
+    q.put({"realizable": r.realizable, "build": r.build_cpu, "solve": r.solve_cpu,
+           "strategy": r.strategy_cpu, "wall_build": r.build_seconds,
+           "wall_solve": r.solve_seconds, "wall_strategy": r.strategy_seconds})
 
 
 def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, Any] | None:
@@ -82,17 +89,19 @@ def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, An
 def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: bool,
                 repeat: int = 3) -> dict[str, Any]:
     """gaitopt's times for one case (best of ``repeat`` runs; one run past 1 s)."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     spec = load(name, params)
-    t_load = time.perf_counter() - t0
+    t_load = time.process_time() - t0
     best: dict[str, Any] | None = None
     row: dict[str, Any]
     for _ in range(max(1, repeat)):
         r = synthesize(spec, backend=backend, reordering=reordering, core=False,
                        counterstrategy=False)
-        row = {"realizable": r.realizable, "real": r.timings["encode"] + r.timings["solve"],
-               "solve": r.timings["solve"], "strategy": r.timings.get("strategy", 0.0),
-               "states": r.strategy_states, "load": t_load}
+        tm = r.timings
+        row = {"realizable": r.realizable, "real": tm["cpu_encode"] + tm["cpu_solve"],
+               "solve": tm["cpu_solve"], "strategy": tm.get("cpu_strategy", 0.0),
+               "states": r.strategy_states, "load": t_load,
+               "wall_real": tm["encode"] + tm["solve"], "wall_strategy": tm.get("strategy", 0.0)}
         if best is None or row["real"] + row["strategy"] < best["real"] + best["strategy"]:
             best = row
         if r.seconds > 1.0:

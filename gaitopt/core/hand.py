@@ -286,7 +286,7 @@ class Hand:
     def ws_limit(self, theta_i: ArrayLike) -> bool:
         """WS_LIMIT: True if ``|theta_2| < theta_preset`` (near the straight singularity) or
         ``|theta_2| > theta2_max`` (folded back). ``theta_i`` (2,) rad; ``theta_2`` is taken
-        modulo 2 pi into (-pi, pi]."""
+        modulo 2 pi into (-pi, pi]. Non-finite angles raise :class:`InputError`."""
         th = _finite_theta_i(theta_i, "Hand.ws_limit")
         t2 = abs(math.atan2(math.sin(th[1]), math.cos(th[1])))
         return bool(t2 < self.theta_preset or t2 > self.theta2_max)
@@ -324,7 +324,8 @@ class Hand:
     ) -> bool:
         """COLLISION_DETECT: True if a discretized link point of finger ``i`` is strictly inside
         ``shape`` at ``pose`` ((x, y, phi) of O in P, or g_po (3, 3)), i.e. its signed distance
-        is below ``-tol`` (m). A fingertip in contact (on the boundary) never fires it."""
+        is below ``-tol`` (m). A fingertip in contact (on the boundary) never fires it.
+        ``theta_i`` (2,) rad; non-finite angles raise :class:`InputError`."""
         th = _finite_theta_i(theta_i, "Hand.collision_detect")
         pts = self.link_points(th, i, n_per_link)
         g_op = se2.g_inv(_pose_matrix(pose))

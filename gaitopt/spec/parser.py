@@ -866,12 +866,15 @@ def load(path_or_name: str | Path, params: Mapping[str, int] | None = None) -> S
     name or an unreadable file.
     """
     path = resolve(path_or_name)
+    limit = MAX_SLUGS_CHARS * 4  # bytes: the longest text accepted, in 4-byte UTF-8
     try:
+        size = path.stat().st_size
+        if size > limit:  # checked before reading: a huge file is never loaded into memory
+            raise SourceError(f"spec file too large ({size} bytes; limit {limit})", str(path),
+                              1, 1)
         raw = path.read_bytes()
     except OSError as exc:
         raise InputError("spec", str(path), f"cannot read: {exc.strerror}", "spec.load") from None
-    if len(raw) > MAX_SLUGS_CHARS * 4:
-        raise SourceError(f"spec file too large ({len(raw)} bytes)", str(path), 1, 1)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

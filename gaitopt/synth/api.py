@@ -23,8 +23,9 @@ class SynthesisResult:
     ``core`` (minimal unrealizable core, clauses with ``label`` and ``loc``) and
     ``counterstrategy`` (explicit environment machine), unrealizable only; ``seconds`` the
     wall-clock time of the call (from the BDD encoding on: the backend's import and manager
-    creation are excluded); ``timings`` per phase (``encode``, ``solve``,
-    ``strategy``, ``core``, ``counterstrategy``) in seconds; ``backend`` the BDD backend name;
+    creation are excluded); ``timings`` per phase (``encode``, ``solve``, ``strategy``,
+    ``core``, ``counterstrategy``) in wall-clock seconds, and ``cpu_encode``, ``cpu_solve``,
+    ``cpu_strategy`` in CPU seconds of this process; ``backend`` the BDD backend name;
     ``game``/``solution`` the symbolic objects (for cross-checks).
     """
 
@@ -61,23 +62,29 @@ def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core
     # the backend's module import and manager set-up are not synthesis time
     be = make_backend(backend, "synthesize(backend=...)")
     t0 = time.perf_counter()
+    c0 = time.process_time()
     timings: dict[str, float] = {}
     enc = Encoding.build(spec, be, reordering=reordering)
     t1 = time.perf_counter()
+    c1 = time.process_time()
     timings["encode"] = t1 - t0
+    timings["cpu_encode"] = c1 - c0
     game = Game.from_encoding(enc)
     # early termination only when no counterstrategy needs the exact winning region
     sol = solve(game, early_stop=not counterstrategy, recycle=recycle)
     if not sol.realizable and counterstrategy and sol.early:
         sol = solve(game, early_stop=False, recycle=recycle)
     t2 = time.perf_counter()
+    c2 = time.process_time()
     timings["solve"] = t2 - t1
+    timings["cpu_solve"] = c2 - c1
     strat = cs = None
     cr = None
     if sol.realizable:
         if strategy:
             strat = extract_strategy(game, sol, minimize=minimize)
         timings["strategy"] = time.perf_counter() - t2
+        timings["cpu_strategy"] = time.process_time() - c2
     else:
         if counterstrategy:
             cs = extract_counterstrategy(game, sol.Z, minimize=minimize)

@@ -175,14 +175,6 @@ class Encoding:
         """Rename every current bit of ``u`` to its next copy."""
         return self.backend.bdd.let(self.rename_map, u)
 
-    def swap(self, u: Node) -> Node:
-        """Exchange every current bit of ``u`` with its next copy (``x <-> x'``)."""
-        return self.backend.bdd.let(self.rename_map | self.unprime_map, u)
-
-    def unprime(self, u: Node) -> Node:
-        """Rename every next bit of ``u`` (a set over next bits only) to its current copy."""
-        return self.backend.bdd.let(self.unprime_map, u)
-
     # ------------------------------------------------------------------ expressions
     def _where(self, clause: Clause | None) -> str:
         if clause is None:

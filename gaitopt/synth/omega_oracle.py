@@ -85,7 +85,9 @@ def to_omega_expr(e: Expr, spec: Spec) -> str:
 @dataclass
 class OmegaResult:
     """omega's verdict, its winning initial states and (when asked) its whole winning region,
-    as sets of value tuples in ``spec.vars`` order; ``seconds`` of omega's work (parse + solve)."""
+    as sets of value tuples in ``spec.vars`` order; ``seconds`` of omega's work (parse + solve),
+    split into ``build_seconds``/``solve_seconds`` (wall clock) and ``build_cpu``/``solve_cpu``
+    (CPU seconds), and the same for its symbolic transducer when asked."""
 
     realizable: bool
     win_init: set[tuple[Any, ...]]
@@ -94,6 +96,9 @@ class OmegaResult:
     build_seconds: float = 0.0
     solve_seconds: float = 0.0
     strategy_seconds: float | None = None
+    build_cpu: float = 0.0
+    solve_cpu: float = 0.0
+    strategy_cpu: float | None = None
 
 
 def omega_solve(spec: Spec, winning_region: bool = False, states: bool = True,
@@ -120,6 +125,7 @@ def omega_solve(spec: Spec, winning_region: bool = False, states: bool = True,
 def _omega_solve(gr1: Any, trl: Any, spec: Spec, winning_region: bool, states: bool,
                  transducer: bool) -> OmegaResult:
     t0 = time.perf_counter()
+    c0 = time.process_time()
     aut = trl.Automaton()
     aut.declare_variables(**{v.name: ("bool" if v.kind == "bool" else (v.lo, v.hi))
                              for v in spec.vars})
@@ -153,16 +159,17 @@ def _omega_solve(gr1: Any, trl: Any, spec: Spec, winning_region: bool, states: b
     aut.moore = False
     aut.plus_one = False
     aut.qinit = "\\A \\E"
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     z, yij, xijk = gr1.solve_streett_game(aut)
     with contextlib.redirect_stdout(io.StringIO()):  # omega prints why init fails
         realizable = bool(gr1.is_realizable(z, aut))
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     seconds = t2 - t0
-    strategy_seconds = None
+    strategy_seconds = strategy_cpu = None
     if transducer and realizable:
         gr1.make_streett_transducer(z, yij, xijk, aut)
         strategy_seconds = time.perf_counter() - t2
+        strategy_cpu = time.process_time() - c2
     names = [v.name for v in spec.vars]
 
     def enum(u: Any) -> set[tuple[Any, ...]]:
@@ -174,7 +181,8 @@ def _omega_solve(gr1: Any, trl: Any, spec: Spec, winning_region: bool, states: b
 
     win_init = enum(z & dom & aut.init["env"] & aut.init["sys"]) if states else set()
     return OmegaResult(realizable, win_init, enum(z & dom) if winning_region else None,
-                       seconds, t1 - t0, t2 - t1, strategy_seconds)
+                       seconds, t1 - t0, t2 - t1, strategy_seconds, c1 - c0, c2 - c1,
+                       strategy_cpu)
 
 
 def gaitopt_states(game: Any, u: Any) -> set[tuple[Any, ...]]:

@@ -25,10 +25,6 @@ Engineering (each measurable with ``gaitopt bench synth``):
 * A goal whose input ``Z`` has not changed since its ``Y_j`` was last computed is skipped (its
   fixpoint and rings are reused), so the confirming last pass costs only the goals that saw a
   smaller ``Z``.
-* Rename-free attractors: when the spec has no environment goals (the paper's specs), every
-  ``nu X`` is trivial and ``mu Y`` is an attractor; its iterates alternate between the current
-  and the next copy of the variables (relations with the two copies exchanged, built once), so
-  no iterate is renamed (renaming was half the solving time at N = 256).
 * Early termination: ``Z`` over-approximates ``W``; as soon as the initial condition fails for
   ``Z`` the spec is unrealizable and the solver stops (``early_stop=True``).
 * The rings ``Y_j^r`` and ``X_j^{r,i}`` of the last pass (computed with the final ``Z``) are kept
@@ -62,7 +58,6 @@ class Game:
     J_e: list[Node]
     J_s: list[Node]
     labels: list[str] = field(default_factory=list)
-    _swapped: tuple[Node, Node, Node] | None = field(default=None, repr=False)
 
     @classmethod
     def from_encoding(cls, enc: Encoding, keep: Iterable[int] | None = None) -> Game:
@@ -97,26 +92,6 @@ class Game:
         )
 
     # ------------------------------------------------------------------ predecessors
-    def cpre_primed(self, Zp: Node) -> Node:
-        """:meth:`cpre` of a set already over the next bits (``Zp = Z'``); result over current."""
-        enc = self.enc
-        ae = enc.backend.and_exists
-        u = ae(self.rho_s, Zp, enc.sys_next)
-        v = ae(self.rho_e, ~u, enc.env_next)
-        return ~v & enc.dom
-
-    def cpre_swapped(self, Z: Node) -> Node:
-        """``cpre(Z)'`` computed without renaming ``Z``: the relations with current and next bits
-        exchanged map a set over current bits to its predecessor over next bits."""
-        enc = self.enc
-        if self._swapped is None:
-            self._swapped = (enc.swap(self.rho_e), enc.swap(self.rho_s), enc.prime(enc.dom))
-        rho_e_sw, rho_s_sw, dom_p = self._swapped
-        ae = enc.backend.and_exists
-        u = ae(rho_s_sw, Z, enc.sys_cur)
-        v = ae(rho_e_sw, ~u, enc.env_cur)
-        return ~v & dom_p
-
     def cpre(self, Z: Node) -> Node:
         """Controllable predecessor (Mealy): ``forall e'. rho_e -> exists s'. rho_s & Z'``."""
         enc = self.enc
@@ -181,8 +156,6 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
     last_in: dict[int, Node] = {}
     last_rings: dict[int, tuple[list[Node], list[list[Node]]]] = {}
     notJe = [dom & ~J for J in game.J_e]
-    # without environment goals every nu X is trivial and mu Y is a plain attractor
-    fast = all(nJ == bdd.false for nJ in notJe)
     passes = 0
     ncpre = 0
     while True:
@@ -198,16 +171,6 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
             last_in[j] = Z
             goal = Jj & game.cpre(Z)
             ncpre += 1
-            if fast:
-                Y_rings, n = _attractor_alternating(game, goal)
-                ncpre += n
-                X_rings = [[Y] * len(notJe) for Y in Y_rings]
-                rings.append((Y_rings, X_rings))
-                last_rings[j] = (Y_rings, X_rings)
-                Z = Z & Y_rings[-1]
-                if early_stop and not game.init_ok(Z):
-                    return Solution(Z, False, True, None, passes, ncpre)
-                continue
             Y = bdd.false
             Ys: list[Node] = []
             Xs: list[list[Node]] = []
@@ -248,33 +211,3 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
         if Z == Z_old:
             break
     return Solution(Z, game.init_ok(Z), False, rings, passes, ncpre)
-
-
-def _attractor_alternating(game: Game, goal: Node) -> tuple[list[Node], int]:
-    """The rings of ``mu Y. goal | cpre(Y)`` without renaming a single iterate.
-
-    Iterates alternate between the current and the next copy of the variables: ``cpre`` of a
-    set over next bits is :meth:`Game.cpre_primed` (current result), of a set over current bits
-    :meth:`Game.cpre_swapped` (next result). Two iterates apart are in the same copy, and since
-    the sequence increases, ``Y_{r+1} == Y_{r-1}`` means it has converged. Returns the rings
-    over current bits (the last repeated) and the number of predecessor computations; only the
-    rings that ended up over next bits are renamed, once, at the end.
-    """
-    enc = game.enc
-    bdd = enc.backend.bdd
-    goal_p = enc.prime(goal)
-    seq: list[tuple[Node, bool]] = [(bdd.false, False)]  # (iterate, is over next bits)
-    n = 0
-    while True:
-        Y, primed = seq[-1]
-        if primed:
-            Y_new = goal | game.cpre_primed(Y)
-        else:
-            Y_new = goal_p | game.cpre_swapped(Y)
-        n += 1
-        seq.append((Y_new, not primed))
-        if len(seq) >= 3 and seq[-3][0] == Y_new:
-            break
-    # seq[-2] and seq[-1] are the fixpoint in both copies; ring r >= 1 is seq[r]
-    rings = [enc.unprime(Y) if primed else Y for Y, primed in seq[1:-1]]
-    return rings, n
