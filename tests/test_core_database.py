@@ -153,3 +153,31 @@ def test_database_is_scale_invariant_down_to_tiny_and_up_to_huge_objects(k):
             db = GraspDatabase(Ellipse(scale, k * scale), 40.0, 32, n_grid=128)
             np.testing.assert_array_equal(db.matrix, ref.matrix)
             assert db.coverage == pytest.approx(ref.coverage, abs=1e-12)
+
+
+def test_refinement_work_is_bounded_and_stays_sound(monkeypatch):
+    # near mu = 90 deg the FC region hugs the diagonal, where the g_k vanish quadratically:
+    # before the budget, N = 1024 at mu = 89.999 ran 4.5 minutes and was killed (memory)
+    import gaitopt.core.database as dbmod
+
+    sizes: list[int] = []
+    real = dbmod.fc_inequalities
+
+    def counting(u1, u2, shape, mu):
+        sizes.append(int(np.broadcast(np.asarray(u1), np.asarray(u2)).size))
+        return real(u1, u2, shape, mu)
+
+    monkeypatch.setattr(dbmod, "fc_inequalities", counting)
+    small = certify_rectangles(E, 89.9, 64, max_cells=4096)
+    assert len(sizes) > 2 and max(sizes[1:]) <= 4096  # every refinement level within budget
+    sizes.clear()
+    full = certify_rectangles(E, 89.9, 64)
+    assert max(sizes[1:]) > 4096  # the budget really cut work here
+    # conservative: a subset of the unbudgeted certificate, and still sound by dense sampling
+    assert np.all(small <= full) and small.sum() > 0.7 * full.sum()
+    ii, jj = np.nonzero(small)
+    s = np.linspace(0.0, 1.0, 9)
+    h = 2 * math.pi / 64
+    u1 = (ii[:, None, None] + s[None, :, None]) * h
+    u2 = (jj[:, None, None] + s[None, None, :]) * h
+    assert np.all(is_force_closure(*np.broadcast_arrays(u1, u2), E, 89.9))

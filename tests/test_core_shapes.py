@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from gaitopt.core.shapes import ConvexShape, Ellipse
@@ -46,6 +46,7 @@ def test_signed_distance_circle_and_vertices_exact():
 
 
 @given(st.floats(0.0, 2 * math.pi), st.floats(-0.03, 0.03))
+@example(u=1e-10, s=-0.015625)  # found by hypothesis: a coordinate 7e-12 m off the axis
 def test_closest_point_of_normal_offset(u, s):
     # moving along the normal by less than the radius of curvature keeps the foot point
     E = Ellipse(0.06, 0.078)
@@ -53,7 +54,9 @@ def test_closest_point_of_normal_offset(u, s):
     if s < 0 and -s >= 0.9 / float(E.curvature(u)):
         return
     cp, uu = E.closest_point(p)
-    np.testing.assert_allclose(cp, E.point(u), atol=1e-12)
+    # the foot point is exact to ~1e-10 r_max near the axes (closest_point puts coordinates
+    # within 1e-10 relative of an axis on it), the distance to 1e-12 m
+    np.testing.assert_allclose(cp, E.point(u), atol=1e-10 * E.r_max * 10)
     assert E.signed_distance(p) == pytest.approx(s, abs=1e-12)
     assert math.cos(float(uu) - u) == pytest.approx(1.0)
 

@@ -51,3 +51,34 @@ def test_finger_distance_matches_dense_sampling(v):
     if d > 0.005:
         assert abs(d_f - (d - 0.004)) < 1e-6
     SCENE.set_static(np.zeros((0, 2, 2)))
+
+
+def test_verify_path_flags_a_path_through_the_object():
+    from test_prim_helpers import limit_states, setup
+
+    from gaitopt.core import se2
+    from gaitopt.primitives.common import park_configuration
+    from gaitopt.primitives.verify import verify_path
+
+    shape, hand, _ = setup()
+    ls = limit_states(6)[0]
+    f = ls.aux
+    park = park_configuration(hand, shape, f)
+    g = se2.g(*ls.state.pose)
+    base = hand.bases[f, :2, 2]
+    us = np.linspace(0, 2 * np.pi, 181)
+    pts = se2.transform(g, shape.point(us))
+    k = int(np.argmin(np.linalg.norm(pts - base, axis=1)))
+    inside = pts[k] + 0.004 * (se2.transform(g, np.zeros(2)) - pts[k]) / np.linalg.norm(
+        se2.transform(g, np.zeros(2)) - pts[k])
+    th_in = hand.ik(inside, f, 1) if hand.ik(inside, f, 1) is not None else hand.ik(inside, f, -1)
+    assert th_in is not None
+    path = np.stack([park, 0.5 * (park + th_in), th_in])
+    others = [(j, np.asarray(ls.state.theta[j])) for j in range(hand.M) if j != f]
+    chk = verify_path(hand, shape, FclScene(shape.a, shape.b, hand.link_radius), f, path,
+                      np.asarray(ls.state.pose), others, "free", 5e-4, early_exit=False)
+    assert not chk.ok and chk.first_bad >= 0 and chk.min_object <= 0.0
+    # and the same path stopped well outside is clear
+    chk2 = verify_path(hand, shape, FclScene(shape.a, shape.b, hand.link_radius), f,
+                       np.stack([park, park]), np.asarray(ls.state.pose), others, "free", 5e-4)
+    assert chk2.ok

@@ -12,6 +12,7 @@ import pytest
 from test_prim_helpers import limit_states, setup
 
 from gaitopt.core import se2
+from gaitopt.core.hand import segment_min_signed_distance
 from gaitopt.errors import InputError
 from gaitopt.primitives import FINGER_MOVE, GRASP_SELECT, GraspChoice, MoveFailure, Trajectory
 from gaitopt.primitives.paper import cartesian_trajectory, lspb
@@ -35,12 +36,11 @@ def _exact_check(hand, shape, tr, state, margin):
     seg = np.concatenate([seg, np.repeat(np.arange(len(tr.theta) - 1), 3)])
     approach = {"place": len(tr.theta) - 2, "lift": 0}[tr.kind]
     r = hand.link_radius
-    worst = math.inf
-    for t, sg in zip(th, seg, strict=True):
-        if sg == approach:
-            continue
-        d = hand.link_clearance(t, tr.finger, shape, state.pose) - r
-        worst = min(worst, float(d.min()))
+    keep = seg != approach
+    g_op = se2.g_inv(se2.g(*state.pose))
+    segs = np.concatenate([hand.capsules(t, tr.finger) for t in th[keep]])  # (2N, 2, 2)
+    d = segment_min_signed_distance(shape, se2.transform(g_op, segs)) - r  # one batched call
+    worst = float(d.min())
     return worst >= margin - 1e-6, worst
 
 
@@ -118,6 +118,7 @@ def test_paper_cartesian_trajectory_is_a_straight_lspb_line():
     base = hand.bases[0, :2, 2]
     p1 = base + 0.85 * (p0 - base) + np.array([0.001, -0.001])  # toward the base: in reach
     traj = cartesian_trajectory(hand, 0, th0, p1, 50)
+    assert traj is not None
     pts = np.array([hand.fk(t, 0) for t in traj])
     d = p1 - p0
     cross = (pts[:, 0] - p0[0]) * d[1] - (pts[:, 1] - p0[1]) * d[0]

@@ -25,7 +25,7 @@ def limit_states(n: int, a: float = 0.06, ba: float = 1.3, mu: float = 45.0,
                  seed: int = 0) -> tuple[LimitState, ...]:
     shape, hand, db = setup(a, ba, mu)
     rng = np.random.default_rng(seed)
-    out = []
+    out: list[LimitState] = []
     while len(out) < n:
         ls = sample_limit_state(hand, shape, db, rng)
         if ls is not None:

@@ -93,6 +93,7 @@ def test_phi_stop_sector_and_already_limited():
     # the start is limited, so step via IK to a clear angle
     g = se2.g(x, y, phi + d * math.radians(0.05))
     theta = np.array(st.theta)
+    assert st.u is not None
     for f in fingers:
         e = 1 if st.theta[f][1] >= 0 else -1
         theta[f] = hand.ik(se2.transform(g, shape.point(float(st.u[f]))), f, e)

@@ -8,20 +8,21 @@ from gaitopt.primitives import FINGER_MOVE, GRASP_SELECT, GraspFailure, HandStat
 
 
 def test_handstate_validates_and_freezes():
-    st = HandState(np.zeros((3, 2)), [1, 1, 0], (0.0, 0.0, 0.3), [0.1, 2.0, np.nan])
+    st = HandState(np.zeros((3, 2)), np.array([1, 1, 0]), (0.0, 0.0, 0.3),
+                   np.array([0.1, 2.0, np.nan]))
     assert st.M == 3 and st.phi == 0.3 and st.p.dtype == bool
     with pytest.raises(ValueError):
         st.theta[0, 0] = 1.0  # read-only
     with pytest.raises(InputError, match="theta"):
-        HandState(np.zeros((3, 3)), [1, 1, 0], (0, 0, 0))
+        HandState(np.zeros((3, 3)), np.array([1, 1, 0]), (0, 0, 0))
     with pytest.raises(InputError, match="p="):
-        HandState(np.zeros((3, 2)), [1, 1], (0, 0, 0))
+        HandState(np.zeros((3, 2)), np.array([1, 1]), (0, 0, 0))
     with pytest.raises(InputError, match="pose"):
-        HandState(np.zeros((3, 2)), [1, 1, 0], (0, 0, np.nan))
+        HandState(np.zeros((3, 2)), np.array([1, 1, 0]), (0, 0, np.nan))
     with pytest.raises(InputError, match="u="):
-        HandState(np.zeros((3, 2)), [1, 1, 0], (0, 0, 0), [0.1, np.nan, 0.0])
+        HandState(np.zeros((3, 2)), np.array([1, 1, 0]), (0, 0, 0), np.array([0.1, np.nan, 0.0]))
     with pytest.raises(InputError, match="p="):
-        HandState(np.zeros((3, 2)), [2, 1, 0], (0, 0, 0))
+        HandState(np.zeros((3, 2)), np.array([2, 1, 0]), (0, 0, 0))
 
 
 def test_registries_pick_by_name_and_list_valid_names():

@@ -65,7 +65,7 @@ def test_lp_matches_brute_force_and_reuses_compilation():
     rng = np.random.default_rng(7)
     P, S, K, lam = 3, 5, 8, 0.05
     lp = SurrogateLP(P, S, K, tie_weight=lam)
-    assert lp.problem.is_dcp(dpp=True)
+    assert lp.problem.is_dcp(dpp=True)  # type: ignore[call-arg]
     first_prog = None
     for _ in range(4):
         lo, hi, alpha, beta, cap = _random_data(rng, P, S, K)

@@ -88,3 +88,33 @@ def test_planner_sector_parameters_keep_the_papers_angles():
     for k, n in (("T_A", 1), ("T_B", 3), ("T_BAN", 4)):
         assert p2[k] * 2 * math.pi / 64 == pytest.approx(n * 2 * math.pi / 8)
     assert spec_params("gait_planner_2", 3, 8, {"T_B": 2})["T_B"] == 2
+
+
+def test_c_level_stdout_is_silenced_inside_the_guard(capfd):
+    # what pybullet's C code does at import / connect: write to file descriptor 1 directly
+    import ctypes
+    import os
+
+    from gaitopt.sim.pybullet_plant import c_stdout_to_devnull
+
+    libc = ctypes.CDLL(None)
+    with c_stdout_to_devnull():
+        os.write(1, b"raw fd write\n")
+        libc.printf(b"pybullet build time: buffered printf\n")
+    os.write(1, b"after\n")
+    out = capfd.readouterr().out
+    assert out == "after\n"
+
+
+def test_pybullet_run_json_stdout_is_only_json():
+    # a fresh interpreter, so the pybullet import itself happens under the CLI
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "gaitopt", "run", "--row", "1", "--rotation", "2", "--json"],
+        capture_output=True, text=True, timeout=300, check=False)
+    out = json.loads(proc.stdout)  # raises on anything but one JSON document
+    assert REQUIRED <= set(out)
+    assert out["config"]["plant"] == "pybullet"
+    assert proc.returncode == (0 if out["works"] else 1)

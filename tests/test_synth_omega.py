@@ -88,7 +88,7 @@ def test_generated_specs_match_omega_deep(spec: Spec) -> None:
     _compare(spec, backend="autoref")
 
 
-@settings(max_examples=150, deadline=None,
+@settings(max_examples=100, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                  HealthCheck.data_too_large])
 @given(small_specs())

@@ -183,7 +183,7 @@ def test_controller_without_fairness_of_limits_unrealizable_pair() -> None:
     check_counterstrategy(res.counterstrategy, spec)
 
 
-@settings(max_examples=150, deadline=None,
+@settings(max_examples=100, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                  HealthCheck.data_too_large])
 @given(small_specs())

@@ -16,7 +16,8 @@ constants of :func:`gaitopt.core.fc.fc_lipschitz` (``L_own`` in its own contact'
 ``g_k >= g_k(c) - L_1 w1 - L_2 w2``. A branch-and-bound per rectangle and function certifies a
 cell when this lower bound is > 0, rejects the rectangle as soon as a cell centre has
 ``g_k <= 0`` (a non-FC point inside), and otherwise splits the cell in four, up to
-``max_depth`` levels; a rectangle still undecided there is rejected (conservative). So every
+``max_depth`` levels; a rectangle still undecided there, or dropped by the per-level work
+budget ``max_cells`` (which only bites near ``mu_deg = 90``), is rejected (conservative). So every
 reported rectangle is FC up to floating-point rounding (the bounds have margins of order 1e-6 m,
 far above rounding at 1e-17 m), and only rectangles within ~``L h / 2^max_depth`` of the FC
 region's boundary can be lost. We chose this over dense sampling of corners and edges because
@@ -44,11 +45,36 @@ Array = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 
 
+#: the most sub-cells one refinement level of :func:`certify_rectangles` evaluates
+MAX_CELLS = 1 << 20
+
+
+def _within_budget(
+    open_: NDArray[np.bool_], cell_rect: NDArray[np.int64], ok: NDArray[np.bool_], budget: int
+) -> NDArray[np.bool_]:
+    """Keep at most ``budget`` open cells: the rectangles with the fewest open cells go on,
+    the others are rejected in ``ok`` (conservative, so the result stays sound)."""
+    n_open = int(np.count_nonzero(open_))
+    if n_open <= budget:
+        return open_
+    rects, counts = np.unique(cell_rect[open_], return_counts=True)
+    order = np.argsort(counts, kind="stable")
+    keep = order[np.cumsum(counts[order]) <= budget]
+    dropped = np.setdiff1d(rects, rects[keep])
+    ok[dropped] = False
+    return open_ & ~np.isin(cell_rect, dropped)
+
+
 def certify_rectangles(
-    shape: ConvexShape, mu_deg: float, N: int, max_depth: int = 10
+    shape: ConvexShape, mu_deg: float, N: int, max_depth: int = 10, max_cells: int = MAX_CELLS
 ) -> NDArray[np.bool_]:
     """(N, N) boolean matrix: ``M[i, j]`` is True iff the rectangle ``I_i x I_j`` is certified
-    FC by the Lipschitz branch-and-bound of the module docstring. ``mu_deg`` in degrees."""
+    FC by the Lipschitz branch-and-bound of the module docstring. ``mu_deg`` in degrees.
+
+    ``max_cells`` bounds the work and memory of one refinement level (near ``mu_deg = 90`` the
+    FC region hugs the diagonal ``u1 = u2``, where ``g_k`` vanishes quadratically, and an
+    unbounded refinement took minutes and gigabytes at N = 1024): past it, the rectangles with
+    the most undecided cells are rejected, which is conservative (never unsound)."""
     h = TWO_PI / N
     L_own, L_other = fc_lipschitz(shape, mu_deg)
     idx = np.arange(N)
@@ -77,6 +103,7 @@ def certify_rectangles(
         if depth == max_depth:
             ok[np.unique(cell_rect[open_])] = False
             break
+        open_ = _within_budget(open_, cell_rect, ok, max_cells // 4)
         cell_rect = np.repeat(cell_rect[open_], 4)
         cell_k = np.repeat(cell_k[open_], 4)
         w = w / 2.0

@@ -197,7 +197,9 @@ class Ellipse:
         Eberly's robust method: reflect into the first quadrant, orient so the first axis is the
         major one, then solve the monotone secular function of the Lagrange multiplier (no
         initial guess, no divergence). Points on an axis inside the ellipse are handled in
-        closed form (the closest point may leave the axis there).
+        closed form (the closest point may leave the axis there). A coordinate within 1e-10
+        (relative to the semi-axis) of an axis is put on it, so near the axes the closest point
+        is exact to ~1e-9 ``r_max`` while the distance stays exact to ~1e-13 m.
         """
         p = np.asarray(p_body, dtype=float)
         shape = p.shape[:-1]

@@ -46,6 +46,8 @@ from gaitopt.sim.setup import initial_configuration
 from gaitopt.sim.strategy import StrategyTable
 
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
+#: default ``limit_early_deg`` per plant (see :class:`RunConfig`)
+LIMIT_EARLY_DEG = {"kinematic": 0.0, "pybullet": 1.5}
 
 
 @dataclass
@@ -60,7 +62,10 @@ class RunConfig:
     step to this JSON-lines file as it happens; ``plant_settings``: overrides of
     :class:`~gaitopt.sim.plant.PlantConfig` fields; ``spec_params``: overrides of the spec
     parameters (:func:`spec_params`); ``on_violation``: ``stop`` at an assumption violation
-    or ``resync`` (record it and go on from a strategy node agreeing with the measured state).
+    or ``resync`` (record it and go on from a strategy node agreeing with the measured state);
+    ``limit_early_deg``: declare a planned limit this much object rotation (deg) before the
+    plan reaches it (:class:`~gaitopt.sim.executor.ExecutorSettings`; None: the plant's
+    default, :data:`LIMIT_EARLY_DEG`).
     """
 
     controller: str = "gait_controller"
@@ -82,6 +87,7 @@ class RunConfig:
     plant_settings: dict[str, Any] = field(default_factory=dict)
     spec_params: dict[str, int] = field(default_factory=dict)
     on_violation: str = "stop"
+    limit_early_deg: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -124,6 +130,10 @@ class RunConfig:
             raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
         if self.on_violation not in ("stop", "resync"):
             raise InputError("on_violation", self.on_violation, "valid: resync, stop", source)
+        if self.limit_early_deg is not None and not (
+                math.isfinite(self.limit_early_deg) and 0 <= self.limit_early_deg < 90):
+            raise InputError("limit_early_deg", self.limit_early_deg, "must be in [0, 90) deg",
+                             source)
         if self.max_steps < 1 or self.alternations < 1:
             raise InputError("max_steps/alternations", (self.max_steps, self.alternations),
                              "must be >= 1", source)
@@ -260,7 +270,8 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
             mu_deg=config.mu_deg, N=int(config.N), frames=config.frames,
             on_violation=config.on_violation,
-            limit_early_deg=0.0 if config.plant == "kinematic" else 1.5)
+            limit_early_deg=(LIMIT_EARLY_DEG[config.plant] if config.limit_early_deg is None
+                             else float(config.limit_early_deg)))
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
                       monitor=_monitor(config.controller, spec_params(

@@ -225,11 +225,15 @@ class Executor:
     def limits(self, st: PlantState, run: _Run) -> np.ndarray:
         """Measured ``l_i`` (M,) (module docstring, step 3)."""
         out = np.zeros(self.M, dtype=bool)
+        # COLLISION_DETECT / WS_LIMIT on the contact-corrected angles (tips on the boundary, as
+        # the primitives see them): a simulated tip pressed a fraction of a millimetre into the
+        # object would otherwise put the link points just behind it "inside" at once
+        theta_c = self.hand_state(st).theta if np.any(st.p) else st.theta
         for i in range(self.M):
             if not st.p[i]:
                 run.latched[i] = False
                 continue
-            th = st.theta[i]
+            th = np.asarray(theta_c[i], dtype=float)
             lim = bool(self.hand.ws_limit(th)) or bool(
                 self.hand.collision_detect(th, i, self.shape, st.pose, tol=self.collision_tol))
             if (run.planned_limits is not None and run.planned_theta is not None

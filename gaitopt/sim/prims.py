@@ -9,6 +9,15 @@ exact closed-form solution of eq. (4) for body-fixed contacts (each fingertip at
 turning object, on its elbow branch: :func:`gaitopt.primitives.limits.finger_margins`), so the
 pybullet plant tracks a dense reference instead of straight joint-space chords between
 integrator steps.
+
+Friction margin of Grasp Select. A grasp whose squeeze line sits at the edge of a friction cone
+is force closure on paper but has no friction left for the tangential forces Manipulate needs:
+in pybullet such a grasp slips and flings the object at the first Manipulate after the switch
+(Table II row 1: the selected contact had its squeeze line 43.7 deg off the normal at mu = 45
+deg). So Grasp Select (both sets, the same for both plants) plans with a friction angle of
+``FC_MARGINS[0] * mu`` first and, only when that admits no target (``no_fc_target`` /
+``none_reachable``), with the next fraction, down to the true ``mu``. The failure returned when
+every fraction fails is that of the true ``mu``. Drops are still judged with the true ``mu``.
 """
 
 from __future__ import annotations
@@ -34,6 +43,8 @@ from gaitopt.registry import Registry
 from gaitopt.sim.executor import PrimitiveSet
 
 RESAMPLE_DEG = 0.5
+#: fractions of the friction angle Grasp Select plans with, in order (module docstring)
+FC_MARGINS = (0.7, 0.85, 1.0)
 
 PRIMITIVE_SETS: Registry[Any] = Registry("primitive set")
 
@@ -55,8 +66,17 @@ class LibraryPrimitives(PrimitiveSet):
             except ModuleNotFoundError as exc:
                 if exc.name != f"gaitopt.primitives.{mod}":
                     raise
-        self._gs = GRASP_SELECT.get(name, "--primitives")(hand, shape, mu_deg)
+        self._gs_factory = GRASP_SELECT.get(name, "--primitives")
+        # one selector (and grasp database) per friction fraction, built when first needed
+        self._gs_by_margin: dict[float, Any] = {}
+        self._gs = self._selector(FC_MARGINS[0])
         self._fm = FINGER_MOVE.get(name, "--primitives")(hand, shape)
+
+    def _selector(self, fraction: float) -> Any:
+        if fraction not in self._gs_by_margin:
+            self._gs_by_margin[fraction] = self._gs_factory(self.hand, self.shape,
+                                                            fraction * self.mu_deg)
+        return self._gs_by_margin[fraction]
 
     # ---------------------------------------------------------------- manipulate
     def manipulate(self, hs: HandState, pair: tuple[int, int], direction: int,
@@ -100,7 +120,15 @@ class LibraryPrimitives(PrimitiveSet):
                      direction: int) -> GraspChoice | GraspFailure:
         """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release``, the other
         grasping finger, is lifted next); ``direction`` the demanded rotation sign."""
-        return self._gs.select(hs, stay, aux, direction)
+        got: GraspChoice | GraspFailure = GraspFailure("no_fc_target", "no fraction tried",
+                                                       stay, aux)
+        for fraction in FC_MARGINS:
+            got = self._selector(fraction).select(hs, stay, aux, direction)
+            if not isinstance(got, GraspFailure):
+                return got
+            if got.reason not in ("no_fc_target", "none_reachable"):
+                return got  # e.g. the stay finger is limited: a smaller cone does not help
+        return got
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
         """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the

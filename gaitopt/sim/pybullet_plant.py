@@ -55,17 +55,65 @@ fingertip position in the object frame while touching.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
-import pybullet as pb
-from pybullet_utils import bullet_client
 
-from gaitopt.core.se2 import g, g_inv, transform
-from gaitopt.errors import GaitoptError, InputError
-from gaitopt.sim.plant import PLANTS, HandGeometry, PlantConfig, PlantState, Segment
+
+def _flush_c_stdout() -> None:
+    """Flush C stdio buffers, so output buffered while fd 1 pointed at /dev/null goes there."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+@contextlib.contextmanager
+def c_stdout_to_devnull() -> Iterator[None]:
+    """Point file descriptor 1 at /dev/null for the block (C-level ``printf`` included):
+    pybullet prints ``pybullet build time: ...`` at import (to stdout in some builds) and
+    ``argv[0]=`` when a client connects, which would corrupt ``gaitopt run --json``. Python's
+    stdout is flushed before, C stdio after, and fd 1 is restored even on error."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                yield
+            finally:
+                _flush_c_stdout()
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
+
+
+def _import_pybullet_quietly() -> tuple[Any, Any]:
+    """``pybullet`` and ``pybullet_utils.bullet_client``, imported under
+    :func:`c_stdout_to_devnull`."""
+    with c_stdout_to_devnull():
+        import pybullet as pb_mod
+        from pybullet_utils import bullet_client as bc_mod
+    return pb_mod, bc_mod
+
+
+pb, bullet_client = _import_pybullet_quietly()
+
+from gaitopt.core.se2 import g, g_inv, transform  # noqa: E402
+from gaitopt.errors import GaitoptError, InputError  # noqa: E402
+from gaitopt.sim.plant import (  # noqa: E402
+    PLANTS,
+    HandGeometry,
+    PlantConfig,
+    PlantState,
+    Segment,
+)
 
 #: contact points of a fingertip link closer than this (m) count as touching
 CONTACT_DIST_M = 2e-4
@@ -94,20 +142,10 @@ _Z_TO_X = [0.0, float(np.sin(np.pi / 4)), 0.0, float(np.cos(np.pi / 4))]
 
 
 def _quiet_client() -> Any:
-    """A DIRECT-mode client; Bullet's C code prints ``argv[0]=`` on stdout when it connects,
-    which would corrupt ``--json`` output, so file descriptor 1 is pointed at /dev/null for
-    the call."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            try:
-                return bullet_client.BulletClient(connection_mode=pb.DIRECT)
-            finally:
-                os.dup2(saved, 1)
-    finally:
-        os.close(saved)
+    """A DIRECT-mode client, connected under :func:`c_stdout_to_devnull` (Bullet's C code
+    prints ``argv[0]=`` on stdout when it connects)."""
+    with c_stdout_to_devnull():
+        return bullet_client.BulletClient(connection_mode=pb.DIRECT)
 
 
 def offset_boundary(shape: Any, offset: float, n: int = MESH_VERTICES) -> np.ndarray:

@@ -22,9 +22,9 @@ Engineering (each measurable with ``gaitopt bench synth``):
   starts from it (from the last ring's value when the new ``Y`` needs more rings) instead of
   from ``dom``. Iterating a monotone map downward from a fixpoint of a larger map reaches the
   greatest fixpoint.
-* A goal whose input ``Z`` has not changed since its ``Y_j`` was last computed is skipped (its
-  fixpoint and rings are reused), so the confirming last pass costs only the goals that saw a
-  smaller ``Z``.
+* ``Z`` enters ``mu Y`` only through the target ``J_s^j & cpre(Z)``: a goal whose target has
+  not changed since its ``Y_j`` was last computed is skipped (fixpoint and rings reused), so the
+  confirming last pass costs one ``cpre`` per goal whose target did not move.
 * Early termination: ``Z`` over-approximates ``W``; as soon as the initial condition fails for
   ``Z`` the spec is unrealizable and the solver stops (``early_stop=True``).
 * The rings ``Y_j^r`` and ``X_j^{r,i}`` of the last pass (computed with the final ``Z``) are kept
@@ -153,7 +153,7 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
     dom = enc.dom
     Z = dom
     memo: dict[int, list[list[Node]]] = {}
-    last_in: dict[int, Node] = {}
+    last_goal: dict[int, Node] = {}
     last_rings: dict[int, tuple[list[Node], list[list[Node]]]] = {}
     notJe = [dom & ~J for J in game.J_e]
     passes = 0
@@ -163,14 +163,16 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
         Z_old = Z
         rings: list[tuple[list[Node], list[list[Node]]]] = []
         for j, Jj in enumerate(game.J_s):
-            if last_in.get(j) == Z:
-                # same Z as when Y_j was last computed: Y_j and its rings are unchanged
-                rings.append(last_rings[j])
-                Z = Z & last_rings[j][0][-1]
-                continue
-            last_in[j] = Z
             goal = Jj & game.cpre(Z)
             ncpre += 1
+            if last_goal.get(j) == goal:
+                # Z enters mu Y only through goal = J_s^j & cpre(Z): same goal, same Y_j, rings
+                rings.append(last_rings[j])
+                Z = Z & last_rings[j][0][-1]
+                if early_stop and not game.init_ok(Z):
+                    return Solution(Z, False, True, None, passes, ncpre)
+                continue
+            last_goal[j] = goal
             Y = bdd.false
             Ys: list[Node] = []
             Xs: list[list[Node]] = []

@@ -15,11 +15,12 @@ Extraction (Bloem et al. 2012, sec. 5) from node ``(s, j)`` for each allowed ``e
 3. otherwise stay in ``X_j^{r,i}`` for the least ``i`` with ``s`` in it (``s`` violates
    ``J_e^i``, so staying there for ever violates the assumptions).
 
-Among the allowed answers the one keeping the system's values unchanged is preferred (fewer
-distinct states). Then states unreachable from the initial ones are never built (breadth-first
-construction) and equivalent states are merged by partition refinement: two nodes are equivalent
-when they carry the same valuation and, for every environment move, equivalent successors (the
-goal counter is internal memory and is not part of the observable behaviour).
+Among the allowed answers, one leading to a node already built is preferred, then one keeping
+the system's values unchanged (both give fewer distinct states). States unreachable from the
+initial ones are never built (breadth-first construction) and equivalent states are merged by
+partition refinement: two nodes are equivalent when they carry the same valuation and, for every
+environment move, equivalent successors (the goal counter is internal memory and is not part of
+the observable behaviour).
 """
 
 from __future__ import annotations
