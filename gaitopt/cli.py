@@ -61,12 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_main", None) is None:
-        # no sub-command: the main job
-        if "run" in COMMANDS and _load(COMMANDS["run"]) is not None:
-            args = parser.parse_args(["run", *(argv or [])])
-        else:
-            parser.print_help()
-            return 0
+        parser.print_help()
+        return 0
     try:
         rc = int(args._main(args) or 0)
     except GaitoptError as err:

@@ -129,3 +129,18 @@ def test_friction_thresholds_against_brute_force(db: Path, tmp_path: Path) -> No
                 assert th[(a, ba)][p] == want
     md = write_report(db, tmp_path / "o", campaign="map", plots=False).read_text()
     assert "## Friction needed" in md
+
+
+def test_failure_reasons_come_from_what_the_run_recorded() -> None:
+    from gaitopt.campaign.report import _reason
+
+    base = {"status": "ok", "works": False, "dropped": False, "assumption_violations": []}
+    assert _reason({**base, "stop_reason": "primitive failure", "primitive_failures": [
+        {"primitive": "finger_move", "detail": "lift finger 1: collides: 6 IPOPT ..."}]}) == \
+        "stopped: primitive failure (finger_move: collides)"
+    assert _reason({**base, "dropped": True, "drop_reason": "FC lost"}) == \
+        "object dropped (FC lost)"
+    assert _reason({**base, "assumption_violations": [{"clause": "A5"}]}) == \
+        "assumption violation A5"
+    assert _reason({**base, "status": "failed", "reason": "worker process died (SIGKILL)"}) \
+        == "run failed: worker process died (SIGKILL)"

@@ -368,3 +368,32 @@ def test_gait_planner_2_limit_right_after_a_gait_is_an_A5_violation():
     assert rec.stop_reason == "assumption violation"
     assert [v["clause"] for v in rec.assumption_violations][:1] == ["A5"]
     assert not rec.works
+
+
+def test_limits_are_measured_on_contact_corrected_angles():
+    # a simulated tip pressed 0.15 mm into the object (contact-solver penetration) puts the
+    # link points just behind it inside the object: COLLISION_DETECT on the raw angles fires
+    # although the finger is nowhere near a link collision; the executor measures l_i on the
+    # angles with the tip put back on the boundary (what the primitives plan from)
+    from gaitopt.sim.executor import _Run
+
+    strat = strategy_table("gait_controller", M=3)
+    ex, _ = _executor(strat, None)
+    st = ex.plant.state()
+    hand = ex.hand
+    run_ = _Run(node=0, pair=(0, 1), latched=np.zeros(3, dtype=bool))
+    assert not np.any(ex.limits(st, run_))
+    fired = []
+    for i in (0, 1):
+        tip = hand.fk(st.theta[i], i)
+        _, u = SHAPE.closest_point(tip)
+        pressed = hand.ik(tip + 1.5e-4 * SHAPE.normal(float(u)), i,
+                          1 if st.theta[i][1] >= 0 else -1)
+        s2 = st.copy()
+        s2.theta[i] = pressed
+        if not hand.collision_detect(pressed, i, SHAPE, s2.pose, tol=1e-6):
+            continue
+        fired.append(i)
+        run_ = _Run(node=0, pair=(0, 1), latched=np.zeros(3, dtype=bool))
+        assert not ex.limits(s2, run_)[i]
+    assert fired  # the raw test fires for at least one finger: the case is exercised

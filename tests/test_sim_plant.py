@@ -221,3 +221,18 @@ def test_bad_inputs_raise_project_errors():
         Segment(np.array([0.0, 0.0]), np.zeros((2, 3, 2)))
     with pytest.raises(InputError, match=r"Segment\.theta"):
         Segment(np.array([0.0, 1.0]), np.zeros((2, 3)))
+
+
+@pytest.mark.xfail(strict=True, reason="open (issue 6): on Table II row 1 the first Manipulate "
+                   "after a grasp switch drops the object in pybullet (the only reachable "
+                   "grasp is at the friction-cone edge, and with more friction the leading "
+                   "finger still runs away); strict, so the fix shows up here")
+def test_manipulate_after_a_grasp_switch_keeps_the_object_row1():
+    from gaitopt.sim.api import RunConfig, run
+
+    rec = run(RunConfig(plant="pybullet", rotation_deg=30.0, frames=False))
+    assert rec.grasp_switches >= 1  # the switch happened: the case is exercised
+    assert not rec.dropped, rec.drop_reason
+    # after the switch the object follows the plan: at least 2 deg more than at the switch
+    switch = next(k for k, s in enumerate(rec.steps) if any("lifted" in n for n in s.notes))
+    assert rec.steps[-1].phi_deg - rec.steps[switch].phi_deg > 2.0

@@ -249,7 +249,13 @@ def _reason(row: dict[str, Any]) -> str:
     if stop:
         fails = row.get("primitive_failures")
         if isinstance(fails, list) and fails and isinstance(fails[0], dict):
-            return f"stopped: {stop} ({fails[0].get('primitive', '?')})"
+            f0 = fails[0]
+            kind = f0.get("kind")
+            if not kind:  # "lift finger 1: collides: ..." -> "collides"
+                parts = [p.strip() for p in str(f0.get("detail", "")).split(":")]
+                kind = next((p for p in parts if p and " " not in p), None)
+            what = f0.get("primitive", "?") + (f": {kind}" if kind else "")
+            return f"stopped: {stop} ({what})"
         return f"stopped: {stop}"
     return "gait did not work (no drop, no violation recorded)"
 

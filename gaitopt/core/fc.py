@@ -34,7 +34,6 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.errors import InputError
@@ -186,6 +185,9 @@ def fc_margin_lp(points: ArrayLike, normals: ArrayLike, mu_deg: float) -> float:
     """LP force-closure margin: the largest ``t`` with ``W lam = 0``, ``sum lam = 1``,
     ``lam >= t`` for the cone-edge wrenches ``W`` (:func:`edge_wrenches`); ``-inf`` if they do
     not span R^3. Force closure iff the result is > 0 (scipy HiGHS)."""
+    # imported here: scipy.optimize takes ~0.7 s to import and only this check needs it
+    from scipy.optimize import linprog
+
     W = edge_wrenches(points, normals, mu_deg)
     sv = np.linalg.svd(W, compute_uv=False)
     if sv[-1] <= 1e-9 * sv[0] or W.shape[1] < 4:

@@ -46,8 +46,11 @@ from gaitopt.sim.setup import initial_configuration
 from gaitopt.sim.strategy import StrategyTable
 
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
-#: default ``limit_early_deg`` per plant (see :class:`RunConfig`)
-LIMIT_EARLY_DEG = {"kinematic": 0.0, "pybullet": 1.5}
+#: default ``limit_early_deg`` per plant (see :class:`RunConfig`). Not 0 in the kinematic plant
+#: either: at the exact COLLISION_DETECT limit the link axis touches the object, so the link
+#: capsule overlaps it by its radius and every lift path fails Finger Move's fcl check
+#: (Table II row 1, kinematic: 0 deg stops at 19.6 deg, 2 switches; 1.5 deg: 72 deg, 10)
+LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
 
 
 @dataclass
@@ -252,7 +255,14 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     direction = 1 if config.rotation_deg > 0 else -1
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
-    theta0 = initial_configuration(hand, shape, config.mu_deg, on, direction)
+    early = (LIMIT_EARLY_DEG[config.plant] if config.limit_early_deg is None
+             else float(config.limit_early_deg))
+    check = getattr(prims, "has_margin_target", None)
+    theta0 = initial_configuration(
+        hand, shape, config.mu_deg, on, direction,
+        first_switch=None if check is None else (
+            lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
+        early=math.radians(early))
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:
@@ -270,8 +280,7 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
             mu_deg=config.mu_deg, N=int(config.N), frames=config.frames,
             on_violation=config.on_violation,
-            limit_early_deg=(LIMIT_EARLY_DEG[config.plant] if config.limit_early_deg is None
-                             else float(config.limit_early_deg)))
+            limit_early_deg=early)
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
                       monitor=_monitor(config.controller, spec_params(

@@ -130,6 +130,13 @@ class LibraryPrimitives(PrimitiveSet):
                 return got  # e.g. the stay finger is limited: a smaller cone does not help
         return got
 
+    def has_margin_target(self, hs: HandState, stay: int, aux: int, direction: int) -> bool:
+        """Whether Grasp Select finds a target for ``aux`` with the full friction margin
+        (``FC_MARGINS[0] * mu``): the start grasp's first-switch lookahead
+        (:func:`gaitopt.sim.setup.initial_configuration`)."""
+        got = self._selector(FC_MARGINS[0]).select(hs, stay, aux, direction)
+        return not isinstance(got, GraspFailure)
+
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
         """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the
         alternatives Grasp Select ranked next (the first failure is returned if all fail)."""

@@ -17,6 +17,7 @@ the turning object sweeps), where Finger Move parks a lifted finger.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,12 @@ from gaitopt.core.fc import is_force_closure
 from gaitopt.errors import InputError
 from gaitopt.primitives.common import park_configuration
 from gaitopt.primitives.limits import finger_margins, rotation_until_limit
+from gaitopt.primitives.state import HandState
+
+#: ``first_switch(hs, stay, aux) -> bool`` (see :func:`initial_configuration`)
+FirstSwitchCheck = Callable[[HandState, int, int], bool]
+#: start candidates the first-switch lookahead tries, best score first
+LOOKAHEAD = 40
 
 #: grid of contact parameters (rad)
 U_GRID = np.radians(np.arange(0.0, 360.0, 2.0))
@@ -37,10 +44,18 @@ BACK_MARGIN = np.radians(3.0)
 
 
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
-                          direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0)
-                          ) -> np.ndarray:
+                          direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
+                          first_switch: FirstSwitchCheck | None = None,
+                          early: float = 0.0) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
-    docstring) of the object at ``pose0``, the others parked."""
+    docstring) of the object at ``pose0``, the others parked.
+
+    ``first_switch(hs, stay, aux) -> bool``, when given, looks one grasp switch ahead: the
+    candidates are tried best score first (at most ``LOOKAHEAD`` of them) and the first one
+    whose predicted first switch it accepts is taken (the prediction: the object turned until
+    the first finger's limit, less ``early`` rad, fingers on the closed-form body-fixed
+    contacts, the auxiliary finger parked; ``stay`` the finger not limited). If it accepts
+    none, the best score is taken as without it."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -49,7 +64,7 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     theta = np.zeros((hand.M, 2))
     cands = []
     for i in on:
-        us, rots, ths = [], [], []
+        us, rots, ths, els = [], [], [], []
         for elbow in (1, -1):
             m = finger_margins(hand, i, elbow, U_GRID, phi0, a, b, center)
             ok = m.total > 0.0
@@ -63,11 +78,13 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             rots.append(rotation_until_limit(hand, i, elbow, U_GRID[ok], phi0, direction, a, b,
                                              center))
             ths.append(m.theta[ok])
+            els.append(np.full(int(np.sum(ok)), elbow))
         if not us:
             raise InputError("object", f"a={a}, b={b}", f"finger {i} cannot reach the object "
                              "without a limit", "initial_configuration")
-        cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths)))
-    (ui, ri, thi), (uj, rj, thj) = cands
+        cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths),
+                      np.concatenate(els)))
+    (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
     for margin in FC_MARGINS:
         fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, margin * mu_deg),
                         dtype=bool)
@@ -80,10 +97,32 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
                          f"fingers {on} have no reachable force-closure grasp at the start",
                          "initial_configuration")
+    park = {i: park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
+            for i in range(hand.M) if i not in on}
     k, m_ = np.unravel_index(int(np.argmax(score)), score.shape)
-    best = (float(score[k, m_]), thi[k], thj[m_])
-    theta[on[0]], theta[on[1]] = best[1], best[2]
-    for i in range(hand.M):
-        if i not in on:
-            theta[i] = park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
+    if first_switch is not None:
+        order = np.argsort(-score, axis=None, kind="stable")[:LOOKAHEAD]
+        for flat in order:
+            kk, mm = np.unravel_index(int(flat), score.shape)
+            if not np.isfinite(score[kk, mm]):
+                break
+            first = 0 if ri[kk] <= rj[mm] else 1
+            turn = max(0.0, float(min(ri[kk], rj[mm])) - early)
+            phi1 = phi0 + direction * turn
+            th1 = np.zeros((hand.M, 2))
+            for f, (u, e) in enumerate(((ui[kk], ei[kk]), (uj[mm], ej[mm]))):
+                th1[on[f]] = finger_margins(hand, on[f], int(e), u, phi1, a, b, center).theta
+            for i, t in park.items():
+                th1[i] = t
+            if not np.all(np.isfinite(th1)):
+                continue
+            p = np.array([i in on for i in range(hand.M)])
+            hs = HandState(th1, p, (float(center[0]), float(center[1]), phi1))
+            aux = min(park)
+            if first_switch(hs, on[1 - first], aux):
+                k, m_ = kk, mm
+                break
+    theta[on[0]], theta[on[1]] = thi[k], thj[m_]
+    for i, t in park.items():
+        theta[i] = t
     return theta
