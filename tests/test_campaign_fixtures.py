@@ -87,3 +87,12 @@ def probe(config: dict[str, Any]) -> dict[str, Any]:
     client = pybullet_client() if config.get("plant") == "pybullet" else None
     return {"works": True, "pid": os.getpid(), "pybullet_loaded_before": loaded_before,
             "client": client}
+
+
+def needs_missing(config: dict[str, Any]) -> dict[str, Any]:
+    """A runner declaring a requirement that is not installed (like the gait runner without
+    the simulator): a campaign using it must fail before its first run."""
+    return {"works": True}
+
+
+needs_missing.requires = "gaitopt_no_such_module:run"  # type: ignore[attr-defined]

@@ -221,14 +221,11 @@ def test_bad_runner_path_is_refused_before_running(tmp_path: Path) -> None:
     assert _count(tmp_path / "r.db") == 0
 
 
-def test_gait_runner_without_the_simulator_is_a_clear_error(tmp_path: Path) -> None:
-    import importlib.util
-
-    if importlib.util.find_spec("gaitopt.sim.api") is not None:
-        pytest.skip("gaitopt.sim.api exists: the gait runner is importable")
-    spec = parse_campaign(spec_text("gait"))
-    with pytest.raises(InputError, match=r"cannot import module 'gaitopt\.sim\.api'"):
+def test_missing_requirement_is_a_clear_error_before_any_run(tmp_path: Path) -> None:
+    spec = parse_campaign(spec_text("test_campaign_fixtures:needs_missing"))
+    with pytest.raises(InputError, match=r"cannot import module 'gaitopt_no_such_module'"):
         run_campaign(spec, tmp_path / "r.db", progress=False)
+    assert _count(tmp_path / "r.db") == 0
 
 
 def test_one_pybullet_client_per_worker_process_imported_lazily(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from gaitopt_verify.checker import check_strategy
 
 from gaitopt.cli import main
 from gaitopt.spec import load
-from gaitopt.synth import load_strategy, synthesize
+from gaitopt.synth import CounterStrategy, load_strategy, synthesize
 from gaitopt.viz_strategy import draw_png, node_label, to_dot
 
 
@@ -43,6 +43,9 @@ def test_synth_unrealizable_exit_3_and_core(tmp_path: Path,
     assert summary["core"] == ["GP8", "G_t4"]
     assert all(re.search(r"p2_t4\.gr1:\d+", loc) for loc in summary["core_locations"])
     assert json.loads(out.read_text())["player"] == "env"
+    counter = load_strategy(out)
+    assert isinstance(counter, CounterStrategy)
+    assert counter.to_json() == json.loads(out.read_text())
     rc = main(["synth", str(spec)])
     text_out = capsys.readouterr().out
     assert rc == 3 and "UNREALIZABLE" in text_out and "GP8" in text_out

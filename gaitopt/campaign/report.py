@@ -17,6 +17,7 @@ finished (``status = 'ok'``) and its result says ``works``.
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter, defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -225,7 +226,8 @@ def _failure_section(data: ReportData) -> list[str]:
             vals = [float(r[axis]) for r in bad if isinstance(r.get(axis), int | float)]
             if vals:
                 out.append(f"  - {axis} of failing runs: {_g(min(vals))} .. {_g(max(vals))}")
-        reasons = Counter(_reason(r) for r in bad)
+        # numbers differ from run to run ("drifted 19.47 mm"): group by the reason's words
+        reasons = Counter(re.sub(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?", "#", _reason(r)) for r in bad)
         for reason, c in reasons.most_common(8):
             out.append(f"  - {c} x {reason}")
     return [*out, ""]
@@ -450,6 +452,9 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     made = [(f, t) for f, t, fn in figures if plots and fn(data, out / f)]
     if made:
         md += ["## Plots", ""] + [f"![{t}]({f})" for f, t in made] + [""]
+    skipped = [t for f, t, _ in figures if plots and (f, t) not in made]
+    if skipped:
+        md += ["Not drawn (no data for them in these runs): " + "; ".join(skipped) + ".", ""]
     path = out / "report.md"
     path.write_text("\n".join(md), encoding="utf-8")
     return path

@@ -15,7 +15,9 @@ system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``))
    ``finger_move`` is the placement of step 1; ``hold`` keeps the grasp for a short while.
 3. **Environment.** The propositions are read from the measured plant state: ``l_i`` is
    COLLISION_DETECT or WS_LIMIT (``Hand.collision_detect`` / ``Hand.ws_limit``) on the
-   measured joint angles and object pose, for fingers in contact, or (pybullet) a grasping
+   measured joint angles (contact-corrected as in :meth:`Executor.hand_state`: a tip pressed
+   into the object by the contact solver would otherwise put the link points behind it
+   inside) and object pose, for fingers in contact, or (pybullet) a grasping
    finger whose link ran into the object during Manipulate (the segment stops there; the
    object mesh is the ellipse shrunk by the link radius, so this is the zero-thickness
    COLLISION_DETECT of the true ellipse, met a little earlier or later than planned). A
@@ -94,9 +96,10 @@ class ExecutorSettings:
     assumption violation, or ``"resync"``: record it and go on from a strategy node that agrees
     with the measured state (:meth:`Executor._resync`); ``limit_early_deg``: declare a planned
     limit this much object rotation before the plan reaches it (the paper's "about to
-    collide / approaches a singularity"; the run API uses 1.5 deg in pybullet, where the last
-    degrees before a nearly straight finger are the hardest to track, and 0 in the kinematic
-    plant).
+    collide / approaches a singularity"; the run API uses 1.5 deg on both plants: in pybullet
+    the last degrees before a nearly straight finger are the hardest to track, and at the exact
+    link-collision limit the link capsule already overlaps the object, so no lift path passes
+    Finger Move's fcl check; :data:`gaitopt.sim.api.LIMIT_EARLY_DEG`).
     """
 
     direction: int = 1

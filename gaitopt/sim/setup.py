@@ -13,6 +13,12 @@ at the first grasp switch still has room (two fingers limited at nearly the same
 force a second switch right after the first, a limit right after a gait). Free fingers are
 parked by ``gaitopt.primitives.common.park_configuration`` (links farthest outside the disc
 the turning object sweeps), where Finger Move parks a lifted finger.
+
+Optionally (the run API does it) the choice looks one grasp switch ahead: the best-scored
+candidates are tried in order and the first whose predicted first switch admits a Grasp Select
+target *with a friction margin* is taken (a start grasp whose first switch can only reach grasps
+at the friction-cone edge drops the object in pybullet). On Table II row 1 with the default hand
+no candidate passes (24 FC candidates, none), and the best score is kept.
 """
 
 from __future__ import annotations

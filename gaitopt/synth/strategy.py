@@ -30,7 +30,7 @@ from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Self, TypeVar
 
 from gaitopt.errors import GaitoptError, InputError
 from gaitopt.synth.backend import Node
@@ -132,7 +132,7 @@ class Strategy:
         }
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any], source: str = "strategy") -> Strategy:
+    def from_json(cls, data: Mapping[str, Any], source: str = "strategy") -> Self:
         """Rebuild a strategy from :meth:`to_json` output, validating keys, ids and states."""
         if not isinstance(data, Mapping):
             raise InputError("strategy", type(data).__name__, "expected a JSON object", source)
@@ -182,7 +182,8 @@ def save_strategy(strategy: Strategy, path: str | Path) -> None:
 
 
 def load_strategy(path: str | Path) -> Strategy:
-    """Read a strategy JSON file written by :func:`save_strategy`."""
+    """Read a strategy JSON file written by :func:`save_strategy` (a file with
+    ``"player": "env"`` comes back as a :class:`~gaitopt.synth.counter.CounterStrategy`)."""
     p = Path(path)
     try:
         data = json.loads(p.read_text())
@@ -191,6 +192,12 @@ def load_strategy(path: str | Path) -> Strategy:
     except json.JSONDecodeError as exc:
         raise InputError("path", str(p), f"not JSON (line {exc.lineno}: {exc.msg})",
                          "load_strategy") from None
+    if isinstance(data, dict) and data.get("player") == "env":
+        from gaitopt.synth.counter import CounterStrategy
+
+        cs = CounterStrategy.from_json(data, source=str(p))
+        cs.initial_env = {k: _norm(v) for k, v in dict(data.get("initial_env", {})).items()}
+        return cs
     return Strategy.from_json(data, source=str(p))
 
 
