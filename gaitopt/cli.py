@@ -13,44 +13,65 @@ import os
 import sys
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NoReturn
 
 from gaitopt.errors import GaitoptError
 
-#: sub-command name -> module; the order is the order of ``gaitopt --help``
-COMMANDS: dict[str, str] = {
-    "run": "gaitopt.commands.run",
-    "grasps": "gaitopt.commands.grasps",
-    "spec": "gaitopt.commands.spec",
-    "synth": "gaitopt.commands.synth",
-    "verify": "gaitopt.commands.verify",
-    "bench": "gaitopt.commands.bench",
-    "campaign": "gaitopt.commands.campaign",
-    "report": "gaitopt.commands.report",
+#: sub-command name -> (module, one-line help); the order is the order of ``gaitopt --help``.
+#: The help lines are kept here so that listing the commands imports none of them: only the
+#: chosen command's module is imported (some pull in cvxpy, casadi or pybullet).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("gaitopt.commands.run",
+            "Run a synthesized gait in closed loop (pybullet DIRECT or the kinematic model)."),
+    "grasps": ("gaitopt.commands.grasps",
+               "Build the force-closure grasp database of an ellipse (Section II, Figure 2)."),
+    "spec": ("gaitopt.commands.spec",
+             "Parse and check a GR(1) spec, print a summary, or convert it for other tools."),
+    "synth": ("gaitopt.commands.synth",
+              "Synthesize a GR(1) spec: realizability, strategy, counterstrategy, core."),
+    "verify": ("gaitopt.commands.verify",
+               "Model-check a strategy file against a GR(1) spec (explicit-state)."),
+    "bench": ("gaitopt.commands.bench",
+              "Run a benchmark and print its figures (synth, primitives, gait, campaign)."),
+    "campaign": ("gaitopt.commands.campaign",
+                 "Run a robustness campaign file: parallel, resumable, every run stored."),
+    "report": ("gaitopt.commands.report",
+               "Write a campaign report (Markdown summary and plots) from a result database."),
 }
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block), like every other gaitopt error."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _load(modname: str) -> ModuleType | None:
     try:
         return importlib.import_module(modname)
     except ModuleNotFoundError as exc:
-        # A command whose module is not there (yet) is left out; any other import failure is a
+        # A command whose module is not there is left out; any other import failure is a
         # real bug and must surface.
         if exc.name == modname:
             return None
         raise
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``gaitopt`` parser; only ``command``'s module is imported and configured."""
+    parser = _Parser(
         prog="gaitopt", description="Finger gaiting with GR(1)-synthesized controllers."
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, modname in COMMANDS.items():
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, (modname, help_line) in COMMANDS.items():
+        if name != command:
+            sub.add_parser(name, help=help_line)
+            continue
         mod = _load(modname)
         if mod is None:
             continue
-        doc = (mod.__doc__ or "").strip().splitlines()
-        p = sub.add_parser(name, help=doc[0] if doc else None, description=mod.__doc__,
+        p = sub.add_parser(name, help=help_line, description=mod.__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.configure(p)
         p.set_defaults(_main=mod.main)
@@ -58,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     if getattr(args, "_main", None) is None:
         parser.print_help()
