@@ -8,8 +8,12 @@ parameter values:
 * ``place``: ``theta_0`` = current angles, ``theta_{K-2}`` = IK of the *approach point*
   ``x + d_app n_out`` (``d_app = link_radius + 2 mm`` outside the target contact ``x`` along
   the outward normal), ``theta_{K-1}`` = IK of the contact; the last interval is the approach;
-* ``lift``: ``theta_0`` = current angles (tip on the contact), ``theta_1`` = IK of the approach
-  point (the retreat along the normal), ``theta_{K-1}`` = the finger's parking configuration
+* ``lift``: ``theta_0`` = current angles (tip on the contact), ``theta_1`` = the retreat knot
+  (:func:`gaitopt.primitives.retreat.plan_retreat`: the IK of the approach point along the
+  normal when that retreat obeys the retreat rule, else the shortest joint-space ray that does;
+  the rule lets the capsules start overlapping as at a link-collision limit and requires their
+  exact clearance to grow monotonically until clear, see :mod:`gaitopt.primitives.retreat` for
+  why that is safe), ``theta_{K-1}`` = the finger's parking configuration
   (:func:`gaitopt.primitives.common.park_configuration`: clear of the disc the turning object
   sweeps, with ``|theta_2|`` well inside the WS limits).
 
@@ -48,6 +52,7 @@ from gaitopt.primitives.collision import FclScene
 from gaitopt.primitives.common import contact_u, elbow_of, park_configuration
 from gaitopt.primitives.geometry import point_segment_distance
 from gaitopt.primitives.registry import FINGER_MOVE
+from gaitopt.primitives.retreat import plan_retreat
 from gaitopt.primitives.state import HandState, MoveFailure, Trajectory
 from gaitopt.primitives.verify import verify_path
 
@@ -360,10 +365,17 @@ class OursFingerMove:
         th0 = np.asarray(state.theta[finger], float)
         u = contact_u(self.shape, self.hand, state, finger)
         cfg = approach_configs(self.hand, self.shape, finger, pose, u, elbow_of(th0), self.d_app)
-        if cfg is None:
-            return MoveFailure("unreachable", f"finger {finger} cannot retreat from u = {u:.4f}",
-                               finger)
-        _, th_a = cfg
+        others = [k for k in range(self.hand.M) if k != finger]
+        segs = np.concatenate([self.hand.capsules(state.theta[k], k) for k in others])
+        # the retreat knot: along the normal when that obeys the retreat rule, else the
+        # shortest joint-space ray that does (see gaitopt.primitives.retreat)
+        th_a = plan_retreat(self.hand, self.shape, finger, th0, pose,
+                            target=self.d_app - self.hand.link_radius, margin=self.margin,
+                            others=segs, candidates=() if cfg is None else (cfg[1],))
+        if th_a is None:
+            return MoveFailure("unreachable", f"finger {finger} has no retreat from u = {u:.4f} "
+                               f"rad whose clearance grows monotonically to "
+                               f"{self.d_app - self.hand.link_radius} m", finger)
         park = self.park(finger, (float(pose[0]), float(pose[1])))
         return self._run(state, finger, "lift", th0, th_a, park)
 

@@ -11,10 +11,13 @@ the tip travels between the contact and a point ``d_app`` outside it:
   capsule shortened by ``tip_exclusion`` (default ``2 link_radius``) at the tip, for
   non-contact only (distance >= 0); the tip point itself must not be inside (``Omega >=
   -1e-9``);
-* ``lift`` (first interval): the finger starts from whatever contact it has, often a
-  COLLISION_DETECT limit with a link lying against the object, so only the link axes must stay
-  out of the object (the hand's COLLISION_DETECT) while it retreats; the retreat knot at the
-  end of the interval must clear with ``margin`` in full.
+* ``lift`` (first interval, the *retreat*): the finger starts from whatever contact it has,
+  often a COLLISION_DETECT limit with a link lying against the object, so its capsules may
+  start overlapping the object. The interval must obey the retreat rule of
+  :mod:`gaitopt.primitives.retreat` (each link's exact signed clearance never falls below the
+  best it has reached until it is ``margin`` clear, so no overlap deeper than the start's and
+  the link axes never enter the object), the hand's COLLISION_DETECT must stay false, and the
+  retreat knot at the end of the interval must clear with ``margin`` in full (fcl).
 
 Everywhere else every capsule must clear the object by ``margin``, and on the whole path the
 finger must clear the other fingers by ``margin`` (fcl distances are compared with ``margin +
@@ -32,6 +35,7 @@ from gaitopt.core import se2
 from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.primitives.collision import GJK_TOL, FclScene
+from gaitopt.primitives.retreat import link_clearances, retreat_rule
 
 __all__ = ["PathCheck", "densify", "verify_path"]
 
@@ -99,13 +103,22 @@ def verify_path(
     g_op = se2.g_inv(se2.g(*(float(v) for v in pose)))
     min_obj, min_fin = math.inf, math.inf
     first_bad = -1
+    retreat_bad = -1
+    if kind == "lift":
+        # the retreat interval (samples 0 .. n_r, n_r the retreat knot): the monotone rule on
+        # the exact signed clearances; fcl cannot measure depth inside an overlap
+        n_r = int(np.count_nonzero(seg == 0)) - 1
+        c = link_clearances(hand, shape, finger, th[: n_r + 1], np.asarray(pose, float))
+        retreat_bad = retreat_rule(c, margin)
+        if retreat_bad == n_r:  # only the knot short of margin: the full check below says so
+            retreat_bad = -1
     for n in range(len(th)):
         caps = hand.capsules(th[n], finger)
         in_approach = seg[n] == approach
         if in_approach and kind == "lift" and n < len(th) - 1 and seg[n + 1] == approach:
-            # leaving a (possibly limited) contact: only the link axes must stay out
-            # (the hand's COLLISION_DETECT); the retreat knot itself is checked in full below
-            ok = not hand.collision_detect(th[n], finger, shape, pose)
+            # leaving a (possibly limited) contact: the retreat rule and the hand's
+            # COLLISION_DETECT; the retreat knot itself is checked in full below
+            ok = n != retreat_bad and not hand.collision_detect(th[n], finger, shape, pose)
             d_obj, d_fin = scene.clearance(caps)
             ok = ok and d_fin >= need
             min_fin = min(min_fin, d_fin)
