@@ -49,7 +49,9 @@ class SourceError(GaitoptError):
         self.line = line
         self.col = col
         self.clause = clause
-        loc = f"{file or '<string>'}:{line if line is not None else 0}:{col if col is not None else 0}"
+        line_no = line if line is not None else 0
+        col_no = col if col is not None else 0
+        loc = f"{file or '<string>'}:{line_no}:{col_no}"
         in_clause = f" (in clause {clause})" if clause else ""
         super().__init__(f"{loc}: {message}{in_clause}")
 
