@@ -116,13 +116,13 @@ def placement_feasible(
     shape: Ellipse,
     state: HandState,
     aux: int,
-    elbow: int,
+    elbow: int | Array,
     u: Array,
     others: list[int],
     clearance: float,
 ) -> tuple[NDArray[np.bool_], Array]:
     """Can finger ``aux`` hold body point ``x(u)`` (u (n,) rad) at the current pose on branch
-    ``elbow``? Needs: reachable, no WS_LIMIT / COLLISION_DETECT, link 1 clear of the object by
+    ``elbow`` (+1/-1, or one per point (n,))? Needs: reachable, no WS_LIMIT / COLLISION_DETECT, link 1 clear of the object by
     ``link_radius + clearance`` and link 2 (without its last ``2 link_radius`` at the tip, which
     touches by design) by ``link_radius`` (both by the conservative
     :func:`surrogate_distance`), and both links clear of the fingers ``others`` (at their

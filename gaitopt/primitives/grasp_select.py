@@ -153,14 +153,17 @@ class OursGraspSelect:
         b = self.shape.b * (1.0 + sc[:, 4])
         return np.stack([cx, cy], axis=-1), ph, a, b
 
-    def rotations(self, state: HandState, finger: int, elbow: int, u: np.ndarray,
+    def rotations(self, state: HandState, finger: int, elbow: int | np.ndarray, u: np.ndarray,
                   direction: int, horizon: float | None = None) -> np.ndarray:
         """``R^s(u)`` (S, n) rad: rotation in ``direction`` until finger ``finger`` (branch
-        ``elbow``) holding ``x(u)`` (u (n,) rad) is limited, per scenario."""
+        ``elbow``, +1/-1 or one per point (n,)) holding ``x(u)`` (u (n,) rad) is limited, per
+        scenario."""
         c, ph, a, b = self._scenario_arrays(np.asarray(state.pose, float))
         uu = np.asarray(u, float)[None, :]
+        ee = np.asarray(elbow, float)
+        ee = ee[None, :] if ee.ndim == 1 else ee
         return rotation_until_limit(
-            self.hand, finger, elbow, uu, ph[:, None], direction, a[:, None], b[:, None],
+            self.hand, finger, ee, uu, ph[:, None], direction, a[:, None], b[:, None],
             c[:, None, :], horizon=self.horizon if horizon is None else horizon)
 
     # ------------------------------------------------------------------ select
@@ -192,16 +195,15 @@ class OursGraspSelect:
             n = max(2, math.ceil((hi - lo) / self.grid_step) + 1)
             eps = 1e-6 * (hi - lo)
             ug = np.linspace(lo + eps, hi - eps, n)
-            per_elbow = []
-            for e in (1, -1):
-                ok, _ = placement_feasible(hand, shape, state, aux, e, ug % TWO_PI, others,
-                                           self.clearance)
-                R = np.zeros((self.S, n))
-                if ok.any():
-                    R[:, ok] = self.rotations(state, aux, e, ug[ok] % TWO_PI, direction,
-                                              horizon=h_aux)
-                R[:, ~ok] = -1.0
-                per_elbow.append((ok, R))
+            # both elbow branches in one vectorized evaluation (rows: +1 then -1)
+            u2 = np.concatenate([ug, ug]) % TWO_PI
+            e2 = np.repeat([1.0, -1.0], n)
+            ok2, _ = placement_feasible(hand, shape, state, aux, e2, u2, others, self.clearance)
+            R2 = np.full((self.S, 2 * n), -1.0)
+            if ok2.any():
+                R2[:, ok2] = self.rotations(state, aux, e2[ok2], u2[ok2], direction,
+                                            horizon=h_aux)
+            per_elbow = [(ok2[:n], R2[:, :n]), (ok2[n:], R2[:, n:])]
             # per grid point the better branch (nominal-feasible, best mean capped rotation)
             score = []
             for ok, R in per_elbow:

@@ -71,7 +71,7 @@ def seg_omega_min(p0: Array, d: Array, a: ArrayLike, b: ArrayLike, t_hi: float =
 def finger_margins(
     hand: Hand,
     i: int,
-    elbow: int,
+    elbow: ArrayLike,
     u: ArrayLike,
     phi: ArrayLike,
     a: ArrayLike,
@@ -79,7 +79,8 @@ def finger_margins(
     center: ArrayLike = (0.0, 0.0),
     n_per_link: int = 10,
 ) -> FingerMargins:
-    """Limit margins of finger ``i`` (elbow branch ``elbow`` = +1/-1) whose tip holds the body
+    """Limit margins of finger ``i`` (elbow branch ``elbow`` = +1/-1, or an array of them that
+    broadcasts with ``u``) whose tip holds the body
     point ``x(u) = (a cos u, b sin u)`` when the object (centre ``center`` (..., 2) in P, m)
     is at angle ``phi`` (rad). ``u``, ``phi``, ``a``, ``b`` and ``center[..., k]`` broadcast
     together to a shape ``S``; returns :class:`FingerMargins` of shape ``S``."""
@@ -102,7 +103,7 @@ def finger_margins(
     l1, l2 = hand.len1, hand.len2
     c2 = (px**2 + py**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
     reach = np.abs(c2) <= 1.0
-    t2 = elbow * np.arccos(np.clip(c2, -1.0, 1.0))
+    t2 = np.asarray(elbow, float) * np.arccos(np.clip(c2, -1.0, 1.0))
     t1 = np.arctan2(py, px) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
     t1 = np.arctan2(np.sin(t1), np.cos(t1))
     at2 = np.abs(t2)
@@ -132,7 +133,7 @@ def finger_margins(
 def rotation_until_limit(
     hand: Hand,
     i: int,
-    elbow: int,
+    elbow: ArrayLike,
     u: ArrayLike,
     phi0: ArrayLike,
     direction: int,
@@ -142,47 +143,74 @@ def rotation_until_limit(
     horizon: float = np.pi,
     step: float = np.radians(2.0),
     refine: int = 6,
+    first_chunk: int = 4,
 ) -> Array:
     """Rotation (rad, >= 0) in ``direction`` (+1 counter-clockwise, -1 clockwise) from ``phi0``
-    until finger ``i`` holding body point ``x(u)`` is limited (combined margin < 0), capped at
-    ``horizon``. Broadcast shape ``S`` of (u, phi0, a, b, center) -> (S,). Zero if the finger is
-    limited (or cannot reach) at ``phi0``. The first crossing is bracketed on a grid of
-    ``step`` (rad), bisected ``refine`` times and finished by one linear interpolation of the
-    margin in the last bracket (of width ``step / 2**refine``)."""
+    until finger ``i`` holding body point ``x(u)`` on branch ``elbow`` (+1/-1, or an array of
+    them) is limited (combined margin < 0), capped at ``horizon``. Broadcast shape ``S`` of
+    (elbow, u, phi0, a, b, center) -> (S,). Zero if the finger is limited (or cannot reach) at
+    ``phi0``. The first crossing is bracketed on a grid of ``step`` (rad), bisected ``refine``
+    times and finished by one linear interpolation of the margin in the last bracket (of width
+    ``step / 2**refine``).
+
+    The grid is marched in chunks (``first_chunk`` steps, then doubling), each evaluated only
+    for the points not yet limited: the same grid, bracket and bisection as evaluating the
+    whole grid at once, without the work past each point's first crossing (most contacts are
+    limited long before the horizon)."""
     n = int(np.ceil(horizon / step))
-    ks = np.arange(n + 1) * step
-    ks = np.minimum(ks, horizon)
+    ks = np.minimum(np.arange(n + 1) * step, horizon)
     d = float(np.sign(direction))
-    uu = np.asarray(u, float)[..., None]
-    ph = np.asarray(phi0, float)[..., None] + d * ks
-    aa = np.asarray(a, float)[..., None]
-    bb = np.asarray(b, float)[..., None]
-    c = np.asarray(center, float)[..., None, :]
-    m = finger_margins(hand, i, elbow, uu, ph, aa, bb, c).total
-    if m.ndim == 1:  # scalar inputs: give the bookkeeping below a leading axis
-        m = m[None]
-    bad = m < 0.0
-    any_bad = bad.any(axis=-1)
-    k = np.argmax(bad, axis=-1)  # first limited grid index
-    out = np.where(any_bad, 0.0, horizon)
-    need = any_bad & (k > 0)
-    if np.any(need):
-        idx = np.nonzero(need)
-        lo = ks[k[idx] - 1]
-        hi = ks[k[idx]]
-        sel = lambda arr: np.broadcast_to(np.asarray(arr, float), need.shape)[idx]  # noqa: E731
-        u_s = sel(u)
-        p_s = sel(phi0)
-        a_s = sel(a)
-        b_s = sel(b)
-        cc = np.asarray(center, float)
-        c_s = np.stack([sel(cc[..., 0]), sel(cc[..., 1])], axis=-1)
-        m_need = m[idx]  # (n_need, n_steps)
-        m_lo = np.take_along_axis(m_need, (k[idx] - 1)[:, None], axis=-1)[:, 0]
-        m_hi = np.take_along_axis(m_need, k[idx][:, None], axis=-1)[:, 0]
+    cc = np.asarray(center, float)
+    shape = np.broadcast_shapes(np.shape(elbow), np.shape(u), np.shape(phi0), np.shape(a),
+                                np.shape(b), cc.shape[:-1])
+    flat = [np.broadcast_to(np.asarray(v, float), shape).ravel()
+            for v in (elbow, u, phi0, a, b, cc[..., 0], cc[..., 1])]
+    E, U, P0, A, B, CX, CY = flat
+    N = U.size
+    out = np.full(N, float(horizon))
+    # bracket of every point that crosses: grid indices k - 1, k and the margins there
+    b_idx = np.zeros(N, int)
+    b_lo = np.zeros(N)
+    b_hi = np.zeros(N)
+    crossed = np.zeros(N, bool)
+    pend = np.arange(N)
+    m_last = np.zeros(N)  # margin at the last evaluated grid index of each pending point
+    k0, chunk = 0, max(1, int(first_chunk))
+    while pend.size and k0 <= n:
+        kc = ks[k0: k0 + chunk]
+        c2 = np.stack([CX[pend], CY[pend]], axis=-1)[:, None, :]
+        m = finger_margins(hand, i, E[pend, None], U[pend, None],
+                           P0[pend, None] + d * kc, A[pend, None], B[pend, None], c2).total
+        bad = m < 0.0
+        hit = bad.any(axis=1)
+        if hit.any():
+            j = np.argmax(bad[hit], axis=1)
+            g = pend[hit]
+            kg = k0 + j
+            at0 = kg == 0
+            out[g[at0]] = 0.0
+            mh = m[hit]
+            prev = np.where(j > 0, mh[np.arange(len(j)), np.maximum(j - 1, 0)], m_last[g])
+            cr = ~at0
+            crossed[g[cr]] = True
+            b_idx[g[cr]] = kg[cr]
+            b_lo[g[cr]] = prev[cr]
+            b_hi[g[cr]] = mh[np.arange(len(j)), j][cr]
+        keep = ~hit
+        pend = pend[keep]
+        m_last[pend] = m[keep, -1]
+        k0 += chunk
+        chunk *= 2
+    idx = np.nonzero(crossed)[0]
+    if idx.size:
+        lo = ks[b_idx[idx] - 1]
+        hi = ks[b_idx[idx]]
+        m_lo, m_hi = b_lo[idx], b_hi[idx]
+        c_s = np.stack([CX[idx], CY[idx]], axis=-1)
         for _ in range(refine):
             mid = 0.5 * (lo + hi)
-            mm = finger_margins(hand, i, elbow, u_s, p_s + d * mid, a_s, b_s, c_s).total
+            mm = finger_margins(hand, i, E[idx], U[idx], P0[idx] + d * mid, A[idx], B[idx],
+                                c_s).total
             lim = mm < 0.0
             hi = np.where(lim, mid, hi)
             m_hi = np.where(lim, mm, m_hi)
@@ -190,8 +218,5 @@ def rotation_until_limit(
             m_lo = np.where(lim, m_lo, mm)
         # last bracket: linear interpolation of the margin (regula falsi step)
         w = np.clip(m_lo / np.maximum(m_lo - m_hi, 1e-300), 0.0, 1.0)
-        out = out.copy()
         out[idx] = lo + w * (hi - lo)
-    shape = np.broadcast_shapes(np.shape(u), np.shape(phi0), np.shape(a), np.shape(b),
-                                np.shape(center)[:-1])
     return np.asarray(out).reshape(shape)
