@@ -26,7 +26,8 @@ def selectors():
 def test_every_choice_is_fc_reachable_and_near_the_brute_force_best(selectors):
     shape, hand, db = setup()
     ours, paper = selectors
-    prog = ours.lp.problem._cache.param_prog
+    progs = [lp.problem._cache.param_prog for lp in ours.lps]
+    assert all(p is not None for p in progs)  # every LP size compiled up front
     got, best_all, n_choice = [], [], 0
     for ls in limit_states(6):
         for gs in (ours, paper):
@@ -54,7 +55,7 @@ def test_every_choice_is_fc_reachable_and_near_the_brute_force_best(selectors):
                    if isinstance(c, GraspChoice) else 0.0)
     assert n_choice >= 4
     # cvxpy reused the same canonicalization for every selection (no recompilation)
-    assert ours.lp.problem._cache.param_prog is prog
+    assert all(lp.problem._cache.param_prog is p for lp, p in zip(ours.lps, progs, strict=True))
     got_a, best_a = np.array(got), np.array(best_all)
     assert len(got_a) >= 3
     assert np.all(got_a <= best_a + math.radians(0.05))  # brute force really is an upper bound

@@ -31,7 +31,9 @@ frame), object centre ``center`` (m, palm frame P):
 
 What the score leaves out: finger-finger collisions (the off-object finger is free to move out
 of the way), and whether the *auxiliary* finger can reach an FC target at the limit state (the
-real gait also needs that; :func:`greedy_gait` simulates it on the same grid).
+real gait also needs that: :func:`best_gait` searches, on the same grid, the best sequence of
+finger substitutions, and the score includes its rotation over a full turn and its rotation
+per grasp; :func:`greedy_gait` is the one-step-greedy version).
 
 Two facts fix the search space (they are checked in the tests):
 
@@ -42,12 +44,13 @@ Two facts fix the search space (they are checked in the tests):
   the centre.
 * **All three finger pairs are needed** for a sustained gait with M = 3: a finger released
   must be replaced with the other two holding, so every finger is released some time and every
-  pair must be force closure some time. Spacings like "two near-antipodal and one between" make
-  one pair's contacts ~60-90 deg apart: never FC at mu < 45 deg, and the gait stalls when the
-  finger common to the two good pairs reaches its limit (``greedy_gait`` shows it).
+  pair must be force closure some time. Spacings like "two antipodal and one between" (90, 270,
+  0 deg) put two pairs only 90 deg apart, FC only at high friction: for a = .07, b = 1.1a the
+  best gait stalls after 12 deg at mu = 35 deg (the default completes the turn) and only
+  completes at 45 deg (``best_gait``; tests).
 
-Search (:func:`optimized_hand`): a mirror-symmetric family (finger 0 at ``psi0``, fingers 1, 2
-at ``psi0 +- Delta``; radii ``R0``, ``R12`` between ``R_lo`` of
+Search (:func:`optimize_placement`, :func:`optimized_hand`): a mirror-symmetric family
+(finger 0 at ``psi0``, fingers 1, 2 at ``psi0 +- Delta``; radii ``R0``, ``R12`` between ``R_lo`` of
 :func:`gaitopt.core.hand.base_radius_window`, the clearance constraint, and the window's
 middle) on a grid with ``scipy.optimize.brute``; the winner is kept only if its fine-grid score
 is not below the default's. A global turn of the hand only shifts ``phi`` and is not searched.
@@ -82,8 +85,10 @@ from gaitopt.errors import InputError
 __all__ = [
     "MU_TABLE_II",
     "base_clearance",
+    "best_gait",
     "greedy_gait",
     "hand_from_params",
+    "optimize_placement",
     "optimized_hand",
     "placement_score",
 ]
@@ -190,8 +195,8 @@ def placement_score(
     shape: Ellipse,
     mu_deg: float | Sequence[float] = MU_TABLE_II,
     center: Sequence[float] = (0.0, 0.0),
-    n_u: int = 90,
-    n_phi: int = 180,
+    n_u: int = 180,
+    n_phi: int = 360,
     horizon: float = math.pi,
     gait: bool = True,
     directions: Sequence[int] = (1, -1),
@@ -206,11 +211,15 @@ def placement_score(
     ``directions`` of :func:`best_gait`'s rotation, up to ``turn`` rad), "gait_switches" (per
     direction), "gait_complete", "gait_per_grasp_deg" (gait rotation / grasps), "gait_term"}},
     "score", "min_base_clearance" (m), "n_u", "n_phi"}``. The gait runs on its own grid
-    ``n_gait = (n_u, n_phi)`` (``None``: the score's grid).
+    ``n_gait = (n_u, n_phi)`` (``None``: the score's grid). The default grid (2 deg in ``u``,
+    1 deg in ``phi``) is needed at low friction: at mu = 20 deg the FC band is narrow enough
+    that a 4 deg ``u`` grid misses it at some orientations (``fc_fraction`` 0.87 instead of 1.0
+    for a = .065, b = 1.25a with the default hand).
 
     ``score = mean over mu of [fc_fraction + gait_rotation / turn + min(1, per_grasp / 30
-    deg)]`` (without ``gait``: ``fc_fraction + median_rotation / 30 deg``): each term in [0, 1];
-    force closure everywhere, a complete turn, and 30 deg per grasp would score 3.
+    deg)]``, the last term only when the gait completes the turn in every direction (without
+    ``gait``: ``fc_fraction + median_rotation / 30 deg``): each term in [0, 1]; force closure
+    everywhere, a complete turn, and 30 deg per grasp would score 3.
     """
     if not isinstance(shape, Ellipse):
         raise InputError("shape", shape, "placement score is implemented for ellipses",
@@ -267,7 +276,9 @@ def placement_score(
                 "gait_switches": [g["switches"] for g in gs],
                 "gait_complete": all(g["complete"] for g in gs),
                 "gait_per_grasp_deg": math.degrees(per_grasp),
-                "gait_term": rot_g / turn + min(1.0, per_grasp / _ROT_SCALE),
+                # rotation per grasp only counts for a gait that completes the turn
+                "gait_term": rot_g / turn + (min(1.0, per_grasp / _ROT_SCALE)
+                                             if all(g["complete"] for g in gs) else 0.0),
             })
         per_mu[mu] = entry
     score = float(np.mean([v["fc_fraction"] + v.get("gait_term", v["median_rotation"]
@@ -279,10 +290,10 @@ def placement_score(
 
 def hand_from_params(
     shape: Ellipse,
-    psi: Sequence[float],
-    R: Sequence[float],
+    psi: ArrayLike,
+    R: ArrayLike,
     center: Sequence[float] = (0.0, 0.0),
-    beta: Sequence[float] | None = None,
+    beta: ArrayLike | None = None,
     **hand_kw: Any,
 ) -> Hand:
     """A hand with base ``i`` at polar angle ``psi[i]`` (rad) and radius ``R[i]`` (m) about
@@ -315,7 +326,7 @@ def _hand_kw(len1: float, len2: float, theta_preset: float, theta2_max: float,
             "theta2_max": theta2_max, "link_radius": link_radius}
 
 
-def optimized_hand(
+def optimize_placement(
     shape: Ellipse,
     M: int = 3,
     mu_deg: float | Sequence[float] = MU_TABLE_II,
@@ -327,8 +338,7 @@ def optimized_hand(
     theta2_max: float = DEFAULT_THETA2_MAX,
     link_radius: float = DEFAULT_LINK_RADIUS,
     Ns: int = 3,
-    return_info: bool = False,
-) -> Hand | tuple[Hand, dict[str, Any]]:
+) -> tuple[Hand, dict[str, Any]]:
     """The base placement maximizing :func:`placement_score` for ``shape`` (module docstring).
 
     Only ``M = 3`` is searched (the paper's hand), in the mirror-symmetric family: finger 0
@@ -338,10 +348,11 @@ def optimized_hand(
     :func:`gaitopt.core.hand.base_radius_window` (m; closer bases reach a wider arc), searched
     by ``scipy.optimize.brute`` on an ``Ns``-point grid per parameter with the coarse score
     (``n_u = 72``, ``n_phi = 120``, ccw gait only: the family and the ellipse are mirror
-    symmetric, so cw is the mirror image). ``mu_deg`` (degrees) are the friction angles the score
-    averages over. The winner is kept only if its :func:`placement_score` (defaults) is not below
-    :func:`default_hand`'s, else the default is returned. With ``return_info`` also returns
-    ``{"psi" (3,) rad, "R" (3,) m, "score", "default_score", "from_default" (bool)}``.
+    symmetric, so cw is the mirror image). That grid is coarse (it only ranks candidates).
+    ``mu_deg`` (degrees) are the friction angles the score averages over. The winner is kept
+    only if its :func:`placement_score` on the fine default grid (ccw, by the same symmetry) is
+    not below :func:`default_hand`'s, else the default is returned. Returns the hand and ``{"psi" (3,)
+    rad, "R" (3,) m, "score", "default_score", "from_default" (bool)}``.
     """
     from scipy.optimize import brute
 
@@ -366,18 +377,22 @@ def optimized_hand(
     ranges = ((math.radians(110.0), math.radians(130.0)), (lo, mid), (lo, mid))
     x = np.asarray(brute(cost, ranges, Ns=int(Ns), finish=None), dtype=float)
     cand = make(x)
-    s_c = placement_score(cand, shape, mu_deg, center)["score"]
-    s_d = placement_score(base, shape, mu_deg, center)["score"]
+    s_c = placement_score(cand, shape, mu_deg, center, directions=(1,))["score"]
+    s_d = placement_score(base, shape, mu_deg, center, directions=(1,))["score"]
     from_default = s_c < s_d
     hand = cand
     if from_default:
         hand, s_c = base, s_d
         x = np.array([2.0 * math.pi / 3.0, mid, mid])
-    if not return_info:
-        return hand
     info = {"psi": np.array([psi0, psi0 + x[0], psi0 - x[0]]), "R": np.array([x[1], x[2], x[2]]),
             "score": s_c, "default_score": s_d, "from_default": from_default}
     return hand, info
+
+
+def optimized_hand(shape: Ellipse, M: int = 3, mu_deg: float | Sequence[float] = MU_TABLE_II,
+                   **kw: Any) -> Hand:
+    """The hand of :func:`optimize_placement` (same arguments) without the search record."""
+    return optimize_placement(shape, M, mu_deg, **kw)[0]
 
 
 def greedy_gait(

@@ -122,11 +122,12 @@ def placement_feasible(
     clearance: float,
 ) -> tuple[NDArray[np.bool_], Array]:
     """Can finger ``aux`` hold body point ``x(u)`` (u (n,) rad) at the current pose on branch
-    ``elbow`` (+1/-1, or one per point (n,))? Needs: reachable, no WS_LIMIT / COLLISION_DETECT, link 1 clear of the object by
-    ``link_radius + clearance`` and link 2 (without its last ``2 link_radius`` at the tip, which
-    touches by design) by ``link_radius`` (both by the conservative
-    :func:`surrogate_distance`), and both links clear of the fingers ``others`` (at their
-    current angles) by ``2 link_radius + clearance``. Returns ``(ok (n,), theta (n, 2))``."""
+    ``elbow`` (+1/-1, or one per point (n,))? Needs: reachable, no WS_LIMIT /
+    COLLISION_DETECT, link 1 clear of the object by ``link_radius + clearance`` and link 2
+    (without its last ``2 link_radius`` at the tip, which touches by design) by
+    ``link_radius`` (both by the conservative :func:`surrogate_distance`), and both links
+    clear of the fingers ``others`` (at their current angles) by ``2 link_radius +
+    clearance``. Returns ``(ok (n,), theta (n, 2))``."""
     x, y, phi = (float(v) for v in state.pose)
     fm = finger_margins(hand, aux, elbow, u, phi, shape.a, shape.b, (x, y))
     ok = fm.total > 0.0
@@ -141,12 +142,14 @@ def placement_feasible(
     d1 = surrogate_distance(seg_omega_min(bb, eb - bb, shape.a, shape.b, 1.0), shape)
     d2 = surrogate_distance(seg_omega_min(eb, fb - eb, shape.a, shape.b, t_hi), shape)
     ok &= (d1 >= r + clearance) & (d2 >= r)
-    if others:
+    if others and ok.any():
+        # only where everything else holds (the finger-finger test is the costly one)
         caps = np.concatenate([hand.capsules(state.theta[k], k) for k in others])  # (L, 2, 2)
-        own0 = np.stack([base, e], axis=1)[:, :, None, :]  # (n, 2 links, 1, 2)
-        own1 = np.stack([e, f], axis=1)[:, :, None, :]
+        sel = np.nonzero(ok)[0]
+        own0 = np.stack([base[sel], e[sel]], axis=1)[:, :, None, :]  # (n_ok, 2 links, 1, 2)
+        own1 = np.stack([e[sel], f[sel]], axis=1)[:, :, None, :]
         dd = segment_segment_distance(own0, own1, caps[None, None, :, 0], caps[None, None, :, 1])
-        ok &= dd.reshape(len(u), -1).min(axis=1) >= 2 * r + clearance
+        ok[sel] = dd.reshape(len(sel), -1).min(axis=1) >= 2 * r + clearance
     return ok, np.where(ok[:, None], fm.theta, np.nan)
 
 

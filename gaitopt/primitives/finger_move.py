@@ -366,7 +366,8 @@ class OursFingerMove:
         u = contact_u(self.shape, self.hand, state, finger)
         cfg = approach_configs(self.hand, self.shape, finger, pose, u, elbow_of(th0), self.d_app)
         others = [k for k in range(self.hand.M) if k != finger]
-        segs = np.concatenate([self.hand.capsules(state.theta[k], k) for k in others])
+        segs = (np.concatenate([self.hand.capsules(state.theta[k], k) for k in others])
+                if others else np.zeros((0, 2, 2)))
         # the retreat knot: along the normal when that obeys the retreat rule, else the
         # shortest joint-space ray that does (see gaitopt.primitives.retreat)
         th_a = plan_retreat(self.hand, self.shape, finger, th0, pose,

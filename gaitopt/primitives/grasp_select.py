@@ -34,7 +34,16 @@ contact along the rotation, first crossing bracketed, bisected and interpolated)
 Convex approximation (derived in :mod:`gaitopt.primitives.surrogate`): per piece and scenario,
 ``R_aux^s`` is replaced by the concave envelope of its samples, the objective
 ``(1/S) sum_s min(R_stay^s, h^s(u))`` is concave piecewise linear, and one LP over all pieces at
-once (separable) is re-solved with new parameter values at every call. The predicted rotation
+once (separable) is re-solved with new parameter values at every call; one LP is compiled per
+number of pieces ``1..P`` (:func:`gaitopt.primitives.surrogate.shared_lp`, shared by all
+selectors of a process) and the call uses the one with exactly the pieces it has (the padded
+LP has the same per-piece optimum, at 2-3x the solve time).
+
+Speed (whole call, ``gaitopt bench primitives``): both elbow branches of a range are screened
+and evaluated in one vectorized call each (per-point elbows), the finger-finger test runs only
+where the cheaper tests passed, and :func:`gaitopt.primitives.limits.rotation_until_limit`
+marches its grid in chunks for the points not yet limited (the same grid, bracket and bisection,
+so the same numbers). The predicted rotation
 of the returned grasp is the LP's value; the benchmark ``gaitopt bench primitives`` measures it
 against the rotation Manipulate then achieves.
 """
@@ -64,7 +73,7 @@ from gaitopt.primitives.common import (
 from gaitopt.primitives.limits import rotation_until_limit
 from gaitopt.primitives.registry import GRASP_SELECT
 from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState
-from gaitopt.primitives.surrogate import SurrogateLP, concave_envelope
+from gaitopt.primitives.surrogate import concave_envelope, shared_lp
 
 __all__ = ["OursGraspSelect", "UncertaintyModel"]
 
@@ -139,9 +148,16 @@ class OursGraspSelect:
         self.uncertainty = uncertainty or UncertaintyModel()
         self.scen = self.uncertainty.sample()
         self.S = self.scen.shape[0]
+        for name, v in (("pieces", pieces), ("edges", edges)):
+            if int(v) != v or v < 1:
+                raise InputError(name, v, "must be an integer >= 1", _SRC)
         self.P = int(pieces)
         self.K = int(edges)
-        self.lp = SurrogateLP(self.P, self.S, self.K)
+        # one compiled LP per number of pieces 1..P (the LP is separable over pieces, so the
+        # one with exactly the used pieces has the same per-piece optimum as the padded one, and
+        # solves 2-3x faster); compiled once per process and shared (no shape data in them)
+        self.lps = [shared_lp(p, self.S, self.K) for p in range(1, self.P + 1)]
+        self.lp = self.lps[-1]
 
     # ------------------------------------------------------------------ helpers
     def _scenario_arrays(self, pose: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -234,7 +250,7 @@ class OursGraspSelect:
         cap = R_stay[:, None]
         best_sample = [float(np.minimum(R, cap).mean(axis=0).max()) for _, R, _, _ in cands]
         order = np.argsort(best_sample)[::-1][: self.P]
-        P, S, K = self.P, self.S, self.K
+        P, S, K = len(order), self.S, self.K
         lo_p = np.zeros(P)
         hi_p = np.zeros(P)
         alpha = np.zeros((P, S, K))
@@ -251,7 +267,7 @@ class OursGraspSelect:
                     al, be = concave_envelope(ug, R[s], K)
                 alpha[slot, s, : al.size], beta[slot, s, : al.size] = al, be
                 alpha[slot, s, al.size:], beta[slot, s, al.size:] = al[-1], be[-1]
-        sol = self.lp.solve(lo_p, hi_p, alpha, beta, caps)
+        sol = self.lps[P - 1].solve(lo_p, hi_p, alpha, beta, caps)
         if sol.status not in ("optimal", "optimal_inaccurate"):
             return GraspFailure("solver", f"Clarabel status {sol.status}", stay, aux)
         n_used = len(order)

@@ -130,6 +130,48 @@ def finger_margins(
     return FingerMargins(total, ws, m1, m2, theta)
 
 
+def _total_margin(hand: Hand, i: int, E: Array, U: Array, PH: Array, A: Array, B: Array,
+                  CX: Array, CY: Array, n_per_link: int = 10) -> Array:
+    """:func:`finger_margins` ``.total`` for same-shape arrays, without building the other
+    outputs (the same arithmetic, component-wise: no stacking or broadcasting copies)."""
+    xb, yb = A * np.cos(U), B * np.sin(U)
+    cp, sp = np.cos(PH), np.sin(PH)
+    wx = CX + cp * xb - sp * yb
+    wy = CY + sp * xb + cp * yb
+    g = hand.bases[i]
+    dx, dy = wx - g[0, 2], wy - g[1, 2]
+    px = g[0, 0] * dx + g[1, 0] * dy
+    py = g[0, 1] * dx + g[1, 1] * dy
+    l1, l2 = hand.len1, hand.len2
+    c2 = (px**2 + py**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
+    reach = np.abs(c2) <= 1.0
+    t2 = E * np.arccos(np.clip(c2, -1.0, 1.0))
+    t1 = np.arctan2(py, px) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    t1 = np.arctan2(np.sin(t1), np.cos(t1))
+    at2 = np.abs(t2)
+    ws = np.minimum(at2 - hand.theta_preset, hand.theta2_max - at2)
+    ex_s, ey_s = l1 * np.cos(t1), l1 * np.sin(t1)
+    ex = g[0, 2] + g[0, 0] * ex_s + g[0, 1] * ey_s
+    ey = g[1, 2] + g[1, 0] * ex_s + g[1, 1] * ey_s
+    rx, ry = g[0, 2] - CX, g[1, 2] - CY
+    b0x, b0y = cp * rx + sp * ry, -sp * rx + cp * ry
+    rx, ry = ex - CX, ey - CY
+    e0x, e0y = cp * rx + sp * ry, -sp * rx + cp * ry
+
+    def seg_min(p0x: Array, p0y: Array, ddx: Array, ddy: Array, t_hi: float) -> Array:
+        qa = (ddx / A) ** 2 + (ddy / B) ** 2
+        qb = 2.0 * (p0x * ddx / A**2 + p0y * ddy / B**2)
+        qc = (p0x / A) ** 2 + (p0y / B) ** 2 - 1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ts = np.where(qa > 0, -qb / (2.0 * qa), 0.0)
+        ts = np.clip(ts, 0.0, t_hi)
+        return np.asarray(qa * ts**2 + qb * ts + qc)
+
+    m1 = seg_min(b0x, b0y, e0x - b0x, e0y - b0y, 1.0)
+    m2 = seg_min(e0x, e0y, xb - e0x, yb - e0y, 1.0 - 1.0 / n_per_link)
+    return np.asarray(np.where(reach, np.minimum(ws, np.minimum(m1, m2)), -1.0))
+
+
 def rotation_until_limit(
     hand: Hand,
     i: int,
@@ -178,9 +220,10 @@ def rotation_until_limit(
     k0, chunk = 0, max(1, int(first_chunk))
     while pend.size and k0 <= n:
         kc = ks[k0: k0 + chunk]
-        c2 = np.stack([CX[pend], CY[pend]], axis=-1)[:, None, :]
-        m = finger_margins(hand, i, E[pend, None], U[pend, None],
-                           P0[pend, None] + d * kc, A[pend, None], B[pend, None], c2).total
+        shp = (pend.size, kc.size)
+        Ep, Up, Ap, Bp, Xp, Yp = (np.broadcast_to(v[pend, None], shp)
+                                  for v in (E, U, A, B, CX, CY))
+        m = _total_margin(hand, i, Ep, Up, P0[pend, None] + d * kc, Ap, Bp, Xp, Yp)
         bad = m < 0.0
         hit = bad.any(axis=1)
         if hit.any():
@@ -206,11 +249,10 @@ def rotation_until_limit(
         lo = ks[b_idx[idx] - 1]
         hi = ks[b_idx[idx]]
         m_lo, m_hi = b_lo[idx], b_hi[idx]
-        c_s = np.stack([CX[idx], CY[idx]], axis=-1)
+        Ei, Ui, Pi, Ai, Bi, Xi, Yi = (v[idx] for v in (E, U, P0, A, B, CX, CY))
         for _ in range(refine):
             mid = 0.5 * (lo + hi)
-            mm = finger_margins(hand, i, E[idx], U[idx], P0[idx] + d * mid, A[idx], B[idx],
-                                c_s).total
+            mm = _total_margin(hand, i, Ei, Ui, Pi + d * mid, Ai, Bi, Xi, Yi)
             lim = mm < 0.0
             hi = np.where(lim, mid, hi)
             m_hi = np.where(lim, mm, m_hi)

@@ -51,7 +51,7 @@ import numpy as np
 
 from gaitopt.errors import InputError
 
-__all__ = ["SurrogateLP", "concave_envelope", "envelope_eval"]
+__all__ = ["SurrogateLP", "concave_envelope", "envelope_eval", "shared_lp"]
 
 
 def concave_envelope(u: np.ndarray, r: np.ndarray, max_edges: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,3 +177,16 @@ class SurrogateLP:
         u = np.clip(np.asarray(self.u.value, float), self.lo.value, self.hi.value)
         value = np.asarray(self.t.value, float).reshape(P, S).mean(axis=1)
         return LPSolution(u, value, status, solve_ms, compile_ms)
+
+
+_SHARED: dict[tuple[int, int, int, float], SurrogateLP] = {}
+
+
+def shared_lp(P: int, S: int, K: int, tie_weight: float = 0.05) -> SurrogateLP:
+    """The process-wide :class:`SurrogateLP` of these sizes, compiled on first request (an LP
+    holds no shape or hand data, only its sizes, so selectors can share it)."""
+    key = (int(P), int(S), int(K), float(tie_weight))
+    lp = _SHARED.get(key)
+    if lp is None:
+        lp = _SHARED[key] = SurrogateLP(P, S, K, tie_weight)
+    return lp

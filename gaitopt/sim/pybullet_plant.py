@@ -133,12 +133,6 @@ HOLD_BODY_POINTS = False
 OBJECT_DAMPING = 0.002
 
 
-_ZETA = float(os.environ.get('GZ', '1'))
-_MODE = os.environ.get('GMODE', 'object')
-_WO = float(os.environ.get('GWO', '60'))
-_WF = float(os.environ.get('GWF', '100'))
-
-
 def _quat_z(yaw: float) -> list[float]:
     return [0.0, 0.0, float(np.sin(yaw / 2.0)), float(np.cos(yaw / 2.0))]
 
@@ -457,51 +451,6 @@ class PybulletPlant:
             ref[i] = np.linalg.solve(J, v)
         return err, ref
 
-    def _pd_torques(self, theta: np.ndarray, dtheta: np.ndarray, err: np.ndarray,
-                    rate: np.ndarray, fingers: list[int]) -> np.ndarray:
-        """Joint PD torques (M, 2) N m of the grasping fingers, shaped by each finger's joint
-        mass matrix: ``tau = M(theta) (w^2 e + 2 w (r - theta'))``."""
-        bc, geo = self._require()
-        w = float(self._cfg.track_bandwidth)
-        tau = np.zeros((geo.M, 2))
-        for i in fingers:
-            Mm = np.asarray(bc.calculateMassMatrix(self._fingers[i],
-                                                   [float(theta[i, 0]), float(theta[i, 1])]))
-            tau[i] = Mm @ (w * w * err[i] + 2.0 * _ZETA * w * (rate[i] - dtheta[i]))
-        return tau
-
-    def _object_torques(self, theta: np.ndarray, dtheta: np.ndarray, rate: np.ndarray,
-                        pairs: list[tuple[int, int]], pose_d: np.ndarray,
-                        pose_rate: np.ndarray) -> np.ndarray:
-        bc, geo = self._require()
-        cfg = self._cfg
-        pose = self.object_pose()
-        vel = self.object_velocity()
-        a, b = float(getattr(self._shape, "a", 0.05)), float(getattr(self._shape, "b", 0.05))
-        m = cfg.object_mass
-        Mo = np.array([m, m, m * (a * a + b * b) / 4.0])
-        wo = _WO
-        W = Mo * (wo * wo * (pose_d - pose) + 2.0 * wo * (pose_rate - vel))
-        tau = np.zeros((geo.M, 2))
-        for i, j in pairs:
-            xi, xj = geo.fingertip(theta[i], i), geo.fingertip(theta[j], j)
-            ri, rj = xi - pose[:2], xj - pose[:2]
-            G = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0],
-                          [-ri[1], ri[0], -rj[1], rj[0]]])
-            f = np.linalg.pinv(G) @ W
-            d = xj - xi
-            d /= float(np.linalg.norm(d))
-            fi = f[:2] + cfg.squeeze_N * d
-            fj = f[2:] - cfg.squeeze_N * d
-            tau[i] += geo.tip_jacobian(theta[i], i).T @ fi
-            tau[j] += geo.tip_jacobian(theta[j], j).T @ fj
-        wf = _WF
-        for f_ in {k for pr in pairs for k in pr}:
-            Mm = np.asarray(bc.calculateMassMatrix(self._fingers[f_],
-                                                   [float(theta[f_, 0]), float(theta[f_, 1])]))
-            tau[f_] += Mm @ (2.0 * wf * (rate[f_] - dtheta[f_]))
-        return tau
-
     def _tangential(self, theta: np.ndarray, tau: np.ndarray,
                     pairs: list[tuple[int, int]]) -> np.ndarray:
         """Hybrid force/position control of the second finger ``j`` of each squeezing pair
@@ -576,13 +525,9 @@ class PybulletPlant:
             if squeezing:
                 th, dth = self.joint_state()
                 err, rate_g = self._grasp_reference(th, squeezing, pose_d, pose_rate)
-                if _MODE == "object":
-                    tau = self._object_torques(th, dth, rate_g, segment.squeeze, pose_d,
-                                               pose_rate)
-                else:
-                    tau = self._pd_torques(th, dth, err, rate_g, squeezing)
-                    tau = self._tangential(th, tau, segment.squeeze)
-                    tau += self.squeeze_torques(th, segment.squeeze)
+                tau = self._kp * err + self._kd * (rate_g - dth)
+                tau = self._tangential(th, tau, segment.squeeze)
+                tau += self.squeeze_torques(th, segment.squeeze)
                 tau = np.clip(tau, -limit, limit)
                 for i in squeezing:
                     bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
