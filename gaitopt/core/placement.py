@@ -351,8 +351,8 @@ def optimize_placement(
     symmetric, so cw is the mirror image). That grid is coarse (it only ranks candidates).
     ``mu_deg`` (degrees) are the friction angles the score averages over. The winner is kept
     only if its :func:`placement_score` on the fine default grid (ccw, by the same symmetry) is
-    not below :func:`default_hand`'s, else the default is returned. Returns the hand and ``{"psi" (3,)
-    rad, "R" (3,) m, "score", "default_score", "from_default" (bool)}``.
+    not below :func:`default_hand`'s, else the default is returned. Returns the hand and
+    ``{"psi" (3,) rad, "R" (3,) m, "score", "default_score", "from_default" (bool)}``.
     """
     from scipy.optimize import brute
 
