@@ -236,3 +236,99 @@ def test_manipulate_after_a_grasp_switch_keeps_the_object_row1():
     # after the switch the object follows the plan: at least 2 deg more than at the switch
     switch = next(k for k, s in enumerate(rec.steps) if any("lifted" in n for n in s.notes))
     assert rec.steps[-1].phi_deg - rec.steps[switch].phi_deg > 2.0
+
+
+# ---------------------------------------------------------------- opt-in grasp control
+def _ten_degree_turn(plant, hand, theta):
+    """The 10 deg body-fixed-contact turn of test_rotation_by_tracking_a_planned_trajectory."""
+    phis = np.radians(np.linspace(0.0, 10.0, 41))
+    traj = np.repeat(theta[None], phis.size, axis=0)
+    for k, ph in enumerate(phis):
+        for i, xb in ((0, [A, 0.0]), (1, [-A, 0.0])):
+            p = g(0.0, 0.0, ph) @ np.array([*xb, 1.0])
+            traj[k, i] = hand.ik(p[:2], i, elbow=1)
+    pose = np.column_stack([np.zeros(phis.size), np.zeros(phis.size), phis])
+    return plant.execute(Segment(np.linspace(0.0, 0.5, phis.size), traj, squeeze=[(0, 1)],
+                                 pose=pose))
+
+
+def test_grasp_control_defaults_to_joint_pd_and_an_unknown_name_is_an_input_error():
+    plant, _, theta, _ = _pybullet()
+    try:
+        assert plant.grasp_control == "joint_pd"
+        plant.grasp_control = "mujoco_pd"
+        with pytest.raises(InputError, match=r"grasp_control.*object_impedance"):
+            plant.execute(_hold(theta, 0.01, [(0, 1)]))
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("mu_deg", [30.0, 45.0])
+def test_object_impedance_pair_forces_realize_the_wrench_inside_the_cones(mu_deg):
+    """Checked independently of the solver: on a force-closure pair the two forces sum to the
+    wrench (force and torque about the centre), small or large (the squeeze grows), and each
+    lies in its friction cone (the mode's FRICTION_USE margin) with at least the least normal
+    force; on a pair that is not force closure the forces still stay in their cones."""
+    from gaitopt.sim import pybullet_plant as pp
+
+    plant, _, _, _ = _pybullet(mu_deg)
+    try:
+        mu_e = pp.FRICTION_USE * math.tan(math.radians(mu_deg))
+        f_min = pp.MIN_NORMAL_FRACTION * 1.0
+        rng = np.random.default_rng(3)
+
+        def check(u: np.ndarray, w: np.ndarray, exact: bool) -> None:
+            c, n = SHAPE.point(u), SHAPE.normal(u)
+            f = plant._pair_forces(c, n, np.zeros(2), w, 1.0)
+            got = np.array([*f.sum(axis=0), sum(float(c[k, 0] * f[k, 1] - c[k, 1] * f[k, 0])
+                                                for k in range(2))])
+            for k in range(2):
+                fn = float(f[k] @ n[k])
+                ft = float(f[k] @ np.array([-n[k, 1], n[k, 0]]))
+                assert fn >= f_min - 1e-9
+                assert abs(ft) <= mu_e * fn + 1e-9
+            if exact:
+                np.testing.assert_allclose(got, w, atol=1e-9)
+
+        for scale in (0.05, 5.0):
+            for _ in range(10):
+                w = scale * rng.normal(size=3) * np.array([1.0, 1.0, 0.05])
+                check(np.array([0.3, 0.3 + math.pi + 0.2]), w, exact=True)
+                # contacts a quarter turn apart: the squeeze line leaves both cones
+                check(np.array([0.3, 0.3 + math.pi / 2]), w, exact=False)
+    finally:
+        plant.close()
+
+
+def test_object_impedance_tracks_a_planned_rotation():
+    """The opt-in controller on the 10 deg turn: the object follows, the centre stays put,
+    both tips keep contact (the same bounds as the default controller's test)."""
+    plant, hand, theta, _ = _pybullet(mu_deg=40.0)
+    try:
+        plant.grasp_control = "object_impedance"
+        st0 = plant.execute(_hold(theta, 0.1, [(0, 1)]))
+        assert float(np.hypot(*st0.pose[:2])) < 1e-4
+        np.testing.assert_allclose(st0.normal_force[:2], [1.0, 1.0], rtol=0.05)
+        st = _ten_degree_turn(plant, hand, theta)
+        assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=0.5)
+        assert float(np.hypot(*st.pose[:2])) < 5e-4
+        assert st.p[:2].all()
+    finally:
+        plant.close()
+
+
+@pytest.mark.xfail(strict=True, reason="open (issue 6): with grasp_control='object_impedance' "
+                   "the post-switch Manipulate on row 1 turns the object ~18 deg past the "
+                   "switch, then drops it (centre drift ~26 mm): finger 2's force sits at its "
+                   "cone edge, the commanded wrench is not realized and the object spins up; "
+                   "strict, so the fix shows up here")
+def test_object_impedance_manipulate_after_a_grasp_switch_keeps_the_object_row1(monkeypatch):
+    from gaitopt.sim import pybullet_plant as pp
+    from gaitopt.sim.api import RunConfig, run
+
+    monkeypatch.setattr(pp.PybulletPlant, "grasp_control", "object_impedance")
+    rec = run(RunConfig(plant="pybullet", rotation_deg=30.0, frames=False))
+    assert rec.grasp_switches >= 1
+    assert not rec.dropped, rec.drop_reason
+    switch = next(k for k, s in enumerate(rec.steps) if any("lifted" in n for n in s.notes))
+    assert rec.steps[-1].phi_deg - rec.steps[switch].phi_deg > 2.0

@@ -45,6 +45,13 @@ Model (built in code with ``createMultiBody``; no files are written):
   The joint gains are ``kp = I w^2``, ``kd = 2 I w`` with ``w = track_bandwidth`` and ``I``
   the joint's largest link inertia: a critically damped loop inside the explicit-torque
   stability margin at the fixed time step.
+
+  That is the default, ``grasp_control = "joint_pd"``. The opt-in ``"object_impedance"``
+  (set ``PybulletPlant.grasp_control``; ``PlantConfig`` has no field for it, so it cannot go
+  through ``RunConfig.plant_settings``) replaces it for squeezing pairs with an impedance on
+  the measured object pose, contact forces chosen inside the friction cones and joint damping
+  shaped by the finger's mass matrix (:meth:`PybulletPlant._impedance_torques`). Experimental:
+  it does not yet hold the object through Table II row 1's post-switch Manipulate.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
 
@@ -131,6 +138,22 @@ FREE_FORCE_LIMIT = 0.02
 HOLD_BODY_POINTS = False
 #: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
 OBJECT_DAMPING = 0.002
+#: grasp controllers of a squeezing pair (``PybulletPlant.grasp_control``): ``joint_pd`` (the
+#: default, see the module docstring) or ``object_impedance`` (opt-in, see
+#: :meth:`PybulletPlant._impedance_torques`)
+GRASP_CONTROLS = ("joint_pd", "object_impedance")
+#: object_impedance: bandwidth (rad/s) of the critically damped object pose loop
+OBJECT_BANDWIDTH = 200.0
+#: object_impedance: the fingers' relative damping bandwidth, as a fraction of track_bandwidth
+FINGER_DAMPING_SCALE = 1.0
+#: object_impedance: contact forces are kept inside cones of half-angle atan(FRICTION_USE
+#: tan(mu)) (a margin below Bullet's Coulomb limit)
+FRICTION_USE = 0.9
+#: object_impedance: a grasping tip further than this (m) from the object has not landed
+#: yet: its pair only closes in (no squeeze, no wrench) until it does
+LANDING_GAP_M = CONTACT_DIST_M
+#: object_impedance: least normal force of a grasping contact, as a fraction of squeeze_N
+MIN_NORMAL_FRACTION = 0.2
 
 
 def _quat_z(yaw: float) -> list[float]:
@@ -180,6 +203,10 @@ class PybulletPlant:
         self._modes: dict[int, str] = {}
         #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
         self.step_hooks: list[Any] = []
+
+    #: the squeezing pairs' controller, one of :data:`GRASP_CONTROLS`, read at every
+    #: ``execute`` (set it on an instance, or on the class for plants made inside ``run``)
+    grasp_control: str = "joint_pd"
 
     # ------------------------------------------------------------------ building the world
     def reset(self, geometry: HandGeometry, shape: Any, config: PlantConfig,
@@ -472,9 +499,158 @@ class PybulletPlant:
                 out[a] = J.T @ (F - d * float(d @ F))
         return out
 
+    def _mass_matrix(self, i: int, theta_i: np.ndarray) -> np.ndarray:
+        """Finger ``i``'s joint-space mass matrix (2, 2) kg m^2 at ``theta_i`` (2,) rad."""
+        m = self._bc.calculateMassMatrix(self._fingers[i], [float(theta_i[0]),
+                                                            float(theta_i[1])])
+        return np.asarray(m, dtype=float)
+
+    def _contact_normal(self, x: np.ndarray, g_po: np.ndarray) -> tuple[np.ndarray, float]:
+        """Unit inward object normal (2,) in ``P`` at the boundary point closest to the
+        fingertip ``x`` (2,) in ``P``, and the tip's distance (m) from the true boundary
+        (negative inside); ``g_po`` (3, 3) the measured object pose."""
+        body = transform(g_inv(g_po), x)
+        cp, u = self._shape.closest_point(body)
+        n_body = np.asarray(self._shape.normal(u), dtype=float).reshape(2)
+        dist = float(np.linalg.norm(body - np.asarray(cp).reshape(2)))
+        if float(n_body @ (body - np.asarray(cp).reshape(2))) > 0.0:
+            dist = -dist
+        return np.asarray(g_po[:2, :2] @ n_body), dist
+
+    def _pair_forces(self, c: np.ndarray, n: np.ndarray, center: np.ndarray,
+                     wrench: np.ndarray, squeeze: float) -> np.ndarray:
+        """Contact forces (2, 2) N in ``P`` that two fingertips at ``c`` (2, 2) with inward
+        normals ``n`` (2, 2) exert on the object, for the object wrench ``wrench`` (3,)
+        (force N, torque N m about ``center`` (2,)).
+
+        Every solution of ``G f = W`` is ``alpha f_W + s z``: ``f_W`` the least-norm one,
+        ``z = (d, -d)`` the internal force along the line ``d`` from tip 0 to tip 1. Each
+        friction-cone face and the least normal force is linear in ``s``, so for a given
+        ``alpha`` the feasible ``s`` is an interval: take ``s`` closest to ``squeeze`` (N) in it,
+        with ``alpha = 1`` when possible, else the largest feasible ``alpha`` (bisection: the
+        object gets less wrench, the grasp keeps its cones). When no ``alpha`` works (the
+        squeeze line itself is outside a cone), the squeeze alone is projected into each cone.
+        """
+        mu_e = FRICTION_USE * float(np.tan(np.radians(self._cfg.mu_deg)))
+        f_min = MIN_NORMAL_FRACTION * float(self._cfg.squeeze_N)
+        d = c[1] - c[0]
+        nd = float(np.linalg.norm(d))
+        d = d / nd
+        r = c - center
+        G = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0],
+                      [-r[0, 1], r[0, 0], -r[1, 1], r[1, 0]]])
+        f_w = (np.linalg.pinv(G) @ wrench).reshape(2, 2)
+        z = np.stack([d, -d])
+        # rows: (normal, cone face +, cone face -) per contact, as a . f_k >= b
+        rows = []
+        for k in range(2):
+            t = np.array([-n[k, 1], n[k, 0]])
+            rows += [(k, n[k], f_min), (k, mu_e * n[k] + t, 0.0), (k, mu_e * n[k] - t, 0.0)]
+
+        def interval(alpha: float) -> tuple[float, float]:
+            lo, hi = -np.inf, np.inf
+            for k, a, b in rows:
+                coef = float(a @ z[k])
+                rhs = b - alpha * float(a @ f_w[k])
+                if abs(coef) < 1e-12:
+                    if rhs > 1e-12:
+                        return np.inf, -np.inf
+                elif coef > 0:
+                    lo = max(lo, rhs / coef)
+                else:
+                    hi = min(hi, rhs / coef)
+            return lo, hi
+
+        lo, hi = interval(1.0)
+        alpha = 1.0
+        if lo > hi:
+            lo0, hi0 = interval(0.0)
+            if lo0 > hi0:
+                f = squeeze * z
+                for k in range(2):
+                    fn = max(float(n[k] @ f[k]), f_min)
+                    t = np.array([-n[k, 1], n[k, 0]])
+                    ft = float(np.clip(t @ f[k], -mu_e * fn, mu_e * fn))
+                    f[k] = fn * n[k] + ft * t
+                return np.asarray(f)
+            a_lo, a_hi = 0.0, 1.0
+            for _ in range(20):
+                mid = 0.5 * (a_lo + a_hi)
+                m_lo, m_hi = interval(mid)
+                if m_lo <= m_hi:
+                    a_lo = mid
+                else:
+                    a_hi = mid
+            alpha = a_lo
+            lo, hi = interval(alpha)
+        s = float(np.clip(squeeze, lo, hi))
+        return np.asarray(alpha * f_w + s * z)
+
+    def _impedance_torques(self, theta: np.ndarray, dtheta: np.ndarray,
+                           pairs: list[tuple[int, int]], pose_d: np.ndarray,
+                           pose_rate: np.ndarray) -> np.ndarray:
+        """``object_impedance`` grasp control: joint torques (M, 2) N m of the squeezing pairs.
+
+        The object wrench (3,) comes from a critically damped impedance on the *measured*
+        object pose and velocity against the plan (``pose_d`` (3,), ``pose_rate`` (3,)):
+        ``W = M_o (w^2 (q_d - q) + 2 w (q_d' - q')) + c q_d'`` with ``M_o`` the object's mass
+        and yaw inertia, ``w = OBJECT_BANDWIDTH`` and ``c`` the palm friction. The pair's
+        contact forces realize it inside their friction cones on top of the internal squeeze
+        (:meth:`_pair_forces`) and are mapped to joints by ``J^T``. Each finger also gets a
+        joint damping shaped by its mass matrix, ``M(theta) 2 w_f (r - theta')`` with
+        ``w_f = track_bandwidth`` and ``r = J^-1 v`` the *measured* velocity of the object
+        point under the tip: it damps the tip's motion relative to the object (the chatter of
+        plain joint gains, which ignore the links' coupling) without pulling the object
+        anywhere. ``dt 2 w_f`` must stay below 2 for the explicit loop to be stable.
+        """
+        _, geo = self._require()
+        tau = np.zeros((geo.M, 2))
+        pose = self.object_pose()
+        vel = self.object_velocity()
+        g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
+        izz = float(self._bc.getDynamicsInfo(self._obj, 2)[2][2])
+        m_o = np.array([self._cfg.object_mass, self._cfg.object_mass, izz])
+        w = OBJECT_BANDWIDTH
+        e = pose_d - pose
+        wrench = m_o * (w * w * e + 2.0 * w * (pose_rate - vel)) + OBJECT_DAMPING * pose_rate
+        wf = float(self._cfg.track_bandwidth) * FINGER_DAMPING_SCALE
+        # the contact point is on the tip's end cap, rho inward of its centre (the mesh is
+        # offset by the cap radius plus Bullet's margin): forces act there, not at the centre
+        rho = self._radius + self.mesh_margin
+        for pair in pairs:
+            x = np.array([geo.fingertip(theta[f], f) for f in pair])
+            Js = [geo.tip_jacobian(theta[f], f) for f in pair]
+            if (float(np.linalg.norm(x[1] - x[0])) < 1e-9
+                    or min(abs(float(np.linalg.det(J))) for J in Js) < 1e-12):
+                continue
+            nd = [self._contact_normal(xk, g_po) for xk in x]
+            n = np.array([v[0] for v in nd])
+            c = x + rho * n
+            if max(v[1] for v in nd) <= LANDING_GAP_M:
+                forces = self._pair_forces(c, n, pose[:2], wrench / len(pairs),
+                                           float(self._cfg.squeeze_N))
+            else:
+                # a tip of the pair is not on the object yet (just placed, not pressing):
+                # a full squeeze from its partner would shove the object away, so both
+                # only close in with the least normal force until it lands
+                forces = self._pair_forces(c, n, pose[:2], np.zeros(3), 0.0)
+            for k, f in enumerate(pair):
+                # Jacobian of the contact point as a point of link 2 (offset turns with it)
+                o = rho * n[k]
+                J_c = Js[k] + np.outer([-o[1], o[0]], [1.0, 1.0])
+                rel = x[k] - pose[:2]
+                v = vel[:2] + vel[2] * np.array([-rel[1], rel[0]])
+                r = np.linalg.solve(Js[k], v)
+                tau[f] += J_c.T @ forces[k]
+                tau[f] += self._mass_matrix(f, theta[f]) @ (2.0 * wf * (r - dtheta[f]))
+        return tau
+
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
         bc, geo = self._require()
+        if self.grasp_control not in GRASP_CONTROLS:
+            raise InputError("grasp_control", self.grasp_control,
+                             f"valid: {', '.join(GRASP_CONTROLS)}", "PybulletPlant.execute")
         if segment.theta.shape[1] != geo.M:
             raise InputError("Segment.theta", segment.theta.shape,
                              f"has {segment.theta.shape[1]} fingers, the hand {geo.M}")
@@ -522,7 +698,14 @@ class PybulletPlant:
                 pose_d, pose_rate = pose_plan[0], np.zeros(3)
             target = target.reshape(geo.M, 2)
             rate = rate.reshape(geo.M, 2)
-            if squeezing:
+            if squeezing and self.grasp_control == "object_impedance":
+                th, dth = self.joint_state()
+                tau = self._impedance_torques(th, dth, segment.squeeze, pose_d, pose_rate)
+                tau = np.clip(tau, -limit, limit)
+                for i in squeezing:
+                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
+                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
+            elif squeezing:
                 th, dth = self.joint_state()
                 err, rate_g = self._grasp_reference(th, squeezing, pose_d, pose_rate)
                 tau = self._kp * err + self._kd * (rate_g - dth)
