@@ -41,6 +41,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="friction angle (deg); Coulomb coefficient tan(mu)")
     parser.add_argument("--plant", default="pybullet", choices=["pybullet", "kinematic"])
     parser.add_argument("--primitives", default="ours", choices=["ours", "paper"])
+    parser.add_argument("--grasp-select", default=None, metavar="NAME",
+                        help="replace the primitive set's Grasp Select (a GRASP_SELECT name, "
+                             "e.g. ours_lookahead)")
     parser.add_argument("--rotation", type=float, default=None, metavar="DEG",
                         help="Gait Controller: net rotation to reach (sign = direction); "
                              "default 360 (720 with --table2)")
@@ -88,7 +91,8 @@ def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
                      mu_deg=float(cell["mu_deg"]), plant=args.plant, primitives=primitives,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
-                     frames=True, on_violation=args.on_violation)
+                     frames=True, on_violation=args.on_violation,
+                     grasp_select=args.grasp_select)
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:

@@ -68,7 +68,8 @@ class RunConfig:
     or ``resync`` (record it and go on from a strategy node agreeing with the measured state);
     ``limit_early_deg``: declare a planned limit this much object rotation (deg) before the
     plan reaches it (:class:`~gaitopt.sim.executor.ExecutorSettings`; None: the plant's
-    default, :data:`LIMIT_EARLY_DEG`).
+    default, :data:`LIMIT_EARLY_DEG`); ``grasp_select``: a ``GRASP_SELECT`` registry name
+    replacing the primitive set's own Grasp Select (None: the set's own).
     """
 
     controller: str = "gait_controller"
@@ -91,6 +92,7 @@ class RunConfig:
     spec_params: dict[str, int] = field(default_factory=dict)
     on_violation: str = "stop"
     limit_early_deg: float | None = None
+    grasp_select: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -251,7 +253,7 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     strategy = strategy_table(config.controller, int(config.M), int(config.N),
                               config.strategy_file, config.spec_params)
     mapping = load_mapping()
-    prims = make_primitives(config.primitives, hand, shape, config.mu_deg)
+    prims = make_primitives(config.primitives, hand, shape, config.mu_deg, config.grasp_select)
     direction = 1 if config.rotation_deg > 0 else -1
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]

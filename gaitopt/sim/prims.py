@@ -52,8 +52,11 @@ PRIMITIVE_SETS: Registry[Any] = Registry("primitive set")
 class LibraryPrimitives(PrimitiveSet):
     """Manipulate + the named Grasp Select and Finger Move of :mod:`gaitopt.primitives`."""
 
-    def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float) -> None:
+    def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float,
+                 grasp_select: str | None = None) -> None:
         self.name = name
+        #: the GRASP_SELECT registry name actually used (``grasp_select`` or the set's own)
+        self.grasp_select_name = grasp_select or name
         self.hand, self.shape, self.mu_deg = hand, shape, mu_deg
         import importlib
 
@@ -66,7 +69,8 @@ class LibraryPrimitives(PrimitiveSet):
             except ModuleNotFoundError as exc:
                 if exc.name != f"gaitopt.primitives.{mod}":
                     raise
-        self._gs_factory = GRASP_SELECT.get(name, "--primitives")
+        self._gs_factory = GRASP_SELECT.get(self.grasp_select_name,
+                                            "--grasp-select" if grasp_select else "--primitives")
         # one selector (and grasp database) per friction fraction, built when first needed
         self._gs_by_margin: dict[float, Any] = {}
         self._gs = self._selector(FC_MARGINS[0])
@@ -74,8 +78,12 @@ class LibraryPrimitives(PrimitiveSet):
 
     def _selector(self, fraction: float) -> Any:
         if fraction not in self._gs_by_margin:
+            kw: dict[str, Any] = {}
+            if self.grasp_select_name == "ours_lookahead":
+                # the lookahead judges the next switch with the same friction-margin cascade
+                kw["next_mu_deg"] = [f * self.mu_deg for f in FC_MARGINS if f >= fraction]
             self._gs_by_margin[fraction] = self._gs_factory(self.hand, self.shape,
-                                                            fraction * self.mu_deg)
+                                                            fraction * self.mu_deg, **kw)
         return self._gs_by_margin[fraction]
 
     # ---------------------------------------------------------------- manipulate
@@ -164,8 +172,11 @@ class LibraryPrimitives(PrimitiveSet):
         return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
-def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float) -> PrimitiveSet:
-    """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg)."""
+def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
+                    grasp_select: str | None = None) -> PrimitiveSet:
+    """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
+    ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
+    (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
-    return LibraryPrimitives(name, hand, shape, mu_deg)
+    return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select)
