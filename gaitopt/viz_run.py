@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitopt.core.hand import default_hand
+from gaitopt.core.hands import make_hand
 from gaitopt.core.se2 import g, transform
 from gaitopt.core.shapes import Ellipse
 from gaitopt.sim.record import Frame, RunRecord
@@ -73,7 +73,9 @@ def _draw(ax: Any, hand: Any, shape: Ellipse, fr: Frame, caption: str) -> None:
 def _scene(record: RunRecord) -> tuple[Any, Ellipse]:
     cfg = record.config
     shape = Ellipse(float(cfg["a"]), float(cfg["b"]))
-    return default_hand(shape, M=int(cfg.get("M", 3))), shape
+    hand = make_hand(str(cfg.get("hand", "default")), shape, int(cfg.get("M", 3)),
+                     float(cfg.get("mu_deg", 45.0)))
+    return hand, shape
 
 
 def _caption(k: int, fr: Frame, phi0: float) -> str:

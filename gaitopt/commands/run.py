@@ -41,6 +41,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="friction angle (deg); Coulomb coefficient tan(mu)")
     parser.add_argument("--plant", default="pybullet", choices=["pybullet", "kinematic"])
     parser.add_argument("--primitives", default="ours", choices=["ours", "paper"])
+    parser.add_argument("--hand", default="default", metavar="NAME",
+                        help="hand design (gaitopt.core.hands.HANDS name)")
     parser.add_argument("--grasp-select", default=None, metavar="NAME",
                         help="replace the primitive set's Grasp Select (a GRASP_SELECT name, "
                              "e.g. ours_lookahead)")
@@ -92,7 +94,7 @@ def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
                      frames=True, on_violation=args.on_violation,
-                     grasp_select=args.grasp_select)
+                     grasp_select=args.grasp_select, hand=args.hand)
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitopt.core.hand import default_hand
+from gaitopt.core.hands import make_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
 from gaitopt.sim.executor import Executor, ExecutorSettings
@@ -69,7 +69,8 @@ class RunConfig:
     ``limit_early_deg``: declare a planned limit this much object rotation (deg) before the
     plan reaches it (:class:`~gaitopt.sim.executor.ExecutorSettings`; None: the plant's
     default, :data:`LIMIT_EARLY_DEG`); ``grasp_select``: a ``GRASP_SELECT`` registry name
-    replacing the primitive set's own Grasp Select (None: the set's own).
+    replacing the primitive set's own Grasp Select (None: the set's own); ``hand``: a
+    :data:`gaitopt.core.hands.HANDS` name (the hand design for this object and friction).
     """
 
     controller: str = "gait_controller"
@@ -93,6 +94,7 @@ class RunConfig:
     on_violation: str = "stop"
     limit_early_deg: float | None = None
     grasp_select: str | None = None
+    hand: str = "default"
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -249,7 +251,7 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     from gaitopt.sim.prims import make_primitives
 
     shape = Ellipse(config.a, config.b)
-    hand = default_hand(shape, M=int(config.M))
+    hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
     strategy = strategy_table(config.controller, int(config.M), int(config.N),
                               config.strategy_file, config.spec_params)
     mapping = load_mapping()
