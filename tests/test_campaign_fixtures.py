@@ -96,3 +96,29 @@ def needs_missing(config: dict[str, Any]) -> dict[str, Any]:
 
 
 needs_missing.requires = "gaitopt_no_such_module:run"  # type: ignore[attr-defined]
+
+
+def budgeted(config: dict[str, Any]) -> dict[str, Any]:
+    """CPU-bound until stopped, for the CPU-limit tests, by friction angle: 41 works until the
+    limit exception and returns what it achieved (like the gait executor), 42 lets the
+    exception escape, 43 swallows the first one and returns at the second; anything else is
+    :func:`deterministic`."""
+    from gaitopt.errors import GaitoptError
+
+    mu = float(config.get("mu_deg", 45.0))
+    if mu not in (41.0, 42.0, 43.0):
+        return deterministic(config)
+    progress = 0
+    caught = 0
+    while True:
+        try:
+            for _ in range(10**9):
+                progress += 1  # pure CPU work: counts up until the worker's timer fires
+        except GaitoptError as exc:
+            caught += 1
+            if mu == 42.0:
+                raise
+            if mu == 43.0 and caught == 1:
+                continue
+            return {"works": False, "net_rotation_deg": 1.0, "grasp_switches": caught,
+                    "error": f"{type(exc).__name__}: {exc}", "progress_made": progress > 0}

@@ -78,14 +78,14 @@ def test_headline_and_cell_rates_match_an_independent_count(db: Path, tmp_path: 
         n = sum(r.params["primitives"] == p for r in runs)
         k = sum(fx.deterministic(dict(r.params))["works"] for r in runs
                 if r.params["primitives"] == p)
-        assert f"| {p} | {n} | {k} | {k / n:.3f} |" in md
+        assert f"| {p} | {n} | {k} | {k / n:.3f} | " in md
     # one line per (mu, a, b/a) cell, ours and paper side by side
     r_ours = fx.deterministic({"seed": 0, "plant": "kinematic", "mu_deg": 25.0, "a": 0.05,
                                "b_over_a": 1.2, "primitives": "ours"})
     r_paper = fx.deterministic({"seed": 0, "plant": "kinematic", "mu_deg": 25.0, "a": 0.05,
                                 "b_over_a": 1.2, "primitives": "paper"})
     assert f"| 25 | 0.05 | 1.2 | {int(r_ours['works'])}/1 | {int(r_paper['works'])}/1 |" in md
-    assert "## Where runs fail" in md and "assumption violation A4" in md
+    assert "## Why runs fail" in md and "assumption violation A4" in md
 
 
 def test_plots_are_written_and_not_blank(db: Path, tmp_path: Path) -> None:
@@ -144,3 +144,108 @@ def test_failure_reasons_come_from_what_the_run_recorded() -> None:
         "assumption violation A5"
     assert _reason({**base, "status": "failed", "reason": "worker process died (SIGKILL)"}) \
         == "run failed: worker process died (SIGKILL)"
+
+
+def test_failure_region_against_brute_force(db: Path, tmp_path: Path) -> None:
+    from collections import Counter
+
+    from gaitopt.campaign.report import failure_region, reason_label, succeeded
+    from gaitopt.campaign.store import Store
+
+    with Store(db) as st:
+        rows = [r for r in st.rows() if r["campaign"] == "map"]
+    reg = failure_region(rows, "ours", n_bands=2)
+    assert reg is not None
+    # 4 friction angles and 3 elongations split into 2 bands each, by grid value
+    assert reg.mu_bands == [(15.0, 25.0), (35.0, 45.0)]
+    assert reg.ba_bands == [(1.0, 1.2), (1.4, 1.4)]
+    for i, (mlo, mhi) in enumerate(reg.mu_bands):
+        for j, (blo, bhi) in enumerate(reg.ba_bands):
+            inside = [r for r in rows if r["primitives"] == "ours"
+                      and mlo <= r["mu_deg"] <= mhi and blo <= r["b_over_a"] <= bhi]
+            fails = [r for r in inside
+                     if not fx.deterministic({"seed": 0, "plant": "kinematic",
+                                              **{k: r[k] for k in ("mu_deg", "a", "b_over_a",
+                                                                   "primitives")}})["works"]]
+            failed, n, why = reg.cells[(i, j)]
+            assert (failed, n) == (len(fails), len(inside))
+            assert why == Counter(reason_label(r) for r in inside if not succeeded(r))
+    md = write_report(db, tmp_path / "o", campaign="map", plots=False).read_text()
+    assert "## Where `ours` fails" in md and "## Where `paper` fails" in md
+    reg3 = failure_region(rows, "ours")
+    assert reg3 is not None
+    failed, n, why = reg3.cells[(0, 2)]  # mu 15, b/a 1.4: nothing works there
+    (top, count), = why.most_common(1)
+    assert "| 15 | " in md and f"{failed}/{n}: {top} ({count})" in md
+
+
+def test_headline_names_both_sets_and_cell_agreement(db: Path, tmp_path: Path) -> None:
+    md = write_report(db, tmp_path / "o", campaign="map", plots=False).read_text()
+    runs = expand(parse_campaign(MAP))
+    works = {(r.params["mu_deg"], r.params["a"], r.params["b_over_a"], r.params["primitives"]):
+             fx.deterministic(dict(r.params))["works"] for r in runs}
+    cells = {k[:3] for k in works}
+    both = sum(works[(*c, "ours")] and works[(*c, "paper")] for c in cells)
+    only_o = sum(works[(*c, "ours")] and not works[(*c, "paper")] for c in cells)
+    only_p = sum(works[(*c, "paper")] and not works[(*c, "ours")] for c in cells)
+    assert (f"Cells run with both primitive sets: {len(cells)}; both succeed in {both}, only "
+            f"`ours` in {only_o}, only `paper` in {only_p}, neither in "
+            f"{len(cells) - both - only_o - only_p}") in md
+    assert "Campaign `map`: 48 of 48 runs stored;" not in md  # no limits in MAP
+    assert "Campaign `map`: 48 of 48 runs stored." in md
+    assert "## Cost" in md and "| succeeded |" in md
+
+
+def test_incomplete_campaign_is_flagged(tmp_path: Path) -> None:
+    from gaitopt.campaign.spec import CampaignSpec
+
+    spec = parse_campaign(MAP)
+    part = CampaignSpec(**{**spec.__dict__, "grid": {**spec.grid, "mu_deg": (15.0,)}})
+    db = tmp_path / "p.db"
+    run_campaign(part, db, progress=False)
+    from gaitopt.campaign.store import Store
+
+    with Store(db) as st:  # the full campaign registered, a quarter of it run
+        st.register_campaign("map", spec.as_dict(), len(expand(spec)))
+    md = write_report(db, tmp_path / "o", plots=False).read_text()
+    assert "Campaign `map`: 12 of 48 runs stored (INCOMPLETE" in md
+
+
+def test_reason_labels_group_setup_errors_and_numbers() -> None:
+    from gaitopt.campaign.report import reason_label
+
+    base = {"status": "failed", "works": False}
+    a = {**base, "reason": "InputError: initial_configuration: object='a=0.07, b=0.084, "
+         "mu=15.0': fingers [0, 1] have no reachable force-closure grasp at the start"}
+    b = {**base, "reason": "InputError: default_hand: shape=Ellipse(a=0.09, b=0.126): "
+         "unreachable: a base clear of the swept disc (R >= 0.129 m) is too far"}
+    assert reason_label(a) == ("setup (initial_configuration): fingers [#, #] have no "
+                               "reachable force-closure grasp at the start")
+    assert reason_label(b) == "setup (default_hand): unreachable"
+    d1 = {"status": "ok", "works": False, "dropped": True,
+          "drop_reason": "object centre drifted 19.47 mm > 5.0 mm"}
+    d2 = {**d1, "drop_reason": "object centre drifted 7.30 mm > 5.0 mm"}
+    assert reason_label(d1) == reason_label(d2) == "object dropped (object centre drifted # mm " \
+        "> # mm)"
+    t = {**base, "reason": "timeout: run exceeded 900 s (worker killed)"}
+    assert reason_label(t) == "run failed: timeout: run exceeded # s (worker killed)"
+
+
+def test_summary_json_carries_the_headline_and_regions(db: Path, tmp_path: Path) -> None:
+    import json
+
+    from gaitopt.campaign.report import failure_region, headline
+    from gaitopt.campaign.store import Store
+
+    write_report(db, tmp_path / "o", campaign="map", plots=False)
+    got = json.loads((tmp_path / "o" / "summary.json").read_text())
+    with Store(db) as st:
+        rows = [r for r in st.rows() if r["campaign"] == "map"]
+    assert got["headline"] == headline(rows)
+    reg = failure_region(rows, "ours")
+    assert reg is not None
+    assert sum(c["failed"] for c in got["regions"]["ours"]) == sum(
+        f for f, _, _ in reg.cells.values())
+    n_fail = sum(not fx.deterministic(dict(r.params))["works"]
+                 for r in expand(parse_campaign(MAP)) if r.params["primitives"] == "ours")
+    assert sum(got["reasons"]["ours"].values()) == n_fail

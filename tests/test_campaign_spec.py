@@ -267,3 +267,22 @@ def test_robustness_file_spans_the_requested_region() -> None:
                 if (r.params["mu_deg"], r.params["a"], r.params["b_over_a"]) == c} == {"ours",
                                                                                       "paper"}
     assert {r.params["plant"] for r in runs} == {"pybullet"}
+
+
+@pytest.mark.parametrize("name, plant, goal", [("robustness", "pybullet", 45.0),
+                                               ("robustness_kinematic", "kinematic", 360.0)])
+def test_robustness_maps_are_sized_and_shuffled(name: str, plant: str, goal: float) -> None:
+    spec = load_campaign(ROOT / "sims" / f"{name}.toml")
+    runs = expand(spec)
+    assert len({(r.params["mu_deg"], r.params["a"], r.params["b_over_a"]) for r in runs}) >= 500
+    assert {r.params["plant"] for r in runs} == {plant}
+    assert {r.params["rotation_deg"] for r in runs} == {goal}
+    assert spec.order == "shuffled" and spec.cpu_limit_s is not None
+    assert spec.timeout_s is not None and spec.timeout_s > spec.cpu_limit_s
+
+
+def test_pilot_samples_the_robustness_ranges() -> None:
+    runs = expand(load_campaign(ROOT / "sims" / "pilot.toml"))
+    assert len(runs) == 40
+    assert all(15 <= r.params["mu_deg"] < 45 and 0.05 <= r.params["a"] < 0.09
+               and 1.0 <= r.params["b_over_a"] < 1.4 for r in runs)

@@ -17,7 +17,7 @@ import logging
 import select
 import time
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import IO, Any
 
 from gaitopt.campaign.worker import Outcome, WorkerProcess, dask_task, timeout_outcome
@@ -32,12 +32,17 @@ def run_local(
     workers: int = 1,
     timeout_s: float | None = None,
     log: IO[Any] | int | None = None,
+    cpu_limit_s: float | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> Iterator[tuple[str, Outcome]]:
     """Run ``tasks`` on ``workers`` local processes; yield ``(key, outcome)`` as runs end.
 
     ``runner`` is a ``module:function`` path; ``timeout_s`` the per-run wall-clock limit in
-    seconds (None: none); ``log`` receives the workers' stderr. Closing the generator early (or
-    an exception in the consumer) kills the workers.
+    seconds (None: none; the worker is killed); ``cpu_limit_s`` the per-run CPU budget in
+    seconds (None: none; see :mod:`gaitopt.campaign.worker`); ``log`` receives the workers'
+    stderr. Once ``stop()`` returns True no further task is started; the runs in flight
+    finish and are yielded, the rest are not (the caller reruns them later). Closing the
+    generator early (or an exception in the consumer) kills the workers.
     """
     if workers < 1:
         raise InputError("--workers", workers, "need at least one worker")
@@ -47,13 +52,17 @@ def run_local(
     try:
         pool = [WorkerProcess(log) for _ in range(min(workers, len(pending)))]
         while pending or busy:
+            if pending and stop is not None and stop():
+                pending.clear()
+                if not busy:
+                    break
             for w in pool:
                 if w in busy or not pending:
                     continue
                 key, config = pending.popleft()
                 deadline = time.monotonic() + timeout_s if timeout_s else float("inf")
                 busy[w] = (key, deadline)
-                w.send(runner, config)  # a dead worker shows up as EOF below
+                w.send(runner, config, cpu_limit_s)  # a dead worker shows up as EOF below
             now = time.monotonic()
             wait = min(d for _, d in busy.values()) - now
             ready, _, _ = select.select(list(busy), [], [],
@@ -87,13 +96,18 @@ def run_dask(
     scheduler: str | None = None,
     local_workers: int | None = None,
     connect_timeout_s: float = 10.0,
+    cpu_limit_s: float | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> Iterator[tuple[str, Outcome]]:
     """Run ``tasks`` on Dask; yield ``(key, outcome)`` as runs end.
 
     Exactly one of ``scheduler`` (address of a running scheduler, e.g. ``tcp://10.0.0.1:8786``;
     its workers need gaitopt installed) and ``local_workers`` (start a LocalCluster with that
     many single-threaded worker processes) must be given. ``connect_timeout_s``: how long to
-    try reaching the scheduler (seconds).
+    try reaching the scheduler (seconds); ``cpu_limit_s`` the per-run CPU budget (seconds).
+    Once ``stop()`` returns True (checked as runs end) the tasks not finished are cancelled
+    and not yielded: on a cluster, runs in flight are abandoned and rerun by the next
+    invocation.
     """
     if (scheduler is None) == (local_workers is None):
         raise InputError("--scheduler/--dask-local", (scheduler, local_workers),
@@ -119,19 +133,27 @@ def run_dask(
             raise InputError("--scheduler", scheduler,
                              f"cannot connect to the Dask scheduler: {exc}") from None
     try:
-        futures = {client.submit(dask_task, runner, config, timeout_s, pure=False): key
+        futures = {client.submit(dask_task, runner, config, timeout_s, cpu_limit_s,
+                                 pure=False): key
                    for key, config in tasks}
+        unfinished = set(futures)
         for fut in as_completed(futures):
+            unfinished.discard(fut)
             key = futures[fut]
             t0 = time.perf_counter()
             try:
                 d = fut.result()
-                out = Outcome(d["status"], d["result"], d["reason"], float(d["elapsed_s"]))
+                cpu = d.get("cpu_s")
+                out = Outcome(d["status"], d["result"], d["reason"], float(d["elapsed_s"]),
+                              None if cpu is None else float(cpu))
             # The cluster lost the task (KilledWorker, cancelled, ...): a failed run, go on.
             except Exception as exc:  # noqa: BLE001
                 out = Outcome("failed", None, f"dask: {type(exc).__name__}: {exc}",
                               time.perf_counter() - t0)
             yield key, out
+            if unfinished and stop is not None and stop():
+                client.cancel(list(unfinished))
+                break
     finally:
         client.close()
         if cluster is not None:

@@ -95,3 +95,23 @@ def expand(spec: CampaignSpec) -> list[RunSpec]:
                 seen[key] = len(runs)
                 runs.append(RunSpec(len(runs), key, params))
     return runs
+
+
+def execution_order(spec: CampaignSpec, runs: list[RunSpec]) -> list[RunSpec]:
+    """``runs`` in the order a campaign executes them (``spec.order``).
+
+    ``file``: expansion order. ``shuffled``: the *cells* (runs with equal parameters apart from
+    ``primitives``) in a random order drawn from ``numpy.random.default_rng(spec.seed)``, the
+    runs of a cell next to each other in expansion order; so any prefix of a shuffled campaign
+    (one stopped early) is a uniform sample of its cells with both primitive sets run on each.
+    The order never changes the runs, their keys or the order of the result rows.
+    """
+    if spec.order == "file":
+        return list(runs)
+    cells: dict[str, list[RunSpec]] = {}
+    for r in runs:
+        cell = {k: v for k, v in r.params.items() if k != "primitives"}
+        cells.setdefault(canonical_json(cell), []).append(r)
+    groups = list(cells.values())
+    perm = np.random.default_rng(spec.seed).permutation(len(groups))
+    return [r for i in perm for r in groups[int(i)]]

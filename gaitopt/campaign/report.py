@@ -1,6 +1,7 @@
 """Campaign reports: a Markdown summary and matplotlib plots from a result database.
 
-``write_report(db, out_dir)`` writes ``out_dir/report.md`` and the PNG plots it links:
+``write_report(db, out_dir)`` writes ``out_dir/report.md``, ``out_dir/summary.json`` (the
+headline figures, see :func:`summary`) and the PNG plots the report links:
 
 * ``success_map.png`` - success fraction over (mu, b/a), one panel per semi-minor axis ``a``
   (columns) and primitive set (rows);
@@ -16,6 +17,7 @@ finished (``status = 'ok'``) and its result says ``works``.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections import Counter, defaultdict
@@ -199,6 +201,11 @@ def _threshold_section(data: ReportData) -> list[str]:
     mus = {r.get("mu_deg") for r in data.rows}
     if len(mus) < 2 or not {"a", "b_over_a"} <= set(data.params):
         return []
+    per_pair: dict[tuple[Any, Any], set[Any]] = defaultdict(set)
+    for r in data.rows:
+        per_pair[(r.get("a"), r.get("b_over_a"))].add(r.get("mu_deg"))
+    if max(len(v) for v in per_pair.values()) < 2:  # a random sample: one angle per object
+        return []
     th = friction_thresholds(data.rows)
     head = ["a (m)", "b/a"] + [f"{p}: works from mu (deg)" for p in data.primitives]
     out = ["## Friction needed", "",
@@ -214,27 +221,18 @@ def _threshold_section(data: ReportData) -> list[str]:
     return [*out, ""]
 
 
-def _failure_section(data: ReportData) -> list[str]:
-    out = ["## Where runs fail", ""]
-    for p in data.primitives:
-        bad = [r for r in data.rows if str(r.get("primitives", "-")) == p and not succeeded(r)]
-        k, n = _rate([r for r in data.rows if str(r.get("primitives", "-")) == p])
-        out.append(f"- `{p}`: {n - k} of {n} runs do not succeed")
-        if not bad:
-            continue
-        for axis in CELL_AXES:
-            vals = [float(r[axis]) for r in bad if isinstance(r.get(axis), int | float)]
-            if vals:
-                out.append(f"  - {axis} of failing runs: {_g(min(vals))} .. {_g(max(vals))}")
-        # numbers differ from run to run ("drifted 19.47 mm"): group by the reason's words
-        reasons = Counter(re.sub(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?", "#", _reason(r)) for r in bad)
-        for reason, c in reasons.most_common(8):
-            out.append(f"  - {c} x {reason}")
-    return [*out, ""]
-
-
-def _reason(row: dict[str, Any]) -> str:
-    """Why a run did not succeed, from what the run recorded (most specific first)."""
+def failure_reason(row: dict[str, Any]) -> str:
+    """Why a run did not succeed, from what the run recorded (most specific first): the
+    runner's failure (crash, timeout, an error raised before the loop started, e.g. no
+    reachable grasp for this object), the CPU budget running out, an error in the loop, a drop
+    (with the plant's drop reason), an assumption violation (its clause), a primitive failure
+    (primitive and failure kind), or the executor's stop reason."""
+    if row.get("cpu_limit_hit"):
+        lim = row.get("cpu_limit_s")
+        rot = row.get("net_rotation_deg")
+        at = f" at {rot:.0f} deg" if isinstance(rot, int | float) else ""
+        return (f"CPU limit ({lim:g} s) reached{at}" if isinstance(lim, int | float)
+                else f"CPU limit reached{at}")
     if row["status"] != "ok":
         return f"run failed: {row['reason']}"
     if row.get("error"):
@@ -262,6 +260,128 @@ def _reason(row: dict[str, Any]) -> str:
     return "gait did not work (no drop, no violation recorded)"
 
 
+_reason = failure_reason  # the name the first version of this module used
+
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?")
+#: "InputError: SOURCE: PARAM=VALUE: PROBLEM" as gaitopt.errors.InputError formats itself
+_INPUT_ERROR = re.compile(r"InputError: (?:(\w+): )?\w+=.*?: (.*)")
+
+
+def reason_label(row: dict[str, Any]) -> str:
+    """:func:`failure_reason` shortened for counting: numbers replaced by ``#`` (a drift of
+    19.47 mm and one of 7.30 mm are the same reason), and an error raised before the loop
+    started (``InputError`` of the setup: the hand cannot reach or grasp this object) named
+    ``setup (FUNCTION): PROBLEM``, the problem up to its first colon."""
+    text = failure_reason(row)
+    if row["status"] != "ok" and row.get("reason") and not row.get("cpu_limit_hit"):
+        m = _INPUT_ERROR.search(str(row["reason"]))
+        if m:
+            where, problem = m.group(1), m.group(2)
+            text = f"setup ({where or 'run config'}): {problem.split(': ')[0]}"
+    if row.get("cpu_limit_hit"):
+        text = text.split(" at ")[0]  # the rotation reached is a figure, not a reason
+    return _NUMBER.sub("#", text)
+
+
+def _bands(values: Sequence[float], n: int = 3) -> list[tuple[float, float]]:
+    """Split the sorted distinct ``values`` into at most ``n`` consecutive groups of (nearly)
+    equal size; returns each group's (min, max)."""
+    vals = sorted(set(values))
+    n = max(1, min(n, len(vals)))
+    cuts = [round(i * len(vals) / n) for i in range(n + 1)]
+    return [(vals[cuts[i]], vals[cuts[i + 1] - 1]) for i in range(n)]
+
+
+def _band_of(v: float, bands: Sequence[tuple[float, float]]) -> int:
+    return next(i for i, (lo, hi) in enumerate(bands) if lo <= v <= hi)
+
+
+@dataclass
+class FailureRegion:
+    """Where one primitive set fails, by friction band (rows) and elongation band (columns):
+    ``mu_bands``/``ba_bands`` are (min, max) of the grid values in each band (degrees; ratio);
+    ``cells[(i, j)]`` is ``(failed, runs, Counter of reason labels)`` over the runs with mu in
+    band i and b/a in band j (all values of ``a``)."""
+
+    prims: str
+    mu_bands: list[tuple[float, float]]
+    ba_bands: list[tuple[float, float]]
+    cells: dict[tuple[int, int], tuple[int, int, Counter[str]]]
+
+
+def failure_region(rows: Sequence[dict[str, Any]], prims: str = "ours",
+                   n_bands: int = 3) -> FailureRegion | None:
+    """Failures of the ``prims`` runs in ``n_bands`` x ``n_bands`` bands of (mu, b/a); None when
+    the rows have no numeric ``mu_deg`` and ``b_over_a``."""
+    rs = [r for r in rows if str(r.get("primitives", "-")) == prims
+          and isinstance(r.get("mu_deg"), int | float)
+          and isinstance(r.get("b_over_a"), int | float)]
+    if not rs:
+        return None
+    mu_b = _bands([float(r["mu_deg"]) for r in rs], n_bands)
+    ba_b = _bands([float(r["b_over_a"]) for r in rs], n_bands)
+    cells: dict[tuple[int, int], tuple[int, int, Counter[str]]] = {}
+    for r in rs:
+        ij = (_band_of(float(r["mu_deg"]), mu_b), _band_of(float(r["b_over_a"]), ba_b))
+        failed, n, why = cells.get(ij, (0, 0, Counter()))
+        if not succeeded(r):
+            failed += 1
+            why[reason_label(r)] += 1
+        cells[ij] = (failed, n + 1, why)
+    return FailureRegion(prims, mu_b, ba_b, cells)
+
+
+def _range(lo: float, hi: float, unit: str = "") -> str:
+    return f"{lo:.3g}{unit}" if lo == hi else f"{lo:.3g}-{hi:.3g}{unit}"
+
+
+def _region_section(data: ReportData) -> list[str]:
+    out: list[str] = []
+    for p in data.primitives:
+        reg = failure_region(data.rows, p)
+        if reg is None:
+            continue
+        head = ["mu (deg) \\ b/a"] + [_range(lo, hi) for lo, hi in reg.ba_bands]
+        out += [f"## Where `{p}` fails", "",
+                "Failed runs / runs in each band of friction angle (rows) and elongation "
+                "(columns), all semi-minor axes together, with the most frequent reason the "
+                "runs recorded (count).", "",
+                "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for i, (lo, hi) in enumerate(reg.mu_bands):
+            vals = [_range(lo, hi)]
+            for j in range(len(reg.ba_bands)):
+                failed, n, why = reg.cells.get((i, j), (0, 0, Counter()))
+                if not n:
+                    vals.append("-")
+                    continue
+                top = why.most_common(1)
+                vals.append(f"{failed}/{n}" + (f": {top[0][0]} ({top[0][1]})" if top else ""))
+            out.append("| " + " | ".join(vals) + " |")
+        out.append("")
+    return out
+
+
+def _failure_section(data: ReportData) -> list[str]:
+    out = ["## Why runs fail", ""]
+    for p in data.primitives:
+        bad = [r for r in data.rows if str(r.get("primitives", "-")) == p and not succeeded(r)]
+        k, n = _rate([r for r in data.rows if str(r.get("primitives", "-")) == p])
+        out.append(f"- `{p}`: {n - k} of {n} runs do not succeed")
+        if not bad:
+            continue
+        for axis in CELL_AXES:
+            vals = [float(r[axis]) for r in bad if isinstance(r.get(axis), int | float)]
+            if vals:
+                out.append(f"  - {axis} of failing runs: {_g(min(vals))} .. {_g(max(vals))}")
+        reasons = Counter(reason_label(r) for r in bad)
+        for reason, c in reasons.most_common(8):
+            out.append(f"  - {c} x {reason}")
+        rest = reasons.most_common()[8:]
+        if rest:
+            out.append(f"  - ... {len(rest)} more reasons, {sum(c for _, c in rest)} runs")
+    return [*out, ""]
+
+
 def headline(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float | int]]:
     """Success fraction per primitive set: ``{prims: {"runs", "succeeded", "fraction"}}``."""
     out: dict[str, dict[str, float | int]] = {}
@@ -274,7 +394,118 @@ def headline(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float | int]
     return out
 
 
+def _median(v: Sequence[float]) -> float:
+    s = sorted(v)
+    m = len(s) // 2
+    return s[m] if len(s) % 2 else 0.5 * (s[m - 1] + s[m])
+
+
+def _headline_section(data: ReportData) -> list[str]:
+    rows = data.rows
+    md = ["## Headline", "", "| primitives | runs | succeeded | fraction | median net rotation "
+          "(deg) | median rotation per grasp switch (deg) |", "|---|---|---|---|---|---|"]
+    for p, h in headline(rows).items():
+        rot = [float(r["net_rotation_deg"]) for r in rows if str(r.get("primitives", "-")) == p
+               and isinstance(r.get("net_rotation_deg"), int | float)]
+        per = [x for r in rows if str(r.get("primitives", "-")) == p
+               for x in [_per_switch(r)] if x is not None]
+        md.append(f"| {p} | {h['runs']} | {h['succeeded']} | {h['fraction']:.3f} | "
+                  f"{_f(_median(rot)) if rot else 'n/a'} | "
+                  f"{_f(_median(per)) if per else 'n/a'} |")
+    md.append("")
+    if {"ours", "paper"} <= set(data.primitives):
+        both = only_o = only_p = neither = 0
+        for by_p in data.cells.values():
+            o, q = by_p.get("ours", []), by_p.get("paper", [])
+            if not o or not q:
+                continue
+            so, sp = all(map(succeeded, o)), all(map(succeeded, q))
+            both += so and sp
+            only_o += so and not sp
+            only_p += sp and not so
+            neither += not so and not sp
+        md += [f"Cells run with both primitive sets: {both + only_o + only_p + neither}; both "
+               f"succeed in {both}, only `ours` in {only_o}, only `paper` in {only_p}, neither "
+               f"in {neither} (a cell succeeds when all its runs do).", ""]
+    return md
+
+
+def summary(data: ReportData) -> dict[str, Any]:
+    """The report's headline figures as JSON-ready data (written as ``summary.json``):
+    ``headline`` (:func:`headline`), ``reasons`` (per primitive set, reason label -> count of
+    failed runs) and ``regions`` (per primitive set, the :func:`failure_region` bands:
+    ``mu_deg`` and ``b_over_a`` ranges, ``failed``, ``runs`` and ``reasons`` per band)."""
+    out: dict[str, Any] = {"headline": headline(data.rows), "reasons": {}, "regions": {}}
+    for p in data.primitives:
+        bad = [r for r in data.rows if str(r.get("primitives", "-")) == p and not succeeded(r)]
+        out["reasons"][p] = dict(Counter(reason_label(r) for r in bad).most_common())
+        reg = failure_region(data.rows, p)
+        if reg is None:
+            continue
+        out["regions"][p] = [
+            {"mu_deg": list(reg.mu_bands[i]), "b_over_a": list(reg.ba_bands[j]),
+             "failed": failed, "runs": n, "reasons": dict(why.most_common())}
+            for (i, j), (failed, n, why) in sorted(reg.cells.items())]
+    return out
+
+
+def _cost_section(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """CPU seconds per run by outcome (measured by the workers; machine-dependent)."""
+    groups: dict[str, list[float]] = defaultdict(list)
+    for r in rows:
+        cpu = r.get("cpu_s")
+        if not isinstance(cpu, int | float):
+            continue
+        if succeeded(r):
+            g = "succeeded"
+        elif r.get("cpu_limit_hit"):  # before the status: such runs are stored as failed
+            g = "stopped by the CPU limit"
+        elif r["status"] != "ok":
+            g = "run failed (setup error, crash, timeout)"
+        else:
+            g = "gait failed"
+        groups[g].append(float(cpu))
+    if not groups:
+        return []
+    out = ["## Cost", "", "CPU seconds per run measured by the workers (this machine).", "",
+           "| outcome | runs | median | max | total |", "|---|---|---|---|---|"]
+    for g, v in sorted(groups.items()):
+        out.append(f"| {g} | {len(v)} | {_median(v):.2f} | {max(v):.2f} | {sum(v):.0f} |")
+    return [*out, ""]
+
+
 # ----------------------------------------------------------------------------- plots
+
+
+@dataclass
+class _MapAxis:
+    """One axis of the success map: each grid value its own column (a grid need not be
+    uniform), or, past ``max_values`` distinct values (a random sample), equal-width bins
+    labelled by their centres."""
+
+    labels: list[str]
+    edges: list[float] | None
+    values: list[float]
+
+    @classmethod
+    def of(cls, values: Sequence[float], max_values: int, bins: int) -> _MapAxis:
+        vals = sorted(set(values))
+        if len(vals) <= max_values:
+            return cls([f"{v:g}" for v in vals], None, vals)
+        lo, hi = vals[0], vals[-1]
+        edges = [lo + (hi - lo) * i / bins for i in range(bins + 1)]
+        return cls([f"{0.5 * (edges[i] + edges[i + 1]):.3g}" for i in range(bins)], edges,
+                    vals)
+
+    def index(self, v: float) -> int:
+        if self.edges is None:
+            return self.values.index(v)
+        return min(sum(v >= e for e in self.edges[1:-1]), len(self.labels) - 1)
+
+    def title(self, i: int) -> str:
+        if self.edges is None:
+            return self.labels[i]
+        return f"{self.edges[i]:.3g}-{self.edges[i + 1]:.3g}"
 
 
 def _plot_success_map(data: ReportData, path: Path) -> bool:
@@ -284,34 +515,35 @@ def _plot_success_map(data: ReportData, path: Path) -> bool:
     rows = [r for r in data.rows if all(isinstance(r.get(k), int | float) for k in CELL_AXES)]
     if not rows:
         return False
-    a_vals = sorted({float(r["a"]) for r in rows})
-    mus = sorted({float(r["mu_deg"]) for r in rows})
-    bas = sorted({float(r["b_over_a"]) for r in rows})
+    ax_a = _MapAxis.of([float(r["a"]) for r in rows], 6, 3)
+    ax_mu = _MapAxis.of([float(r["mu_deg"]) for r in rows], 15, 6)
+    ax_ba = _MapAxis.of([float(r["b_over_a"]) for r in rows], 15, 5)
+    mus, bas = ax_mu.labels, ax_ba.labels
     prims = data.primitives
-    fig, axes = plt.subplots(len(prims), len(a_vals), squeeze=False, layout="constrained",
-                             figsize=(2.6 * len(a_vals) + 1.2, 2.4 * len(prims) + 0.8))
+    n_a = len(ax_a.labels)
+    fig, axes = plt.subplots(len(prims), n_a, squeeze=False, layout="constrained",
+                             figsize=(2.6 * n_a + 1.2, 2.4 * len(prims) + 0.8))
     im = None
-    # categorical axes: the grid need not be uniform, every value gets its own column/row
     xt = _ticks(mus)
     yt = _ticks(bas)
     for i, p in enumerate(prims):
-        for j, a in enumerate(a_vals):
+        for j in range(n_a):
             ax = axes[i][j]
             k = np.zeros((len(bas), len(mus)))
             n = np.zeros_like(k)
             for r in rows:
-                if str(r.get("primitives", "-")) != p or float(r["a"]) != a:
+                if str(r.get("primitives", "-")) != p or ax_a.index(float(r["a"])) != j:
                     continue
-                y, x = bas.index(float(r["b_over_a"])), mus.index(float(r["mu_deg"]))
+                y, x = ax_ba.index(float(r["b_over_a"])), ax_mu.index(float(r["mu_deg"]))
                 n[y, x] += 1
                 k[y, x] += succeeded(r)
             frac = np.where(n > 0, k / np.maximum(n, 1), np.nan)
             cmap = plt.get_cmap("RdYlGn").with_extremes(bad="0.8")
             im = ax.imshow(frac, origin="lower", aspect="auto", vmin=0, vmax=1, cmap=cmap,
                            interpolation="nearest")
-            ax.set_xticks(xt, [f"{mus[t]:g}" for t in xt], fontsize=7)
-            ax.set_yticks(yt, [f"{bas[t]:g}" for t in yt], fontsize=7)
-            ax.set_title(f"{p}, a = {a:g} m", fontsize=9)
+            ax.set_xticks(xt, [mus[t] for t in xt], fontsize=7)
+            ax.set_yticks(yt, [bas[t] for t in yt], fontsize=7)
+            ax.set_title(f"{p}, a = {ax_a.title(j)} m", fontsize=9)
             if i == len(prims) - 1:
                 ax.set_xlabel("mu (deg)")
             if j == 0:
@@ -324,7 +556,7 @@ def _plot_success_map(data: ReportData, path: Path) -> bool:
     return True
 
 
-def _ticks(values: list[float], most: int = 7) -> list[int]:
+def _ticks(values: Sequence[object], most: int = 7) -> list[int]:
     step = max(1, math.ceil(len(values) / most))
     return list(range(0, len(values), step))
 
@@ -406,7 +638,7 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
 
     matplotlib.use("Agg")
     with Store(db, create=False) as store:
-        rows = store.rows()
+        rows = store.rows(volatile=True)
         camps = store.campaigns()
     if campaign is not None:
         names = {c["name"] for c in camps}
@@ -428,23 +660,31 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
                 if k not in params:
                     params.append(k)
     data = group(rows, params)
-    md = [f"# Campaign report: {', '.join(sorted({r['campaign'] for r in rows}))}", "",
+    present = {r["campaign"] for r in rows}
+    md = [f"# Campaign report: {', '.join(sorted(present))}", "",
           f"Database `{db}`: {len(rows)} runs, "
           f"{sum(r['status'] != 'ok' for r in rows)} failed to finish."]
+    for c in camps:
+        if c["name"] in present:
+            n_c = sum(r["campaign"] == c["name"] for r in rows)
+            spec = c["spec"]
+            limits = [f"{k} = {spec[k]:g} s" for k in ("cpu_limit_s", "timeout_s")
+                      if isinstance(spec.get(k), int | float)]
+            note = "" if n_c >= c["n_runs"] else " (INCOMPLETE: rerun the campaign to finish)"
+            md.append(f"Campaign `{c['name']}`: {n_c} of {c['n_runs']} runs stored{note}"
+                      + (f"; per-run limits {', '.join(limits)}" if limits else "") + ".")
     if data.constant:
         md.append("Fixed for all runs: " + ", ".join(f"{k} = {v}" for k, v in
                                                     data.constant.items()) + ".")
-    md += ["", "## Headline", "", "| primitives | runs | succeeded | fraction |",
-           "|---|---|---|---|"]
-    for p, h in headline(rows).items():
-        md.append(f"| {p} | {h['runs']} | {h['succeeded']} | {h['fraction']:.3f} |")
-    md.append("")
+    md += ["", *_headline_section(data)]
+    md += _region_section(data)
     t2 = _table2_section(rows, data.primitives)
     if t2:
         md += ["## Table II", "", *t2]
     md += _threshold_section(data)
     md += _failure_section(data)
     md += _cell_section(data)
+    md += _cost_section(rows)
     figures = [("success_map.png", "Success over (mu, b/a) for each a", _plot_success_map),
              ("rotation_per_switch.png", "Rotation per grasp switch, ours against paper",
               _plot_rotation_per_switch),
@@ -455,6 +695,8 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     skipped = [t for f, t, _ in figures if plots and (f, t) not in made]
     if skipped:
         md += ["Not drawn (no data for them in these runs): " + "; ".join(skipped) + ".", ""]
+    (out / "summary.json").write_text(json.dumps(summary(data), indent=1, sort_keys=True),
+                                      encoding="utf-8")
     path = out / "report.md"
     path.write_text("\n".join(md), encoding="utf-8")
     return path

@@ -10,13 +10,14 @@
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 from gaitopt.campaign.executors import run_dask, run_local
-from gaitopt.campaign.expand import RunSpec, expand
+from gaitopt.campaign.expand import RunSpec, execution_order, expand
 from gaitopt.campaign.runners import check_runner, runner_path
 from gaitopt.campaign.spec import CampaignSpec
 from gaitopt.campaign.store import Store
@@ -38,6 +39,12 @@ class CampaignSummary:
     n_failed: int = 0
     rows: list[dict[str, Any]] = field(default_factory=list)
 
+    @property
+    def n_missing(self) -> int:
+        """Runs of the campaign not in the store (left by ``max_runs``, ``stop_after_s`` or
+        an interruption): rerunning the campaign runs them."""
+        return self.n_runs - len(self.rows)
+
 
 def _progress(total: int, enabled: bool, desc: str) -> Any:
     from tqdm import tqdm
@@ -54,6 +61,9 @@ def run_campaign(
     scheduler: str | None = None,
     dask_local: int | None = None,
     timeout_s: float | None = None,
+    cpu_limit_s: float | None = None,
+    max_runs: int | None = None,
+    stop_after_s: float | None = None,
     retry_failed: bool = False,
     progress: bool | None = None,
     log: IO[Any] | int | None = None,
@@ -61,30 +71,50 @@ def run_campaign(
     """Run every run of ``spec`` not yet in the store ``db`` and return the summary.
 
     ``workers`` local processes (default), or Dask via ``scheduler`` (address) or
-    ``dask_local`` (LocalCluster size). ``timeout_s`` (seconds) overrides the file's
-    ``timeout_s``. ``retry_failed`` reruns runs stored as failed. ``progress``: a tqdm bar on
-    stderr (None: only if stderr is a terminal). ``log`` receives local workers' stderr.
+    ``dask_local`` (LocalCluster size). ``timeout_s`` and ``cpu_limit_s`` (seconds) override
+    the file's per-run wall-clock limit and CPU budget. Runs execute in the file's ``order``
+    (``file`` or ``shuffled``); ``max_runs`` runs at most that many of the missing runs (the
+    first ones in that order), ``stop_after_s`` starts no run after that many seconds of wall
+    time (runs in flight finish; on Dask they are abandoned). ``retry_failed`` reruns runs
+    stored as failed. ``progress``: a tqdm bar on stderr (None: only if stderr is a terminal).
+    ``log`` receives local workers' stderr.
     """
     if scheduler is not None and dask_local is not None:
         raise InputError("--scheduler", scheduler, "give --scheduler or --dask-local, not both")
     if timeout_s is not None and not timeout_s > 0:
         raise InputError("--timeout", timeout_s, "must be > 0 seconds")
+    if cpu_limit_s is not None and not cpu_limit_s > 0:
+        raise InputError("--cpu-limit", cpu_limit_s, "must be > 0 seconds")
+    if max_runs is not None and max_runs < 1:
+        raise InputError("--max-runs", max_runs, "must be >= 1")
+    if stop_after_s is not None and not stop_after_s > 0:
+        raise InputError("--stop-after", stop_after_s, "must be > 0 seconds")
+    deadline = None if stop_after_s is None else time.monotonic() + stop_after_s
+
+    def stop() -> bool:
+        return deadline is not None and time.monotonic() >= deadline
+
     path = runner_path(spec.runner, f"{spec.file}: [campaign] runner")
     check_runner(path, f"{spec.file}: [campaign] runner")  # fail here, not in every run
     runs = expand(spec)
     limit = timeout_s if timeout_s is not None else spec.timeout_s
+    budget = cpu_limit_s if cpu_limit_s is not None else spec.cpu_limit_s
     by_key = {r.key: r for r in runs}
     with Store(db) as store:
         store.register_campaign(spec.name, spec.as_dict(), len(runs))
         done = store.done_keys(by_key, include_failed=not retry_failed)
-        todo: list[RunSpec] = [r for r in runs if r.key not in done]
+        todo: list[RunSpec] = [r for r in execution_order(spec, runs) if r.key not in done]
         summary = CampaignSummary(spec.name, str(db), len(runs), len(runs) - len(todo))
+        if max_runs is not None:
+            todo = todo[:max_runs]
         tasks = [(r.key, dict(r.params)) for r in todo]
         stream: Iterator[tuple[str, Outcome]]
         if scheduler is not None or dask_local is not None:
-            stream = run_dask(path, tasks, limit, scheduler=scheduler, local_workers=dask_local)
+            stream = run_dask(path, tasks, limit, scheduler=scheduler, local_workers=dask_local,
+                              cpu_limit_s=budget, stop=stop)
         else:
-            stream = run_local(path, tasks, workers=workers, timeout_s=limit, log=log)
+            stream = run_local(path, tasks, workers=workers, timeout_s=limit, log=log,
+                               cpu_limit_s=budget, stop=stop)
         show = sys.stderr.isatty() if progress is None else progress
         bar = _progress(len(todo), show and bool(todo), spec.name)
         try:

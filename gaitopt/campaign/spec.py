@@ -2,7 +2,7 @@
 
 A campaign file (format documented in ``sims/README.md``) has these tables::
 
-    [campaign]          name, runner, seed, timeout_s, description
+    [campaign]          name, runner, seed, timeout_s, cpu_limit_s, order, description
     [fixed]             constants shared by every run           axis = value
     [grid]              cartesian product                       axis = [v1, v2, ...]
     [sample]            n random points, numpy default_rng(seed) n = 100
@@ -90,7 +90,10 @@ AXES: dict[str, Axis] = {
     )
 }
 
-CAMPAIGN_KEYS = ("name", "runner", "seed", "timeout_s", "description")
+CAMPAIGN_KEYS = ("name", "runner", "seed", "timeout_s", "cpu_limit_s", "order", "description")
+#: execution orders: ``file`` (expansion order) or ``shuffled`` (cells in a random order drawn
+#: from the campaign seed, the runs of one cell, e.g. ``ours`` and ``paper``, together)
+ORDERS = ("file", "shuffled")
 TABLES = ("campaign", "fixed", "grid", "sample", "cell")
 SAMPLE_KINDS = ("uniform", "integers", "choice")
 
@@ -111,13 +114,18 @@ class CampaignSpec:
     ``grid`` maps axis -> tuple of values (cartesian product, in file order of axes);
     ``sample`` axis -> :class:`SampleAxis` drawn ``sample_n`` times from
     ``numpy.random.default_rng(seed)``; ``cells`` explicit parameter sets; ``fixed`` constants.
-    ``timeout_s`` is the per-run wall-clock limit in seconds (``None``: no limit).
+    ``timeout_s`` is the per-run wall-clock limit in seconds (the worker is killed; ``None``:
+    no limit), ``cpu_limit_s`` the per-run CPU budget in seconds (the run is stopped and keeps
+    what it achieved; ``None``: no budget). ``order`` is the execution order (:data:`ORDERS`);
+    it never changes the runs, their keys or the order of the result rows.
     """
 
     name: str
     runner: str
     seed: int = 0
     timeout_s: float | None = None
+    cpu_limit_s: float | None = None
+    order: str = "file"
     description: str = ""
     fixed: Mapping[str, Value] = field(default_factory=dict)
     grid: Mapping[str, tuple[Value, ...]] = field(default_factory=dict)
@@ -133,6 +141,8 @@ class CampaignSpec:
             "runner": self.runner,
             "seed": self.seed,
             "timeout_s": self.timeout_s,
+            "cpu_limit_s": self.cpu_limit_s,
+            "order": self.order,
             "description": self.description,
             "fixed": dict(self.fixed),
             "grid": {k: list(v) for k, v in self.grid.items()},
@@ -264,12 +274,19 @@ def _parse_campaign_table(loc: _Locator, raw: Any) -> dict[str, Any]:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise loc.error("campaign", "seed", f"expected an integer >= 0, got {seed!r}")
     out["seed"] = seed
-    t = raw.get("timeout_s")
-    if t is not None:
-        if isinstance(t, bool) or not isinstance(t, int | float) or not t > 0:
-            raise loc.error("campaign", "timeout_s", f"expected a number > 0, got {t!r}")
-        t = float(t)
-    out["timeout_s"] = t
+    for key in ("timeout_s", "cpu_limit_s"):
+        t = raw.get(key)
+        if t is not None:
+            if (isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t)
+                    or not t > 0):
+                raise loc.error("campaign", key, f"expected a number of seconds > 0, got {t!r}")
+            t = float(t)
+        out[key] = t
+    order = raw.get("order", "file")
+    if order not in ORDERS:
+        raise loc.error("campaign", "order", f"bad value {order!r}: must be one of "
+                        f"{', '.join(ORDERS)}")
+    out["order"] = order
     d = raw.get("description", "")
     if not isinstance(d, str):
         raise loc.error("campaign", "description", f"expected a string, got {d!r}")
@@ -403,7 +420,8 @@ def parse_campaign(text: str, file: str = "<string>") -> CampaignSpec:
                                 "place", i)
     return CampaignSpec(
         name=head["name"], runner=head["runner"], seed=head["seed"],
-        timeout_s=head["timeout_s"], description=head["description"], fixed=fixed, grid=grid,
+        timeout_s=head["timeout_s"], cpu_limit_s=head["cpu_limit_s"], order=head["order"],
+        description=head["description"], fixed=fixed, grid=grid,
         sample=sample, sample_n=n, cells=cells, file=file,
     )
 

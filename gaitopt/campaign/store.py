@@ -43,13 +43,14 @@ CREATE TABLE IF NOT EXISTS runs (
     reason TEXT,
     result TEXT,
     elapsed_s REAL,
-    finished_at TEXT NOT NULL
+    finished_at TEXT NOT NULL,
+    cpu_s REAL
 );
 CREATE INDEX IF NOT EXISTS runs_by_campaign ON runs (campaign, idx);
 """
 
 #: columns that depend on the machine and the moment, not on the run's parameters
-VOLATILE = ("elapsed_s", "finished_at")
+VOLATILE = ("elapsed_s", "cpu_s", "finished_at")
 
 
 def _now() -> str:
@@ -77,6 +78,9 @@ class Store:
         elif int(row[0]) != SCHEMA_VERSION:
             raise InputError("DB", str(path), f"schema version {row[0]}, this gaitopt reads "
                              f"{SCHEMA_VERSION}")
+        cols = {r[1] for r in self.con.execute("PRAGMA table_info(runs)")}
+        if "cpu_s" not in cols:  # databases written before the column existed
+            self.con.execute("ALTER TABLE runs ADD COLUMN cpu_s REAL")
 
     def close(self) -> None:
         """Close the connection (the WAL is checkpointed by SQLite)."""
@@ -101,15 +105,17 @@ class Store:
         """Commit one finished run in its own transaction. Returns False (and writes nothing)
         if the key already holds a successful row."""
         cur = self.con.execute(
-            "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT(key) DO UPDATE SET "
+            "INSERT INTO runs (key, campaign, idx, params, status, reason, result, elapsed_s, "
+            "finished_at, cpu_s) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+            "ON CONFLICT(key) DO UPDATE SET "
             "campaign = excluded.campaign, idx = excluded.idx, status = excluded.status, "
             "reason = excluded.reason, result = excluded.result, "
-            "elapsed_s = excluded.elapsed_s, finished_at = excluded.finished_at "
-            "WHERE runs.status = 'failed'",
+            "elapsed_s = excluded.elapsed_s, finished_at = excluded.finished_at, "
+            "cpu_s = excluded.cpu_s WHERE runs.status = 'failed'",
             (run.key, campaign, run.index, json.dumps(dict(run.params), sort_keys=True),
              out.status, out.reason,
              None if out.result is None else json.dumps(out.result, sort_keys=True),
-             out.elapsed_s, _now()))
+             out.elapsed_s, _now(), out.cpu_s))
         return cur.rowcount > 0
 
     # ------------------------------------------------------------------ reading
@@ -123,15 +129,15 @@ class Store:
 
     def records(self, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
         """Raw stored runs: dicts with ``key, campaign, index, params, status, reason, result,
-        elapsed_s, finished_at``; in the order of ``keys`` (missing keys skipped), or, for all
-        runs, by campaign then index."""
+        elapsed_s, cpu_s, finished_at``; in the order of ``keys`` (missing keys skipped), or,
+        for all runs, by campaign then index."""
         rows = self.con.execute(
-            "SELECT key, campaign, idx, params, status, reason, result, elapsed_s, finished_at "
-            "FROM runs ORDER BY campaign, idx, key").fetchall()
+            "SELECT key, campaign, idx, params, status, reason, result, elapsed_s, finished_at, "
+            "cpu_s FROM runs ORDER BY campaign, idx, key").fetchall()
         recs = {r[0]: {"key": r[0], "campaign": r[1], "index": r[2],
                        "params": json.loads(r[3]), "status": r[4], "reason": r[5],
                        "result": None if r[6] is None else json.loads(r[6]),
-                       "elapsed_s": r[7], "finished_at": r[8]} for r in rows}
+                       "elapsed_s": r[7], "cpu_s": r[9], "finished_at": r[8]} for r in rows}
         if keys is None:
             return list(recs.values())
         return [recs[k] for k in keys if k in recs]
@@ -139,8 +145,8 @@ class Store:
     def rows(self, runs: Sequence[RunSpec] | None = None,
              volatile: bool = False) -> list[dict[str, Any]]:
         """Flat result rows (see :func:`make_row`), in the order of ``runs`` (their index
-        replaces the stored one) or of :meth:`records`. ``volatile`` adds ``elapsed_s`` and
-        ``finished_at``."""
+        replaces the stored one) or of :meth:`records`. ``volatile`` adds ``elapsed_s``,
+        ``cpu_s`` and ``finished_at``."""
         if runs is None:
             recs = self.records()
         else:
@@ -159,7 +165,8 @@ class Store:
 
 def make_row(rec: Mapping[str, Any], volatile: bool = False) -> dict[str, Any]:
     """One flat row: ``index, key, campaign``, the run's parameters, ``status`` and ``reason``,
-    then the ``gaitopt run --json`` fields (``None`` when the run failed, ``works`` False), then
+    then the ``gaitopt run --json`` fields (``None`` when the run failed, but for a run stopped
+    by its CPU limit, which keeps what it achieved; ``works`` False for every failed run), then
     any further result fields in name order (prefixed ``result_`` where a name is also a
     parameter)."""
     row: dict[str, Any] = {"index": rec["index"], "key": rec["key"],
@@ -177,5 +184,6 @@ def make_row(rec: Mapping[str, Any], volatile: bool = False) -> dict[str, Any]:
         row[f"result_{f}" if f in row else f] = result[f]
     if volatile:
         row["elapsed_s"] = rec["elapsed_s"]
+        row["cpu_s"] = rec.get("cpu_s")
         row["finished_at"] = rec["finished_at"]
     return row

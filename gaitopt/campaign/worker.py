@@ -1,14 +1,29 @@
 """Worker processes: one run at a time, killable, one pybullet DIRECT client per process.
 
 A worker is a child Python process (running :func:`main`) speaking JSON lines:
-the parent writes ``{"runner": "module:function", "config": {...}}`` to its stdin, the worker
-answers on its (original) stdout with ``{"ok": bool, "result": {...} | null, "reason": str |
-null, "elapsed_s": float}``. The worker moves its file descriptor 1 onto stderr before running
+the parent writes ``{"runner": "module:function", "config": {...}, "cpu_limit_s": float |
+null}`` to its stdin, the worker answers on its (original) stdout with ``{"ok": bool, "result":
+{...} | null, "reason": str | null, "elapsed_s": float, "cpu_s": float}`` (wall and CPU
+seconds of the run). The worker moves its file descriptor 1 onto stderr before running
 anything, so that text printed by C code (pybullet prints at import) cannot corrupt the
 protocol. A runner that raises is answered with ``ok = false`` and the exception as reason; a
 runner that kills its process (segfault, ``os._exit``, SIGKILL) or overruns its time limit is
 seen by the parent as a dead or killed worker (:class:`WorkerProcess`), recorded as failed and
 the worker is replaced.
+
+**CPU limit** (the campaign's ``cpu_limit_s``): a soft, per-run budget of process CPU
+seconds (``setitimer(ITIMER_PROF)``; CPU rather than wall time so that the budget does not
+shrink when other processes load the machine). When it runs out, :class:`CpuLimitExceeded` is
+raised inside the run (again every :data:`CPU_LIMIT_REPEAT_S` CPU seconds until the run
+returns). The gait executor catches project errors and returns its record so far, so the run
+keeps what it achieved (``net_rotation_deg``, ``grasp_switches``...): whatever the runner made
+of the exception, such a run is answered as failed (it did not finish) with the reason
+``CpuLimitExceeded: ... (result kept)`` and its result, marked ``cpu_limit_hit = True`` and
+``cpu_limit_s``; ``--retry-failed`` reruns it (with a larger budget, say). A runner that lets
+the exception escape is recorded as failed with the exception as the reason and no result. The hard
+wall-clock limit (``timeout_s``, the worker is killed) stays the backstop. What a runner
+declares it ``requires`` (a ``module:function``) is imported once per process before the
+budget starts, so the first run of a worker is not charged for importing the simulator.
 
 Processes rather than threads because a run must be killable and a crashing simulator must not
 take the campaign down; long-lived processes rather than one per run so that pybullet is
@@ -28,6 +43,8 @@ import time
 from dataclasses import dataclass
 from typing import IO, Any
 
+from gaitopt.errors import GaitoptError
+
 #: environment defaults for worker processes: one BLAS thread each, parallelism comes from
 #: running several workers (K workers on K cores, not K x BLAS threads)
 WORKER_ENV_DEFAULTS = {
@@ -38,6 +55,10 @@ WORKER_ENV_DEFAULTS = {
 }
 
 _MAX_REASON = 500
+
+#: after a run's CPU limit, the limit exception is raised again every this many CPU seconds
+#: (in case the run's code caught it and went on)
+CPU_LIMIT_REPEAT_S = 2.0
 
 _client: int | None = None
 
@@ -56,13 +77,52 @@ def pybullet_client() -> int:
 @dataclass(frozen=True)
 class Outcome:
     """What became of one run: ``status`` ``"ok"`` (the runner returned ``result``) or
-    ``"failed"`` (exception, crash or timeout; ``reason`` says which); ``elapsed_s`` wall-clock
-    seconds measured by whoever ran it."""
+    ``"failed"`` (exception, crash, timeout or CPU limit; ``reason`` says which; ``result`` is
+    None but for a run stopped by its CPU limit, which keeps what it achieved); ``elapsed_s``
+    wall-clock
+    seconds measured by whoever ran it; ``cpu_s`` the worker process's CPU seconds for the run
+    (None when the process died before answering)."""
 
     status: str
     result: dict[str, Any] | None
     reason: str | None
     elapsed_s: float
+    cpu_s: float | None = None
+
+
+class CpuLimitExceeded(GaitoptError):
+    """A run used up its CPU budget (``cpu_limit_s`` process CPU seconds); raised inside the
+    run by the worker's profiling timer."""
+
+    def __init__(self, limit_s: float) -> None:
+        self.limit_s = limit_s
+        super().__init__(f"cpu_limit_s={limit_s:g}: run used more than {limit_s:g} CPU s")
+
+
+class _CpuBudget:
+    """Context manager arming a profiling timer (process CPU time) of ``limit_s`` seconds that
+    raises :class:`CpuLimitExceeded` in the main thread; ``fired`` tells whether it did.
+    ``limit_s`` None (or a platform without ``ITIMER_PROF``): no limit."""
+
+    def __init__(self, limit_s: float | None) -> None:
+        self.limit_s = limit_s
+        self.fired = False
+        self._active = limit_s is not None and hasattr(signal, "setitimer")
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.fired = True
+        raise CpuLimitExceeded(float(self.limit_s or 0.0))
+
+    def __enter__(self) -> _CpuBudget:
+        if self._active:
+            self._old = signal.signal(signal.SIGPROF, self._handler)
+            signal.setitimer(signal.ITIMER_PROF, float(self.limit_s or 0.0), CPU_LIMIT_REPEAT_S)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._active:
+            signal.setitimer(signal.ITIMER_PROF, 0.0, 0.0)
+            signal.signal(signal.SIGPROF, self._old)
 
 
 def _one_line(text: str) -> str:
@@ -80,16 +140,28 @@ def _serve(proto_in: IO[bytes], proto_out: IO[str]) -> None:
     for line in proto_in:
         msg = json.loads(line)
         path, config = msg["runner"], msg["config"]
-        t0 = time.perf_counter()
+        limit = msg.get("cpu_limit_s")
+        t0, c0 = time.perf_counter(), time.process_time()
         reply: dict[str, Any]
+        budget = _CpuBudget(None if limit is None else float(limit))
         try:
             fn = cache.get(path)
             if fn is None:
                 fn = cache[path] = import_runner(path)
-            result = fn(dict(config))
+                req = getattr(fn, "requires", None)
+                if isinstance(req, str):  # import what the runner needs outside its budget
+                    import_runner(req)
+            with budget:
+                result = fn(dict(config))
             if not isinstance(result, dict):
                 reply = {"ok": False, "result": None,
                          "reason": f"runner returned {type(result).__name__}, not a dict"}
+            elif budget.fired:  # whatever the runner made of the exception: failed, result kept
+                reply = {"ok": False,
+                         "reason": f"CpuLimitExceeded: {CpuLimitExceeded(float(limit))} "
+                                   "(result kept)",
+                         "result": {**result, "cpu_limit_hit": True,
+                                    "cpu_limit_s": float(limit)}}
             else:
                 reply = {"ok": True, "result": result, "reason": None}
         # A runner's failure, whatever its class, is a result of the campaign: record and go on.
@@ -97,6 +169,7 @@ def _serve(proto_in: IO[bytes], proto_out: IO[str]) -> None:
             reply = {"ok": False, "result": None,
                      "reason": _one_line(f"{type(exc).__name__}: {exc}")}
         reply["elapsed_s"] = time.perf_counter() - t0
+        reply["cpu_s"] = time.process_time() - c0
         try:
             text = json.dumps(reply)
         except (TypeError, ValueError) as exc:
@@ -184,10 +257,13 @@ class WorkerProcess:
             raise RuntimeError("worker has no stdout pipe")
         return self.proc.stdout.fileno()
 
-    def send(self, runner: str, config: dict[str, Any]) -> bool:
-        """Start ``runner(config)``; False if the process is already dead."""
+    def send(self, runner: str, config: dict[str, Any],
+             cpu_limit_s: float | None = None) -> bool:
+        """Start ``runner(config)`` with a CPU budget of ``cpu_limit_s`` seconds (None: no
+        budget); False if the process is already dead."""
         self.t0 = time.perf_counter()
-        line = json.dumps({"runner": runner, "config": config}) + "\n"
+        line = json.dumps({"runner": runner, "config": config,
+                           "cpu_limit_s": cpu_limit_s}) + "\n"
         if self.proc.stdin is None:  # pragma: no cover
             return False
         try:
@@ -207,9 +283,12 @@ class WorkerProcess:
                 reply = None
             if isinstance(reply, dict):
                 ok = bool(reply.get("ok"))
-                return Outcome("ok" if ok else "failed", reply.get("result") if ok else None,
+                cpu = reply.get("cpu_s")
+                res = reply.get("result")
+                return Outcome("ok" if ok else "failed", res if isinstance(res, dict) else None,
                                None if ok else str(reply.get("reason")),
-                               float(reply.get("elapsed_s", time.perf_counter() - self.t0)))
+                               float(reply.get("elapsed_s", time.perf_counter() - self.t0)),
+                               None if cpu is None else float(cpu))
         # EOF or a torn line: the process died during the run
         try:
             rc = self.proc.wait(timeout=5)
@@ -246,10 +325,12 @@ class WorkerProcess:
             pass
         self.kill()
 
-    def run(self, runner: str, config: dict[str, Any], timeout_s: float | None) -> Outcome:
-        """Run one config synchronously; on timeout kill the process. The caller replaces a
-        worker whose :attr:`alive` is False afterwards."""
-        if not self.send(runner, config):
+    def run(self, runner: str, config: dict[str, Any], timeout_s: float | None,
+            cpu_limit_s: float | None = None) -> Outcome:
+        """Run one config synchronously (CPU budget ``cpu_limit_s`` s); on timeout (wall
+        clock, ``timeout_s`` s) kill the process. The caller replaces a worker whose
+        :attr:`alive` is False afterwards."""
+        if not self.send(runner, config, cpu_limit_s):
             return self.receive()
         ready, _, _ = select.select([self], [], [], timeout_s)
         if not ready:
@@ -275,7 +356,8 @@ _dask_workers: dict[int, WorkerProcess] = {}
 _dask_lock = threading.Lock()
 
 
-def dask_task(runner: str, config: dict[str, Any], timeout_s: float | None) -> dict[str, Any]:
+def dask_task(runner: str, config: dict[str, Any], timeout_s: float | None,
+              cpu_limit_s: float | None = None) -> dict[str, Any]:
     """A Dask task: run one config in this Dask worker thread's own worker process.
 
     Each Dask worker thread keeps one long-lived :class:`WorkerProcess` (so one pybullet client
@@ -287,12 +369,12 @@ def dask_task(runner: str, config: dict[str, Any], timeout_s: float | None) -> d
         w = _dask_workers.get(tid)
         if w is None or not w.alive:
             w = _dask_workers[tid] = WorkerProcess()
-    out = w.run(runner, config, timeout_s)
+    out = w.run(runner, config, timeout_s, cpu_limit_s)
     if not w.alive:
         with _dask_lock:
             _dask_workers.pop(tid, None)
     return {"status": out.status, "result": out.result, "reason": out.reason,
-            "elapsed_s": out.elapsed_s}
+            "elapsed_s": out.elapsed_s, "cpu_s": out.cpu_s}
 
 
 if __name__ == "__main__":

@@ -5,9 +5,16 @@ result database, on local worker processes (default; one pybullet DIRECT client 
 Dask (--scheduler ADDRESS for a running scheduler, --dask-local K to start a local cluster of K
 worker processes). Each finished run is committed to the SQLite database (--db) at once; a run
 that raises, crashes its process or exceeds --timeout is stored as failed with its reason and
-the campaign goes on. Rerunning a killed campaign runs only what is missing.
+the campaign goes on; a run that uses up its CPU budget (--cpu-limit, cpu_limit_s) stops and is
+stored as failed with what it achieved and cpu_limit_hit. Rerunning a killed campaign runs
+only what is missing.
 
-Exit codes: 0 campaign complete (individual runs may have failed: see the rows), 2 bad input.
+--max-runs N and --stop-after S stop a campaign early on purpose (the runs it started are
+stored); with the file's order = "shuffled" what is stored is then a uniform sample of the
+cells. The command says how many runs are still missing.
+
+Exit codes: 0 campaign done or stopped by --max-runs/--stop-after (individual runs may have
+failed: see the rows), 2 bad input.
 """
 
 from __future__ import annotations
@@ -58,7 +65,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="fix an axis for this invocation (e.g. --set plant=kinematic); "
                         "repeatable")
     parser.add_argument("--timeout", type=float, metavar="S",
-                        help="per-run wall-clock limit in seconds (overrides timeout_s)")
+                        help="per-run wall-clock limit in seconds, the worker is killed "
+                        "(overrides timeout_s)")
+    parser.add_argument("--cpu-limit", type=float, metavar="S",
+                        help="per-run CPU budget in seconds, the run stops and keeps what it "
+                        "achieved (overrides cpu_limit_s)")
+    parser.add_argument("--max-runs", type=_positive_int("--max-runs"), metavar="N",
+                        help="run at most N of the missing runs (in execution order), then "
+                        "stop; rerun to continue")
+    parser.add_argument("--stop-after", type=float, metavar="S",
+                        help="start no run after S seconds of wall time (runs in flight "
+                        "finish); rerun to continue")
     parser.add_argument("--retry-failed", action="store_true",
                         help="rerun runs stored as failed (successful runs are never rerun)")
     parser.add_argument("--export", metavar="FILE.csv|FILE.parquet",
@@ -78,6 +95,10 @@ def main(args: argparse.Namespace) -> int:
     db = Path(args.db) if args.db else Path.cwd() / (Path(args.file).stem + ".db")
     if args.timeout is not None and not args.timeout > 0:
         raise InputError("--timeout", args.timeout, "must be > 0 seconds")
+    if args.cpu_limit is not None and not args.cpu_limit > 0:
+        raise InputError("--cpu-limit", args.cpu_limit, "must be > 0 seconds")
+    if args.stop_after is not None and not args.stop_after > 0:
+        raise InputError("--stop-after", args.stop_after, "must be > 0 seconds")
     if args.dry_run:
         return _dry_run(spec, db, args.json)
     log_path = Path(args.log) if args.log else Path(str(db) + ".log")
@@ -88,7 +109,8 @@ def main(args: argparse.Namespace) -> int:
     try:
         summary = run_campaign(
             spec, db, workers=args.workers, scheduler=args.scheduler,
-            dask_local=args.dask_local, timeout_s=args.timeout,
+            dask_local=args.dask_local, timeout_s=args.timeout, cpu_limit_s=args.cpu_limit,
+            max_runs=args.max_runs, stop_after_s=args.stop_after,
             retry_failed=args.retry_failed, progress=None if not args.json else False, log=log,
         )
     finally:
@@ -99,11 +121,13 @@ def main(args: argparse.Namespace) -> int:
         json.dump({"rows": summary.rows, "summary": {
             "campaign": summary.name, "db": summary.db, "n_runs": summary.n_runs,
             "n_skipped": summary.n_skipped, "n_ran": summary.n_ran,
-            "n_failed": summary.n_failed}}, sys.stdout)
+            "n_failed": summary.n_failed, "n_missing": summary.n_missing}}, sys.stdout)
         sys.stdout.write("\n")
         return 0
     print(f"campaign {summary.name}: {summary.n_runs} runs ({summary.n_skipped} already stored,"
           f" {summary.n_ran} run now, {summary.n_failed} of them failed); db {summary.db}")
+    if summary.n_missing:
+        print(f"  {summary.n_missing} runs still missing: rerun the same command to run them")
     works: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     for r in summary.rows:
         w = works[str(r.get("primitives", "all"))]
