@@ -169,3 +169,47 @@ def test_limits_reject_non_finite_joint_angles(bad):
         H.collision_detect(bad, 0, E)
     with pytest.raises(InputError, match="theta_i"):
         H.link_clearance(bad, 0, E)
+
+
+# ---------------------------------------------------------------- segment_min_signed_distance
+# The closed-form candidate minimum (ellipses) against the numerical reference it replaced
+# (samples + golden section, exact to ~1e-9 m by convexity) and a brute-force scan.
+
+_seg_shapes = [Ellipse(0.06, 0.078), Ellipse(0.08, 0.08), Ellipse(0.08, 0.07)]
+
+
+@given(st.integers(0, 2), st.floats(0.0, 2 * math.pi), st.floats(-0.006, 0.02),
+       st.floats(0.0, 2 * math.pi), st.floats(0.0, 0.03))
+def test_segment_min_signed_distance_matches_golden_reference(k, ang, gap, dirn, length):
+    from gaitopt.core.hand import _segment_min_golden, segment_min_signed_distance
+
+    shape = _seg_shapes[k]
+    p0 = (shape.radius(ang) + gap) * np.array([math.cos(ang), math.sin(ang)])
+    p1 = p0 + length * np.array([math.cos(dirn), math.sin(dirn)])
+    seg = np.stack([p0, p1])[None]
+    fast = float(segment_min_signed_distance(shape, seg)[0])
+    ref = float(_segment_min_golden(shape, seg)[0])
+    # both are values of the signed distance at points of the segment: the exact one is never
+    # above the numerical one, and the numerical one is within its ~1e-9 m of it
+    assert fast <= ref + 1e-12
+    assert ref - fast < 2e-9
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    brute = float(np.min(shape.signed_distance(p0 + t * (p1 - p0))))
+    assert fast <= brute + 1e-12
+
+
+def test_segment_min_signed_distance_cases_by_hand():
+    from gaitopt.core.hand import segment_min_signed_distance
+
+    E = Ellipse(0.06, 0.078)
+    segs = np.array([
+        [[0.07, -0.01], [0.07, 0.01]],  # vertical line missing the ellipse: min at x = a
+        [[0.0, -0.1], [0.0, 0.1]],  # through the centre along the major axis: depth a
+        [[-0.1, 0.0], [0.1, 0.0]],  # along the minor axis through the centre: depth a
+        [[0.1, 0.1], [0.1, 0.1]],  # a point
+        [[0.0, 0.09], [0.0, 0.12]],  # pointing away: the near end
+    ])
+    d = segment_min_signed_distance(E, segs)
+    np.testing.assert_allclose(d[:3], [0.01, -0.06, -0.06], atol=1e-12)
+    np.testing.assert_allclose(d[3], E.signed_distance(np.array([0.1, 0.1])), atol=1e-15)
+    np.testing.assert_allclose(d[4], 0.09 - 0.078, atol=1e-12)

@@ -23,3 +23,45 @@ def test_bench_primitives_json(capsys):
 def test_bench_rejects_bad_arguments(capsys):
     assert main(["bench", "primitives", "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
+
+
+def test_gait_bench_timing_proxy_splits_and_restores():
+    """The gait benchmark's timing proxies: delegate everything, time the named methods, and
+    leave the run API's factories as they were."""
+    import time
+
+    import gaitopt.sim.api as api
+    import gaitopt.sim.prims as prims
+    from gaitopt.bench.gait import Timed, timing_proxies
+
+    class Inner:
+        name = "x"
+
+        def slow(self, v):
+            time.sleep(0.01)
+            return v + 1
+
+        def fast(self):
+            return 7
+
+    clock = {"a": 0.0}
+    t = Timed(Inner(), {"slow": "a"}, clock)
+    assert t.name == "x" and t.slow(1) == 2 and t.fast() == 7
+    assert clock["a"] >= 0.01
+    before = (prims.make_primitives, api.make_plant)
+    with timing_proxies({}):
+        assert prims.make_primitives is not before[0] and api.make_plant is not before[1]
+    assert (prims.make_primitives, api.make_plant) == before
+
+
+@pytest.mark.slow
+def test_bench_gait_json_split_adds_up(capsys):
+    rc = main(["bench", "gait", "--plant", "kinematic", "--rotation", "10", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for prim in ("ours", "paper"):
+        r = out["plants"]["kinematic"]["primitives"][prim]
+        assert set(r["split"]) == {"manipulate_s", "grasp_select_s", "finger_move_s", "plant_s",
+                                   "executor_s"}
+        assert abs(sum(r["split"].values()) - r["wall_seconds"]) < 1e-6
+        assert all(v >= 0 for k, v in r["split"].items() if k != "executor_s")

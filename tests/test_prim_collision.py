@@ -82,3 +82,58 @@ def test_verify_path_flags_a_path_through_the_object():
     chk2 = verify_path(hand, shape, FclScene(shape.a, shape.b, hand.link_radius), f,
                        np.stack([park, park]), np.asarray(ls.state.pose), others, "free", 5e-4)
     assert chk2.ok
+
+
+def test_verify_path_skipping_agrees_with_the_dense_check():
+    """The Lipschitz-skipping verifier returns the dense verifier's PathCheck (verdict,
+    first failing sample, sample count; minima up to fcl's tolerance, in practice equal) on
+    our planned paths, the paper's straight lines (many collide), and those paths pushed
+    towards the object."""
+    from test_prim_helpers import limit_states, setup
+
+    from gaitopt.core import se2
+    from gaitopt.primitives import FINGER_MOVE, GRASP_SELECT, GraspChoice, Trajectory
+    from gaitopt.primitives.paper import cartesian_trajectory
+    from gaitopt.primitives.verify import verify_path, verify_path_dense
+
+    shape, hand, db = setup()
+    ours = FINGER_MOVE.get("ours")(hand, shape)
+    gs = GRASP_SELECT.get("ours")(hand, shape, 45.0, database=db)
+    scene = FclScene(shape.a, shape.b, hand.link_radius)
+    cases = []
+    for ls in limit_states(6):
+        others = [(j, np.asarray(ls.state.theta[j])) for j in range(hand.M) if j != ls.aux]
+        pose = np.asarray(ls.state.pose)
+        g_po = se2.g(*ls.state.pose)
+        for u in np.linspace(0.0, 2 * np.pi, 7)[:-1]:
+            line = cartesian_trajectory(hand, ls.aux, np.asarray(ls.state.theta[ls.aux]),
+                                        se2.transform(g_po, shape.point(u)))
+            if line is not None:
+                cases.append((ls.aux, line, pose, others, "place"))
+        c = gs.select(ls.state, ls.stay, ls.aux, ls.direction)
+        if isinstance(c, GraspChoice):
+            tr = ours.place(ls.state, ls.aux, c.u, c.elbow)
+            if isinstance(tr, Trajectory):
+                cases.append((ls.aux, tr.theta, pose, others, "place"))
+                bent = tr.theta.copy()
+                bent[1:-2, 1] *= 0.9  # towards the object: some samples come too close
+                cases.append((ls.aux, bent, pose, others, "place"))
+                cases.append((ls.aux, tr.theta[::-1].copy(), pose, others, "free"))
+        tl = ours.lift(ls.state, ls.release)
+        if isinstance(tl, Trajectory):
+            oth = [(j, np.asarray(ls.state.theta[j])) for j in range(hand.M) if j != ls.release]
+            cases.append((ls.release, tl.theta, pose, oth, "lift"))
+    kinds = {c[4] for c in cases}
+    assert {"place", "lift", "free"} <= kinds and len(cases) >= 15
+    n_bad = 0
+    for finger, path, pose, others, kind in cases:
+        for early in (True, False):
+            a = verify_path(hand, shape, scene, finger, path, pose, others, kind, 5e-4,
+                            early_exit=early)
+            b = verify_path_dense(hand, shape, scene, finger, path, pose, others, kind, 5e-4,
+                                  early_exit=early)
+            assert (a.ok, a.first_bad, a.samples) == (b.ok, b.first_bad, b.samples)
+            assert abs(a.min_object - b.min_object) <= GJK_TOL
+            assert abs(a.min_fingers - b.min_fingers) <= GJK_TOL or a.min_fingers == b.min_fingers
+            n_bad += not b.ok
+    assert n_bad >= 4  # failing paths were part of the comparison

@@ -1,7 +1,7 @@
 """Finger Move, ours (casadi/IPOPT + fcl) and the paper's straight line.
 
 Every returned path of ours is re-checked here independently of fcl: the exact signed distance
-of the core (Eberly closest point, golden-section along each link) at every knot and at three
+of the core (Eberly closest point, minimized along each link) at every knot and at three
 points inside every knot interval, the approach segment excluded as in the verifier.
 """
 
@@ -125,3 +125,59 @@ def test_paper_cartesian_trajectory_is_a_straight_lspb_line():
     assert np.allclose(cross, 0.0, atol=1e-12)
     assert np.allclose(traj[0], th0) and np.allclose(pts[-1], p1)
     assert np.all(traj[:, 1] > 0)  # kept the initial elbow branch
+
+
+def test_fast_nlp_build_is_the_same_nlp():
+    """MoveNLP built through the per-configuration SX function (the default) against the
+    scalar-by-scalar build it replaces: the same constraint and objective values, and IPOPT
+    returns the same path from the same problem."""
+    from gaitopt.primitives.finger_move import MoveNLP, approach_configs
+
+    shape, hand, db = setup()
+    gs = GRASP_SELECT.get("ours")(hand, shape, 45.0, database=db)
+    for ls in limit_states(6):
+        c = gs.select(ls.state, ls.stay, ls.aux, ls.direction)
+        if isinstance(c, GraspChoice):
+            break
+    assert isinstance(c, GraspChoice)
+    static = np.concatenate([hand.capsules(ls.state.theta[j], j) for j in range(hand.M)
+                             if j != ls.aux])
+    fast = MoveNLP(hand, shape, ls.aux, "place", 20, len(static), fast_build=True)
+    slow = MoveNLP(hand, shape, ls.aux, "place", 20, len(static), fast_build=False)
+    assert fast.lbg.shape == slow.lbg.shape
+    rng = np.random.default_rng(0)
+    pv = np.concatenate([rng.normal(size=10), static.reshape(-1)])
+    for _ in range(5):
+        xv = rng.normal(size=2 * fast.nf)
+        np.testing.assert_allclose(np.asarray(fast.g_fun(xv, pv)), np.asarray(slow.g_fun(xv, pv)),
+                                   rtol=1e-13, atol=1e-12)
+        assert float(fast.f_fun(xv, pv)) == pytest.approx(float(slow.f_fun(xv, pv)), rel=1e-14)
+    th0 = np.asarray(ls.state.theta[ls.aux])
+    cfg = approach_configs(hand, shape, ls.aux, np.asarray(ls.state.pose), c.u, c.elbow,
+                           hand.link_radius + 2e-3)
+    assert cfg is not None
+    th_c, th_a = cfg
+    s = np.linspace(0.0, 1.0, 19)[:, None]
+    guess = np.vstack([th0 + s * (th_a - th0), th_c[None]])
+    a = fast.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess)
+    b = slow.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess)
+    assert a[1] == b[1]
+    assert (a[0] is None) == (b[0] is None)
+    if a[0] is not None:
+        np.testing.assert_allclose(a[0], b[0], atol=1e-9)
+
+
+def test_shared_nlp_is_built_once_per_geometry():
+    from gaitopt.core.hand import default_hand
+    from gaitopt.core.shapes import Ellipse
+    from gaitopt.primitives.finger_move import nlp_builds, shared_nlp
+
+    shape, hand, _ = setup()
+    n0 = nlp_builds()
+    a = shared_nlp(hand, shape, 1, "lift", 20, 2)
+    b = shared_nlp(default_hand(shape), Ellipse(shape.a, shape.b), 1, "lift", 20, 2)
+    assert a is b  # an equal hand and object: the same NLP
+    other = Ellipse(0.07, 0.077)
+    c = shared_nlp(default_hand(other), other, 1, "lift", 20, 2)
+    assert c is not a
+    assert nlp_builds() - n0 <= 2

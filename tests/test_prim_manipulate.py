@@ -124,3 +124,37 @@ def test_manipulate_rejects_bad_input():
     with pytest.raises(InputError, match="phi_stop"):
         manipulate(hand, shape, ls.state, (ls.stay, ls.release), 1.0,
                    phi_stop=ls.state.phi - 1.0)
+
+
+def test_fast_kernel_matches_core_jacobian_and_link_margin():
+    """Manipulate's scalar eq. (4) kernel and COLLISION_DETECT margin against the core's
+    hand_jacobian + np.linalg.solve and the array-based _link_margin they replace, over a
+    grid of joint angles and object angles around real grasps."""
+    from gaitopt.core.grasp import contact_frames_from_tips, grasp_map, hand_jacobian
+    from gaitopt.primitives.manipulate import _Kernel, _link_margin
+
+    shape, hand, _ = setup()
+    rng = np.random.default_rng(3)
+    n = 0
+    for ls in limit_states(4):
+        st = ls.state
+        fingers = (ls.stay, ls.release)
+        frames = contact_frames_from_tips(hand, st.theta, list(fingers), shape, st.pose)
+        for d in (1.0, -1.0):
+            V_b = np.array([0.0, 0.0, 0.6 * d])
+            GtV = grasp_map(frames).T @ V_b
+            x, y, phi0 = (float(v) for v in st.pose)
+            kern = _Kernel(hand, shape, fingers, frames, GtV, (x, y), phi0, d, 0.6)
+            for _ in range(25):
+                s = float(rng.uniform(0.0, 0.5))
+                theta = np.array(st.theta) + rng.normal(0.0, 0.3, st.theta.shape)
+                yv = np.concatenate([theta[fingers[0]], theta[fingers[1]]])
+                J = hand_jacobian(hand, theta, list(fingers), frames, (x, y, phi0 + d * s))
+                ref = np.linalg.solve(J, GtV) / 0.6
+                np.testing.assert_allclose(kern.rates(s, yv), ref, rtol=1e-10, atol=1e-12)
+                for k, f in enumerate(fingers):
+                    m_ref = _link_margin(hand, shape, theta[f], f,
+                                         np.array([x, y, phi0 + d * s]))
+                    assert abs(kern.link_margin(k, theta[f][0], theta[f][1], s) - m_ref) < 1e-12
+                n += 1
+    assert n == 200

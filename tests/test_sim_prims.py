@@ -70,7 +70,8 @@ class _Stub:
 @pytest.mark.parametrize("works_from, expect", [(30.0, [31.5]), (35.0, [31.5, 38.25]),
                                                 (45.0, [31.5, 38.25, 45.0])])
 def test_grasp_select_tries_the_friction_margins_in_order(works_from, expect):
-    prims = P.make_primitives("ours", HAND, SHAPE, MU)
+    # the plain cascade (ours_myopic); the viable one is tested in test_prim_viable.py
+    prims = P.make_primitives("ours", HAND, SHAPE, MU, "ours_myopic")
     prims._gs_factory = _Stub(works_from)  # type: ignore[attr-defined]
     prims._gs_by_margin = {}  # type: ignore[attr-defined]
     _Stub.calls = []
@@ -80,7 +81,7 @@ def test_grasp_select_tries_the_friction_margins_in_order(works_from, expect):
 
 
 def test_grasp_select_cascade_reports_the_true_mu_failure_and_stops_on_other_reasons():
-    prims = P.make_primitives("ours", HAND, SHAPE, MU)
+    prims = P.make_primitives("ours", HAND, SHAPE, MU, "ours_myopic")
     prims._gs_factory = _Stub(90.0)  # type: ignore[attr-defined]
     prims._gs_by_margin = {}  # type: ignore[attr-defined]
     _Stub.calls = []
@@ -98,7 +99,7 @@ def test_grasp_select_cascade_reports_the_true_mu_failure_and_stops_on_other_rea
 def test_real_grasp_select_with_margin_returns_a_grasp_inside_the_smaller_cone():
     # wherever the 0.7 mu selector finds a target, the cascade returns it, and it is force
     # closure with that margin (Proposition 1 at 31.5 deg), not only at mu
-    prims = P.make_primitives("ours", HAND, SHAPE, MU)
+    prims = P.make_primitives("ours", HAND, SHAPE, MU, "ours_myopic")
     found = 0
     for phi, u0, u1, margin_target in ((4.8, 1.182, 3.706, False), (8.0, 1.182, 3.706, False),
                                        (0.0, math.radians(110), math.radians(200), True)):

@@ -1,13 +1,26 @@
 """Benchmark closed-loop gaiting: wall time per 360 deg of net rotation, all planning included.
 
-For each primitive set (``paper`` and ``ours``) the Gait Controller runs the chosen Table II
-cell (default row 1: mu = 45 deg, a = .06 m, b = 1.3a) on the chosen plant (default pybullet
-DIRECT) until the requested rotation (default 360 deg) or until the run stops. The figure is
-``wall_seconds * 360 / |net rotation|``: everything the run does is in it (strategy steps,
-Manipulate integration, Grasp Select, Finger Move, the simulation). Strategy synthesis is done
-once per process before the clock starts and reported separately. A run that stops early
-(primitive failure, drop) is reported with its rotation and reason; its per-360 figure is
-then an extrapolation and is marked as such. Timings are printed, never asserted.
+For each plant (``kinematic``, ``pybullet`` DIRECT; ``--plant`` picks one or ``both``, the
+default) and each primitive set (``paper`` and ``ours``) the Gait Controller runs the chosen
+Table II cell (default row 1: mu = 45 deg, a = .06 m, b = 1.3a) until the requested rotation
+(default 360 deg) or until the run stops. The figure is ``wall * 360 / |net rotation|`` with
+``wall`` the whole :func:`gaitopt.sim.api.run` call: everything the run does is in it (building
+the primitives and the grasp database, the start configuration, strategy steps, Manipulate
+integration, Grasp Select, Finger Move with its NLP builds and fcl checks, the simulation).
+Strategy synthesis is done once per process before the clock starts and reported separately.
+
+The split: the primitive set and the plant are wrapped in timing proxies (the run itself is
+unchanged), so ``manipulate_s``, ``grasp_select_s`` (including the start configuration's
+first-switch check), ``finger_move_s`` (place and lift: NLP builds, IPOPT, fcl), ``plant_s``
+(reset and execute) and ``executor_s`` (the rest: strategy steps, measurement, monitor, record,
+frames, setup) add up to ``wall_seconds``. ``finger_move_builds`` counts the casadi NLPs built
+in the run (a one-time cost per hand, object and process: a second run in the same process,
+e.g. in a campaign worker, reuses them).
+
+Same-run ratio: ``ours_over_paper`` is the ratio of the per-360 figures of the two primitive
+sets on the same plant in this process. A run that stops early (primitive failure, drop) is
+reported with its rotation and reason; its per-360 figure is then an extrapolation and is
+marked as such. Timings are wall-clock, printed, never asserted.
 """
 
 from __future__ import annotations
@@ -15,68 +28,161 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from gaitopt.errors import GaitoptError
 
+#: proxied method -> split bucket
+PRIM_BUCKETS = {"manipulate": "manipulate_s", "grasp_select": "grasp_select_s",
+                "has_margin_target": "grasp_select_s", "place": "finger_move_s",
+                "lift": "finger_move_s"}
+PLANT_BUCKETS = {"reset": "plant_s", "execute": "plant_s"}
+BUCKETS = ("manipulate_s", "grasp_select_s", "finger_move_s", "plant_s")
+
+
+class Timed:
+    """Delegates every attribute to ``inner``; the methods named in ``buckets`` add their wall
+    time (s) to ``clock[buckets[name]]``."""
+
+    def __init__(self, inner: Any, buckets: dict[str, str], clock: dict[str, float]) -> None:
+        self._inner, self._buckets, self._clock = inner, buckets, clock
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._inner, name)
+        key = self._buckets.get(name)
+        if key is None or not callable(attr):
+            return attr
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return attr(*args, **kwargs)
+            finally:
+                self._clock[key] += time.perf_counter() - t0
+
+        return timed
+
+
+@contextmanager
+def timing_proxies(clock: dict[str, float]) -> Iterator[None]:
+    """Within the block, the primitive sets and plants that :func:`gaitopt.sim.api.run` makes
+    are wrapped in :class:`Timed` proxies feeding ``clock``."""
+    import gaitopt.sim.api as api
+    import gaitopt.sim.prims as prims
+
+    make_prims: Callable[..., Any] = prims.make_primitives
+    make_plant: Callable[..., Any] = api.make_plant
+
+    def timed_prims(*args: Any, **kwargs: Any) -> Any:
+        return Timed(make_prims(*args, **kwargs), PRIM_BUCKETS, clock)
+
+    def timed_plant(*args: Any, **kwargs: Any) -> Any:
+        return Timed(make_plant(*args, **kwargs), PLANT_BUCKETS, clock)
+
+    prims.make_primitives = timed_prims
+    api.make_plant = timed_plant
+    try:
+        yield
+    finally:
+        prims.make_primitives = make_prims
+        api.make_plant = make_plant
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--row", default="1", metavar="K[.J]", help="Table II cell (default 1)")
-    parser.add_argument("--plant", default="pybullet", choices=["pybullet", "kinematic"])
+    parser.add_argument("--plant", default="both", choices=["both", "kinematic", "pybullet"])
+    parser.add_argument("--primitives", default="both", choices=["both", "ours", "paper"])
     parser.add_argument("--rotation", type=float, default=360.0, metavar="DEG")
     parser.add_argument("--json", action="store_true")
 
 
+def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> dict[str, Any]:
+    """One timed run (see the module docstring); the figures of one primitive set on one
+    plant."""
+    from gaitopt.primitives import finger_move
+    from gaitopt.sim.api import RunConfig, run
+
+    cfg = RunConfig(a=cell["a"], b=cell["b"], mu_deg=cell["mu_deg"], plant=plant,
+                    primitives=prim, rotation_deg=rotation, frames=False)
+    clock = dict.fromkeys(BUCKETS, 0.0)
+    builds0 = finger_move.nlp_builds()
+    t1 = time.perf_counter()
+    try:
+        with timing_proxies(clock):
+            s = run(cfg).summary()
+    except GaitoptError as exc:  # e.g. a primitive set that is not there
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    wall = time.perf_counter() - t1
+    rot = abs(float(s["net_rotation_deg"]))
+    split = {k: float(v) for k, v in clock.items()}
+    split["executor_s"] = wall - sum(split.values())
+    return {
+        "wall_seconds": wall,
+        "net_rotation_deg": s["net_rotation_deg"],
+        "seconds_per_360_deg": wall * 360.0 / rot if rot > 0 else None,
+        "extrapolated": rot < abs(rotation) - 1e-6,
+        "split": split,
+        "finger_move_builds": finger_move.nlp_builds() - builds0,
+        "sim_seconds": s["sim_seconds"],
+        "grasp_switches": s["grasp_switches"],
+        "works": s["works"],
+        "stop_reason": s["stop_reason"],
+    }
+
+
 def main(args: argparse.Namespace) -> int:
-    from gaitopt.sim.api import RunConfig, row_cells, run, strategy_table
+    from gaitopt.sim.api import row_cells, strategy_table
 
     cell = row_cells(args.row)[0]
     t0 = time.perf_counter()
     strategy_table("gait_controller", M=3)
     synth_s = time.perf_counter() - t0
+    plants = ["kinematic", "pybullet"] if args.plant == "both" else [args.plant]
+    prims = ["paper", "ours"] if args.primitives == "both" else [args.primitives]
     out: dict[str, Any] = {"row": args.row, "a": cell["a"], "b": cell["b"],
-                           "mu_deg": cell["mu_deg"], "plant": args.plant,
-                           "rotation_goal_deg": args.rotation, "synthesis_seconds": synth_s,
-                           "primitives": {}}
-    for prim in ("paper", "ours"):
-        cfg = RunConfig(a=cell["a"], b=cell["b"], mu_deg=cell["mu_deg"], plant=args.plant,
-                        primitives=prim, rotation_deg=args.rotation, frames=False)
-        t1 = time.perf_counter()
-        try:
-            s = run(cfg).summary()
-        except GaitoptError as exc:  # e.g. a primitive set that is not there
-            out["primitives"][prim] = {"error": f"{type(exc).__name__}: {exc}"}
-            continue
-        wall = time.perf_counter() - t1
-        rot = abs(float(s["net_rotation_deg"]))
-        out["primitives"][prim] = {
-            "wall_seconds": wall,
-            "net_rotation_deg": s["net_rotation_deg"],
-            "seconds_per_360_deg": wall * 360.0 / rot if rot > 0 else None,
-            "extrapolated": rot < abs(args.rotation) - 1e-6,
-            "sim_seconds": s["sim_seconds"],
-            "grasp_switches": s["grasp_switches"],
-            "works": s["works"],
-            "stop_reason": s["stop_reason"],
-        }
+                           "mu_deg": cell["mu_deg"], "rotation_goal_deg": args.rotation,
+                           "synthesis_seconds": synth_s, "plants": {}}
+    for plant in plants:
+        runs = {prim: bench_one(cell, plant, prim, args.rotation) for prim in prims}
+        o, p = (runs.get(k, {}).get("seconds_per_360_deg") for k in ("ours", "paper"))
+        out["plants"][plant] = {"primitives": runs,
+                                "ours_over_paper": o / p if o and p else None}
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"gait benchmark: Gait Controller, Table II {args.row} (mu = {cell['mu_deg']} deg, "
-          f"a = {cell['a']} m, b = {cell['b']} m), plant {args.plant}, goal {args.rotation} "
-          f"deg; synthesis {synth_s:.3f} s (once, not in the figures)")
-    print(f"{'primitives':>10} {'s / 360 deg':>12} {'wall s':>8} {'rotation':>9} {'sim s':>7} "
-          f"{'switches':>8}  stop")
-    for prim, r in out["primitives"].items():
-        if "error" in r:
-            print(f"{prim:>10}  error: {r['error']}")
-            continue
-        per = "n/a" if r["seconds_per_360_deg"] is None else f"{r['seconds_per_360_deg']:.2f}"
-        mark = "*" if r["extrapolated"] else " "
-        print(f"{prim:>10} {per:>11}{mark} {r['wall_seconds']:8.2f} "
-              f"{r['net_rotation_deg']:9.1f} {r['sim_seconds']:7.2f} {r['grasp_switches']:8d}  "
-              f"{r['stop_reason']}")
-    if any(r.get("extrapolated") for r in out["primitives"].values()):
+    print_text(out)
+    return 0
+
+
+def print_text(out: dict[str, Any]) -> None:
+    """The human summary of a benchmark result (the ``--json`` object)."""
+    print(f"gait benchmark: Gait Controller, Table II {out['row']} (mu = {out['mu_deg']} deg, "
+          f"a = {out['a']} m, b = {out['b']} m), goal {out['rotation_goal_deg']} deg; "
+          f"synthesis {out['synthesis_seconds']:.3f} s (once, not in the figures)")
+    print(f"{'plant':>9} {'prims':>6} {'s / 360':>8} {'wall s':>7} {'rot deg':>8} {'sw':>3} "
+          f"{'manip':>6} {'grasp':>6} {'fmove':>6} {'plant':>6} {'exec':>6} {'NLPs':>4}  stop")
+    extrap = False
+    for plant, d in out["plants"].items():
+        for prim, r in d["primitives"].items():
+            if "error" in r:
+                print(f"{plant:>9} {prim:>6}  error: {r['error']}")
+                continue
+            per = "n/a" if r["seconds_per_360_deg"] is None else f"{r['seconds_per_360_deg']:.2f}"
+            mark = "*" if r["extrapolated"] else " "
+            extrap |= bool(r["extrapolated"])
+            sp = r["split"]
+            print(f"{plant:>9} {prim:>6} {per:>7}{mark} {r['wall_seconds']:7.2f} "
+                  f"{r['net_rotation_deg']:8.1f} {r['grasp_switches']:3d} "
+                  f"{sp['manipulate_s']:6.2f} {sp['grasp_select_s']:6.2f} "
+                  f"{sp['finger_move_s']:6.2f} {sp['plant_s']:6.2f} {sp['executor_s']:6.2f} "
+                  f"{r['finger_move_builds']:4d}  {r['stop_reason']}")
+        if d["ours_over_paper"] is not None:
+            print(f"{plant:>9}  ours / paper (s per 360 deg, same run): "
+                  f"{d['ours_over_paper']:.2f}")
+    print("split columns in seconds: Manipulate, Grasp Select, Finger Move, plant stepping, "
+          "executor and setup; NLPs: casadi Finger Move NLPs built in the run")
+    if extrap:
         print("* the run stopped before the goal: the figure is extrapolated from the rotation "
               "reached")
-    return 0

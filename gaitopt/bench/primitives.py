@@ -17,7 +17,13 @@ is checked with fcl; the states where all of them collide are the *hard* states.
 our Finger Move places the auxiliary finger on our Grasp Select's choice (falling back to its
 ranked alternatives); success means an fcl-verified path. The paper's success is its own Grasp
 Select's choice reached by a straight line that fcl finds clear. Solve times of both movers
-(place and lift) are reported.
+(place and lift) are reported twice: ``median_ms`` / ``p95_ms`` are the solver alone (ours: the
+IPOPT solves of the call; the paper's: building its straight-line trajectory), ``call_*`` the
+whole primitive call as the executor sees it (ours: IPOPT, the retreat planning of a lift, the
+fcl verification, and the casadi NLP builds of first calls, counted in ``nlp_builds``; the
+paper's: trajectory and fcl check), wall-clock and (``*_cpu``) process CPU time;
+``call_*_warm_cpu`` leaves out the calls that built an NLP. ``cpu`` / ``lift_cpu`` are the
+IPOPT solves' CPU time (wall-clock medians move by 2x with the machine's load, CPU does not).
 
 Timings are wall-clock on this machine; they are printed, never asserted.
 """
@@ -37,7 +43,7 @@ from gaitopt.core.hand import default_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
 from gaitopt.primitives.common import TWO_PI, placement_feasible, target_ranges
-from gaitopt.primitives.finger_move import OursFingerMove
+from gaitopt.primitives.finger_move import OursFingerMove, nlp_builds
 from gaitopt.primitives.grasp_select import OursGraspSelect
 from gaitopt.primitives.limits import rotation_until_limit
 from gaitopt.primitives.manipulate import manipulate
@@ -235,6 +241,23 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
 def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[str, Any]:
     rng = np.random.default_rng(seed + 1)
     ours_ms, ours_lift_ms, paper_ms = [], [], []
+    # whole calls (NLP solves, retreat planning, fcl verification; the paper's trajectory and
+    # its fcl check): wall and CPU ms, and the casadi NLP builds they included
+    call: dict[str, list[float]] = {
+        k + v: [] for k in ("ours_place", "ours_lift", "paper_place")
+        for v in ("", "_cpu", "_warm_cpu")}
+    ours_cpu: dict[str, list[float]] = {"place": [], "lift": []}
+    builds0 = nlp_builds()
+
+    def timed(key: str, fn: Any, *a: Any, **k: Any) -> Any:
+        w0, c0, b0 = time.perf_counter(), time.process_time(), nlp_builds()
+        out = fn(*a, **k)
+        call[key].append((time.perf_counter() - w0) * 1e3)
+        call[key + "_cpu"].append((time.process_time() - c0) * 1e3)
+        if nlp_builds() == b0:  # no NLP built in this call
+            call[key + "_warm_cpu"].append((time.process_time() - c0) * 1e3)
+        return out
+
     per_mu: dict[str, dict[str, Any]] = {}
     all_verified = True
     for mu, a, ba in LOW_MU:
@@ -283,33 +306,35 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
             # ours: the choice, then its alternatives
             success = False
             for u, e in [(c_o.u, c_o.elbow), *c_o.alternatives]:
-                tr = fm_o.place(ls.state, ls.aux, u, e)
+                tr = timed("ours_place", fm_o.place, ls.state, ls.aux, u, e)
                 if tr:
-                    ours_ms.append(float(tr.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
+                    ours_ms.append(float(tr.info["solve_ms"]))
+                    ours_cpu["place"].append(float(tr.info["solve_cpu_ms"]))
                     success = True
-                    all_verified &= tr.collision_free  # type: ignore[union-attr]
+                    all_verified &= tr.collision_free
                     # and lift the released finger from the three-finger grasp
                     th = np.array(ls.state.theta)
-                    th[ls.aux] = tr.end  # type: ignore[union-attr]
+                    th[ls.aux] = tr.end
                     p = np.array(ls.state.p)
                     p[ls.aux] = True
                     uu = np.array(ls.state.u)
                     uu[ls.aux] = u
                     st3 = ls.state.with_(theta=th, p=p, u=uu)
-                    tl = fm_o.lift(st3, ls.release)
+                    tl = timed("ours_lift", fm_o.lift, st3, ls.release)
                     lift_n += 1
                     if tl:
                         lift_ok += 1
-                        ours_lift_ms.append(float(tl.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
+                        ours_lift_ms.append(float(tl.info["solve_ms"]))
+                        ours_cpu["lift"].append(float(tl.info["solve_cpu_ms"]))
                     break
             ours_ok += success
             ours_hard_ok += success and not any_clear
             c_p = gs_p.select(ls.state, ls.stay, ls.aux, ls.direction)
             if isinstance(c_p, GraspChoice):
-                tp = fm_p.place(ls.state, ls.aux, c_p.u)
+                tp = timed("paper_place", fm_p.place, ls.state, ls.aux, c_p.u)
                 if tp:
-                    paper_ms.append(float(tp.info["solve_ms"]))  # type: ignore[union-attr, arg-type]
-                    paper_ok += bool(tp.collision_free)  # type: ignore[union-attr]
+                    paper_ms.append(float(tp.info["solve_ms"]))
+                    paper_ok += bool(tp.collision_free)
         if log:
             log(f"  finger move mu={mu} a={a} b={ba}a: {states} states ({attempts} drawn)")
         cell = f"mu={mu} a={a} b={ba}a"
@@ -334,13 +359,24 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
 
     ours = _stats(ours_ms)
     ours.update({
+        "cpu": _stats(ours_cpu["place"]),
+        "lift_cpu": _stats(ours_cpu["lift"]),
+        "call_place": _stats(call["ours_place"]),
+        "call_place_cpu": _stats(call["ours_place_cpu"]),
+        "call_place_warm_cpu": _stats(call["ours_place_warm_cpu"]),
+        "call_lift": _stats(call["ours_lift"]),
+        "call_lift_cpu": _stats(call["ours_lift_cpu"]),
+        "call_lift_warm_cpu": _stats(call["ours_lift_warm_cpu"]),
+        "nlp_builds": nlp_builds() - builds0,
         "success_low_mu": by_mu("ours_ok"),
         "success_hard_states": ok_hard / tot_hard if tot_hard else None,
         "lift": _stats(ours_lift_ms),
         "all_returned_fcl_verified": bool(all_verified),
     })
     paper_d = _stats(paper_ms)
-    paper_d.update({"success_low_mu": by_mu("paper_ok")})
+    paper_d.update({"success_low_mu": by_mu("paper_ok"),
+                    "call_place": _stats(call["paper_place"]),
+                    "call_place_cpu": _stats(call["paper_place_cpu"])})
     return {"ours": ours, "paper": paper_d, "per_mu": per_mu, "states": tot,
             "hard_states": tot_hard}
 
@@ -413,4 +449,14 @@ def print_text(out: dict[str, Any]) -> None:
           f"{f(fo['median_ms'])} ms, p95 {f(fo['p95_ms'])} ms; lift median "
           f"{f(fo['lift']['median_ms'])} ms; all fcl-verified: {fo['all_returned_fcl_verified']}")
     print(f"  paper place: median {f(fp['median_ms'])} ms, p95 {f(fp['p95_ms'])} ms")
+    cp, cl, pp = fo["call_place"], fo["call_lift"], fp["call_place"]
+    print(f"  IPOPT CPU: place median {f(fo['cpu']['median_ms'])} ms, p95 "
+          f"{f(fo['cpu']['p95_ms'])} ms; lift median {f(fo['lift_cpu']['median_ms'])} ms")
+    print(f"  whole calls (solves + retreat + fcl check; {fo['nlp_builds']} NLP builds "
+          f"included): ours place median {f(cp['median_ms'])} ms (CPU "
+          f"{f(fo['call_place_cpu']['median_ms'])}; without a build "
+          f"{f(fo['call_place_warm_cpu']['median_ms'])}), p95 {f(cp['p95_ms'])} ms; ours lift "
+          f"median {f(cl['median_ms'])} ms (CPU {f(fo['call_lift_cpu']['median_ms'])}; without a "
+          f"build {f(fo['call_lift_warm_cpu']['median_ms'])}), p95 {f(cl['p95_ms'])} ms; paper "
+          f"place median {f(pp['median_ms'])} ms, p95 {f(pp['p95_ms'])} ms")
     print(f"wall {out['wall_seconds']:.1f} s")

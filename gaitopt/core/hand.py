@@ -30,8 +30,8 @@ the boundary (up to integration error), "strictly inside" means a signed distanc
 against the object shrunk by ``tol``, which never fires for a fingertip in contact but fires for
 any real penetration deeper than 1 micrometre. ``link_clearance`` gives the exact minimum
 signed distance of each link segment to the object (the signed distance of a convex set is a
-convex function, so a golden-section search along the segment finds the minimum), for margin
-constraints.
+convex function along the segment; for an ellipse its minimizer is one of a few candidate points
+in closed form, :func:`segment_min_signed_distance`), for margin constraints.
 
 Base placement (``default_hand``), the one design choice the paper leaves open: bases evenly
 spaced (120 deg for M = 3, finger 0 at polar angle ``psi_0 = 90 deg``) on a circle of radius
@@ -65,7 +65,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitopt.core import se2
-from gaitopt.core.shapes import ConvexShape, check_positive
+from gaitopt.core.shapes import ConvexShape, Ellipse, check_positive
 from gaitopt.errors import InputError
 
 __all__ = [
@@ -349,8 +349,8 @@ class Hand:
         ``link_radius`` for the capsule clearance). ``exclude_tip`` (m) drops that length at the
         fingertip end of link 2, so a finger in contact gets the clearance of the rest of it.
 
-        Exact up to ~1e-9 m: the signed distance to a convex set is convex along a segment, so a
-        coarse sampling followed by golden-section search finds the global minimum.
+        Exact (to rounding) for an ellipse, by :func:`segment_min_signed_distance`; for other
+        convex shapes to ~1e-9 m (sampling and golden-section search of the convex minimum).
         """
         th = _finite_theta_i(theta_i, "Hand.link_clearance")
         seg = se2.transform(se2.g_inv(_pose_matrix(pose)), self.capsules(th, i))
@@ -365,8 +365,79 @@ class Hand:
 
 def segment_min_signed_distance(shape: ConvexShape, seg: ArrayLike, n0: int = 16) -> Array:
     """Minimum over each segment of the shape's signed distance; ``seg`` (K, 2, 2) in the body
-    frame (m) -> (K,) (m). Convexity of the signed distance makes the golden-section exact."""
-    s = np.asarray(seg, dtype=float)
+    frame (m) -> (K,) (m).
+
+    For an :class:`~gaitopt.core.shapes.Ellipse` the minimum is found exactly from a few
+    candidate points (one exact signed-distance evaluation each). The signed distance ``sd`` is
+    convex along the segment, and it is differentiable except on the ellipse's medial axis (the
+    segment ``|x| <= (a^2 - b^2) / a`` of the major axis, where a point has two closest boundary
+    points). So the minimizer is an end of the segment, a medial-axis crossing, or a stationary
+    point; at a stationary point the gradient ``(p - x*) / sd`` (``x*`` the closest boundary
+    point) is normal to the segment, and it is also normal to the boundary at ``x*``, so the
+    boundary tangent at ``x*`` is parallel to the segment: ``x*`` is one of the two support
+    points ``x_+-`` of the directions normal to the segment, and ``p`` the foot of the
+    perpendicular from it. The candidates are therefore ``t = 0, 1``, the feet ``t_+-`` and the
+    crossing ``t_m`` of the major axis (clipped to ``[0, 1]``); every candidate is a point of the
+    segment, so the least candidate value is the exact minimum. A segment whose line misses the
+    ellipse needs only the facing foot (``sd`` outside is the distance, minimized along the line
+    at the foot from the facing support point). Other shapes: ``n0 + 1`` samples, then
+    golden-section search in the best bracket (exact to ~1e-9 m by convexity).
+    """
+    s = np.asarray(seg, dtype=float).reshape(-1, 2, 2)
+    if not isinstance(shape, Ellipse) or len(s) == 0:
+        return _segment_min_golden(shape, s, n0)
+    p0, d = s[:, 0], s[:, 1] - s[:, 0]
+    a, b = shape.a, shape.b
+    dd = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    moves = dd > 0.0
+    # does the segment enter the ellipse? Omega(p0 + t d) = qa t^2 + qb t + qc
+    qa = (d[:, 0] / a) ** 2 + (d[:, 1] / b) ** 2
+    qb = 2.0 * (p0[:, 0] * d[:, 0] / a**2 + p0[:, 1] * d[:, 1] / b**2)
+    qc = (p0[:, 0] / a) ** 2 + (p0[:, 1] / b) ** 2 - 1.0
+    disc = qb * qb - 4.0 * qa * qc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        t_in = (-qb - sq) / (2.0 * qa)  # chord of the line, when disc > 0
+        t_out = (-qb + sq) / (2.0 * qa)
+        enters = moves & (disc > 0.0) & (t_in < 1.0) & (t_out > 0.0)
+        # support points in the two directions normal to the segment, and their feet
+        nx, ny = -d[:, 1], d[:, 0]
+        h = np.sqrt(a * a * nx * nx + b * b * ny * ny)
+        xs, ys = a * a * nx / h, b * b * ny / h
+        t_c = (p0[:, 0] * d[:, 0] + p0[:, 1] * d[:, 1]) / dd
+        t_off = (xs * d[:, 0] + ys * d[:, 1]) / dd
+        t_plus, t_minus = t_off - t_c, -t_off - t_c
+        # the facing support point: on the side of the line (n . p0 has its sign)
+        facing = np.where(nx * p0[:, 0] + ny * p0[:, 1] >= 0.0, t_plus, t_minus)
+        # crossing of the major axis (the medial axis lies on it)
+        if a >= b:
+            t_m = -p0[:, 1] / d[:, 1]
+        else:
+            t_m = -p0[:, 0] / d[:, 0]
+    # one candidate for a segment that stays outside: the facing foot (line misses the
+    # ellipse), or the end nearer the chord (the line cuts it beyond an end of the segment)
+    t_one = np.where(disc > 0.0, np.where(t_out <= 0.0, 0.0, 1.0), facing)
+    t_one = np.where(moves & np.isfinite(t_one), t_one, 0.0).clip(0.0, 1.0)
+    out = np.empty(len(s))
+    one = ~enters
+    if one.any():
+        out[one] = shape.signed_distance(p0[one] + t_one[one, None] * d[one])
+    if enters.any():
+        # ends, both feet and the major-axis crossing
+        n_e = int(enters.sum())
+        ce = np.stack([np.zeros(n_e), np.ones(n_e), t_plus[enters], t_minus[enters],
+                       t_m[enters]], axis=1)
+        ce = np.where(np.isfinite(ce), ce, 0.0).clip(0.0, 1.0)
+        pts = p0[enters, None, :] + ce[:, :, None] * d[enters, None, :]
+        out[enters] = shape.signed_distance(pts).min(axis=1)
+    return out
+
+
+def _segment_min_golden(shape: ConvexShape, s: Array, n0: int = 16) -> Array:
+    """:func:`segment_min_signed_distance` by sampling and golden-section search (any convex
+    shape); ``s`` (K, 2, 2) body frame (m) -> (K,) (m)."""
+    if len(s) == 0:
+        return np.zeros(0)
     p0, d = s[:, 0], s[:, 1] - s[:, 0]
     ts = np.linspace(0.0, 1.0, n0 + 1)
     vals = shape.signed_distance(p0[:, None, :] + ts[None, :, None] * d[:, None, :])

@@ -16,6 +16,7 @@ API used by the executor (issue #6)::
 from gaitopt.primitives import grasp_select as _grasp_select  # noqa: F401  (registers "ours")
 from gaitopt.primitives import lookahead as _lookahead  # noqa: F401  (registers "ours_lookahead")
 from gaitopt.primitives import paper as _paper  # noqa: F401  (registers "paper")
+from gaitopt.primitives import viable as _viable  # noqa: F401  (registers "ours_viable")
 from gaitopt.primitives.finger_move import OursFingerMove
 from gaitopt.primitives.grasp_select import OursGraspSelect, UncertaintyModel
 from gaitopt.primitives.manipulate import finger_limited, manipulate

@@ -105,6 +105,26 @@ class FclScene:
                                       capsule_transform(s[0], s[1]))
             self._static.append(obj)
 
+    @property
+    def n_static(self) -> int:
+        """Number of static capsules (:meth:`set_static`)."""
+        return len(self._static)
+
+    def moving(self, slot: int, length: float, tf: fcl.Transform) -> fcl.CollisionObject:
+        """The moving capsule of ``slot`` (the link index, as in :meth:`clearance`) with the
+        given ``length`` (m), placed at ``tf`` (:func:`capsule_transform`)."""
+        cap = self._capsule(float(length), slot)
+        cap.setTransform(tf)
+        return cap
+
+    def dist_object(self, cap: fcl.CollisionObject) -> float:
+        """fcl distance (m) of a placed capsule to the object."""
+        return self._dist(cap, self._obj)
+
+    def dist_static(self, cap: fcl.CollisionObject, j: int) -> float:
+        """fcl distance (m) of a placed capsule to static capsule ``j``."""
+        return self._dist(cap, self._static[j])
+
     def _dist(self, o1: fcl.CollisionObject, o2: fcl.CollisionObject) -> float:
         res = fcl.DistanceResult()
         return float(fcl.distance(o1, o2, self._req, res))

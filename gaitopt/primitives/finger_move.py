@@ -2,8 +2,8 @@
 
 For one finger, ``K`` knots ``theta_0 .. theta_{K-1}`` (each ``[theta_1, theta_2]``, rad) with
 linear interpolation in joint space between them. Two NLPs per finger, each built once (casadi
-``SX`` + ``nlpsol("ipopt")`` with a parameter vector, :class:`MoveNLP`) and re-solved with new
-parameter values:
+``SX`` + ``nlpsol("ipopt")`` with a parameter vector, :class:`MoveNLP`; once per process for a
+given hand geometry and object, :func:`shared_nlp`) and re-solved with new parameter values:
 
 * ``place``: ``theta_0`` = current angles, ``theta_{K-2}`` = IK of the *approach point*
   ``x + d_app n_out`` (``d_app = link_radius + 2 mm`` outside the target contact ``x`` along
@@ -56,7 +56,7 @@ from gaitopt.primitives.retreat import plan_retreat
 from gaitopt.primitives.state import HandState, MoveFailure, Trajectory
 from gaitopt.primitives.verify import verify_path
 
-__all__ = ["MoveNLP", "OursFingerMove", "approach_configs"]
+__all__ = ["MoveNLP", "OursFingerMove", "approach_configs", "nlp_builds", "shared_nlp"]
 
 _SRC = "FingerMove(ours)"
 #: constraints are clearances in millimetres: O(1) values keep IPOPT's barrier well scaled
@@ -94,6 +94,47 @@ def approach_configs(hand: Hand, shape: Ellipse, finger: int, pose: np.ndarray, 
     return None
 
 
+def _config_constraints(hand: Hand, shape: Ellipse, finger: int, n_static: int, q: ca.SX,
+                        cx: ca.SX, cy: ca.SX, cp: ca.SX, sp: ca.SX, margin: ca.SX,
+                        st: ca.SX) -> tuple[list[ca.SX], list[float]]:
+    """Clearance constraints (mm-scaled, ``>= 0``) of one configuration ``q`` (2,) of
+    ``finger``: 8 link points against the object (``cx, cy`` centre, ``cp, sp`` cos/sin of its
+    angle) with the surrogate distance, 4 points against each of the ``n_static`` segments in
+    ``st`` (4 per segment), with clearance ``margin`` (m). Returns ``(g, lbg)``."""
+    g = hand.bases[finger]
+    ox, oy = float(g[0, 2]), float(g[1, 2])
+    c0, s0 = float(g[0, 0]), float(g[1, 0])
+    l1, l2 = hand.len1, hand.len2
+    r = hand.link_radius
+    rmin = min(shape.a, shape.b)
+    gs: list[ca.SX] = []
+    lbg: list[float] = []
+    t1, t12 = q[0], q[0] + q[1]
+    exs, eys = l1 * ca.cos(t1), l1 * ca.sin(t1)
+    fxs, fys = exs + l2 * ca.cos(t12), eys + l2 * ca.sin(t12)
+    ex, ey = ox + c0 * exs - s0 * eys, oy + s0 * exs + c0 * eys
+    fx, fy = ox + c0 * fxs - s0 * fys, oy + s0 * fxs + c0 * fys
+    pts = [(ox + f * (ex - ox), oy + f * (ey - oy)) for f in (0.25, 0.5, 0.75, 1.0)]
+    pts += [(ex + f * (fx - ex), ey + f * (fy - ey)) for f in (0.25, 0.5, 0.75, 1.0)]
+    for px, py in pts:
+        bx = cp * (px - cx) + sp * (py - cy)
+        by = -sp * (px - cx) + cp * (py - cy)
+        rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
+        gs.append(_G_SCALE * ((rho - 1.0) * rmin - r - margin))
+        lbg.append(0.0)
+    for j in range(n_static):
+        ax, ay, bx_, by_ = st[4 * j], st[4 * j + 1], st[4 * j + 2], st[4 * j + 3]
+        dx, dy = bx_ - ax, by_ - ay
+        den = dx * dx + dy * dy + 1e-12
+        for px, py in (pts[1], pts[3], pts[5], pts[7]):
+            tt = ((px - ax) * dx + (py - ay) * dy) / den
+            tt = ca.fmin(ca.fmax(tt, 0.0), 1.0)
+            qx, qy = px - ax - tt * dx, py - ay - tt * dy
+            gs.append(_G_SCALE * (ca.sqrt(qx * qx + qy * qy + 1e-12) - 2 * r - margin))
+            lbg.append(0.0)
+    return gs, lbg
+
+
 class MoveNLP:
     """The trajectory NLP of one finger and one kind (``"place"`` / ``"lift"``), built once.
 
@@ -112,7 +153,7 @@ class MoveNLP:
     """
 
     def __init__(self, hand: Hand, shape: Ellipse, finger: int, kind: str, K: int,
-                 n_static: int) -> None:
+                 n_static: int, fast_build: bool = True) -> None:
         if kind not in ("place", "lift"):
             raise InputError("kind", kind, "must be 'place' or 'lift'", "MoveNLP")
         self.K, self.kind, self.n_static = K, kind, n_static
@@ -137,39 +178,27 @@ class MoveNLP:
             if k == approach or not ({k, k + 1} & free_idx):
                 continue
             configs.append(0.5 * (knots[k] + knots[k + 1]))
-        g = hand.bases[finger]
-        ox, oy = float(g[0, 2]), float(g[1, 2])
-        c0, s0 = float(g[0, 0]), float(g[1, 0])
-        l1, l2 = hand.len1, hand.len2
-        r = hand.link_radius
-        rmin = min(shape.a, shape.b)
         cp, sp = ca.cos(ph), ca.sin(ph)
-        gs: list[ca.SX] = []
-        lbg: list[float] = []
-        for q in configs:
-            t1, t12 = q[0], q[0] + q[1]
-            exs, eys = l1 * ca.cos(t1), l1 * ca.sin(t1)
-            fxs, fys = exs + l2 * ca.cos(t12), eys + l2 * ca.sin(t12)
-            ex, ey = ox + c0 * exs - s0 * eys, oy + s0 * exs + c0 * eys
-            fx, fy = ox + c0 * fxs - s0 * fys, oy + s0 * fxs + c0 * fys
-            pts = [(ox + f * (ex - ox), oy + f * (ey - oy)) for f in (0.25, 0.5, 0.75, 1.0)]
-            pts += [(ex + f * (fx - ex), ey + f * (fy - ey)) for f in (0.25, 0.5, 0.75, 1.0)]
-            for px, py in pts:
-                bx = cp * (px - cx) + sp * (py - cy)
-                by = -sp * (px - cx) + cp * (py - cy)
-                rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
-                gs.append(_G_SCALE * ((rho - 1.0) * rmin - r - margin))
-                lbg.append(0.0)
-            for j in range(n_static):
-                ax, ay, bx_, by_ = st[4 * j], st[4 * j + 1], st[4 * j + 2], st[4 * j + 3]
-                dx, dy = bx_ - ax, by_ - ay
-                den = dx * dx + dy * dy + 1e-12
-                for px, py in (pts[1], pts[3], pts[5], pts[7]):
-                    tt = ((px - ax) * dx + (py - ay) * dy) / den
-                    tt = ca.fmin(ca.fmax(tt, 0.0), 1.0)
-                    qx, qy = px - ax - tt * dx, py - ay - tt * dy
-                    gs.append(_G_SCALE * (ca.sqrt(qx * qx + qy * qy + 1e-12) - 2 * r - margin))
-                    lbg.append(0.0)
+        if fast_build:
+            # the constraints of one configuration as an SX function, applied to every
+            # configuration: the same scalar graph as building them one by one (inputs shared
+            # the same way), at a fraction of the Python cost
+            qs = ca.SX.sym("q", 2)
+            cs = ca.SX.sym("c", 5)  # cx, cy, cos(phi), sin(phi), margin
+            sts = ca.SX.sym("st", st.shape[0])
+            g1, lbg1 = _config_constraints(hand, shape, finger, n_static, qs, cs[0], cs[1],
+                                           cs[2], cs[3], cs[4], sts)
+            cfg_fun = ca.Function("cfg", [qs, cs, sts], [ca.vertcat(*g1)])
+            cvec = ca.vertcat(cx, cy, cp, sp, margin)
+            gs = [cfg_fun(q, cvec, st) for q in configs]
+            lbg = lbg1 * len(configs)
+        else:
+            gs, lbg = [], []
+            for q in configs:
+                g1, lbg1 = _config_constraints(hand, shape, finger, n_static, q, cx, cy, cp, sp,
+                                               margin, st)
+                gs += g1
+                lbg += lbg1
         X = ca.horzcat(*knots).T  # (K, 2)
         acc = X[2:, :] - 2 * X[1:-1, :] + X[:-2, :]
         vel = X[1:, :] - X[:-1, :]
@@ -189,6 +218,7 @@ class MoveNLP:
         self.ubx = np.tile([np.inf, hand.theta2_max], nf)
         self.free_rows = sorted(free_idx)
         self.last_iters = -1
+        self.last_cpu_ms = 0.0  #: process CPU time of the last solve (ms)
 
     def solve(self, th0: np.ndarray, via: np.ndarray, thK: np.ndarray, pose: np.ndarray,
               static: np.ndarray, margin: float,
@@ -198,9 +228,10 @@ class MoveNLP:
             st[: len(static)] = np.asarray(static, float).reshape(-1, 4)
         pv = np.concatenate([th0, via, thK, pose, [margin], st.ravel()])
         x0 = np.asarray(guess, float)[self.free_rows].ravel()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = self.solver(x0=x0, p=pv, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=np.inf)
         ms = (time.perf_counter() - t0) * 1e3
+        self.last_cpu_ms = (time.process_time() - c0) * 1e3
         stats = self.solver.stats()
         status = str(stats.get("return_status", "unknown"))
         self.last_iters = int(stats.get("iter_count", -1))
@@ -208,6 +239,35 @@ class MoveNLP:
             return None, status, ms
         path = np.asarray(self._X(res["x"], pv), float).reshape(self.K, 2)
         return path, status, ms
+
+
+#: MoveNLPs built in this process, by everything their graph depends on (:func:`shared_nlp`)
+_NLP_CACHE: dict[tuple[object, ...], MoveNLP] = {}
+_NLP_CACHE_MAX = 96
+_NLP_BUILDS = [0]
+
+
+def nlp_builds() -> int:
+    """How many :class:`MoveNLP` this process has built through :func:`shared_nlp`."""
+    return _NLP_BUILDS[0]
+
+
+def shared_nlp(hand: Hand, shape: Ellipse, finger: int, kind: str, K: int,
+               n_static: int) -> MoveNLP:
+    """The :class:`MoveNLP` of this hand geometry, object, finger, kind, ``K`` and
+    ``n_static``, built once per process (building one takes ~0.3 s, mostly casadi's
+    derivative generation; a re-solve is a numeric call). Two Finger Moves for the same hand and
+    object (successive runs of a campaign worker, the benchmarks) share it; a solve uses only
+    its arguments, so sharing changes no result."""
+    key = (hand.bases.tobytes(), hand.len1, hand.len2, hand.link_radius, hand.theta2_max,
+           float(shape.a), float(shape.b), int(finger), kind, int(K), int(n_static))
+    nlp = _NLP_CACHE.get(key)
+    if nlp is None:
+        if len(_NLP_CACHE) >= _NLP_CACHE_MAX:
+            _NLP_CACHE.pop(next(iter(_NLP_CACHE)))  # oldest first
+        nlp = _NLP_CACHE[key] = MoveNLP(hand, shape, finger, kind, K, n_static)
+        _NLP_BUILDS[0] += 1
+    return nlp
 
 
 def _guess(th0: np.ndarray, via: np.ndarray, thK: np.ndarray, K: int, kind: str) -> np.ndarray:
@@ -249,7 +309,7 @@ class OursFingerMove:
     def _nlp(self, finger: int, kind: str, n_static: int) -> MoveNLP:
         key = (finger, kind, n_static)
         if key not in self._nlps:
-            self._nlps[key] = MoveNLP(self.hand, self.shape, finger, kind, self.K, n_static)
+            self._nlps[key] = shared_nlp(self.hand, self.shape, finger, kind, self.K, n_static)
         return self._nlps[key]
 
     def _near_segments(self, state: HandState, finger: int) -> np.ndarray:
@@ -295,7 +355,7 @@ class OursFingerMove:
         else:
             alt_thK[0] += -2 * math.pi * math.copysign(1.0, thK[0] - via[0])
         ends.append((alt_via, alt_thK))
-        total_ms = 0.0
+        total_ms = total_cpu = 0.0
         solves = 0
         statuses: list[str] = []
         n_collide = 0
@@ -304,6 +364,7 @@ class OursFingerMove:
                 guess = _guess(th0, v, tK, self.K, kind)
                 path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess)
                 total_ms += ms
+                total_cpu += nlp.last_cpu_ms
                 solves += 1
                 statuses.append(status)
                 if path is None:
@@ -314,7 +375,8 @@ class OursFingerMove:
                     return Trajectory(
                         finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]
                         min(chk.min_object, chk.min_fingers), True,
-                        {"solve_ms": total_ms, "solves": solves, "nlp_margin": m,
+                        {"solve_ms": total_ms, "solve_cpu_ms": total_cpu, "solves": solves,
+                         "nlp_margin": m,
                          "status": status, "fcl_samples": chk.samples},
                     )
                 n_collide += 1

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,9 +76,15 @@ from gaitopt.primitives.registry import GRASP_SELECT
 from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState
 from gaitopt.primitives.surrogate import concave_envelope, shared_lp
 
-__all__ = ["OursGraspSelect", "UncertaintyModel"]
+__all__ = ["Judge", "OursGraspSelect", "Snap", "UncertaintyModel"]
 
 _SRC = "GraspSelect(ours)"
+
+#: candidate filter of :meth:`OursGraspSelect._select`: ``(u (n,) rad, elbow (n,) +1/-1,
+#: R_aux (n,) rad, R_stay rad) -> allowed (n,) bool``
+Judge = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
+#: optimum mover of :meth:`OursGraspSelect._select`: ``(u_star, elbow, lo, hi) -> u | None``
+Snap = Callable[[float, int, float, float], "float | None"]
 
 
 @dataclass(frozen=True)
@@ -182,13 +189,47 @@ class OursGraspSelect:
             self.hand, finger, ee, uu, ph[:, None], direction, a[:, None], b[:, None],
             c[:, None, :], horizon=self.horizon if horizon is None else horizon)
 
+    def _recheck(self, state: HandState, stay: int, aux: int, direction: int, u_star: float,
+                 e: int, ug: np.ndarray, R: np.ndarray, R_stay: np.ndarray,
+                 min_rotation: float | None, judge: Judge | None) -> float:
+        """``u_star`` if the filter and ``min_rotation`` accept it (its nominal rotation
+        recomputed exactly), else the best grid point of its piece (all of which passed)."""
+        Ra = self.rotations(state, aux, e, np.array([u_star]), direction)[0]
+        Rm = min(float(R_stay[0]), float(Ra[0]))
+        ok = min_rotation is None or Rm >= min_rotation
+        if ok and judge is not None:
+            ok = bool(judge(np.array([u_star]), np.array([float(e)]), Ra, float(R_stay[0]))[0])
+        if ok:
+            return u_star
+        vals = np.minimum(R, R_stay[:, None]).mean(axis=0)
+        return float(ug[int(np.argmax(vals))]) % TWO_PI
+
     # ------------------------------------------------------------------ select
-    def select(self, state: HandState, stay: int, aux: int,
-               direction: int) -> GraspChoice | GraspFailure:
+    def select(self, state: HandState, stay: int, aux: int, direction: int,
+               min_rotation: float | None = None) -> GraspChoice | GraspFailure:
         """Choose the contact of ``aux`` (see the module docstring). ``direction`` is the sign
-        of the demanded ``omega_dem = phi_dot`` (+1 / -1). Returns :class:`GraspChoice` or a
-        :class:`GraspFailure` (``no_fc_target``, ``none_reachable``, ``stay_limited``)."""
+        of the demanded ``omega_dem = phi_dot`` (+1 / -1); ``min_rotation`` (rad, >= 0, or
+        None): only targets whose nominal rotation until the next limit is at least that
+        much. Returns :class:`GraspChoice` or a :class:`GraspFailure` (``no_fc_target``,
+        ``none_reachable``, ``stay_limited``, ``short_rotation``)."""
+        return self._select(state, stay, aux, direction, min_rotation, None)
+
+    def _select(self, state: HandState, stay: int, aux: int, direction: int,
+                min_rotation: float | None, judge: Judge | None,
+                snap: Snap | None = None, snap_required: bool = False
+                ) -> GraspChoice | GraspFailure:
+        """:meth:`select` with an optional candidate filter ``judge(u (n,), elbow (n,),
+        R_aux (n,), R_stay) -> allowed (n,) bool`` (nominal-scenario rotations, rad), applied
+        to the placeable grid points before the pieces are formed and re-applied to the LP's
+        optimum (a rejected optimum is replaced by the piece's best allowed grid point).
+        Everything the filter rejects is out of the LP; if it rejects every placeable point
+        the failure is ``not_allowed``. ``snap(u_star, elbow, lo, hi) -> u | None`` moves the
+        LP's optimum of the piece ``[lo, hi]`` to a point of the caller's own (None: keep the
+        re-checked optimum, or with ``snap_required`` go on to the next-best piece)."""
         t_start = time.perf_counter()
+        if min_rotation is not None and not (math.isfinite(min_rotation) and min_rotation >= 0):
+            raise InputError("min_rotation", min_rotation, "must be finite and >= 0 (rad)",
+                             _SRC)
         release = check_select_args(state, self.hand, stay, aux, direction, _SRC)
         hand, shape = self.hand, self.shape
         u_stay = contact_u(shape, hand, state, stay)
@@ -207,6 +248,7 @@ class OursGraspSelect:
         h_aux = min(self.horizon, float(R_stay.max()) + math.radians(30.0))
         others = [stay, release]
         cands: list[tuple[np.ndarray, np.ndarray, int, int]] = []  # (u, R (S, n), elbow, range)
+        n_placeable = n_long = 0
         for ri, (lo, hi) in enumerate(ranges):
             n = max(2, math.ceil((hi - lo) / self.grid_step) + 1)
             eps = 1e-6 * (hi - lo)
@@ -219,6 +261,13 @@ class OursGraspSelect:
             if ok2.any():
                 R2[:, ok2] = self.rotations(state, aux, e2[ok2], u2[ok2], direction,
                                             horizon=h_aux)
+            n_placeable += int(ok2.sum())
+            if min_rotation is not None and ok2.any():
+                ok2 &= np.minimum(R2[0], R_stay[0]) >= min_rotation
+            n_long += int(ok2.sum())
+            if judge is not None and ok2.any():
+                sel = np.nonzero(ok2)[0]
+                ok2[sel] = judge(u2[sel], e2[sel], R2[0, sel], float(R_stay[0]))
             per_elbow = [(ok2[:n], R2[:, :n]), (ok2[n:], R2[:, n:])]
             # per grid point the better branch (nominal-feasible, best mean capped rotation)
             score = []
@@ -241,6 +290,16 @@ class OursGraspSelect:
                 R = np.maximum(per_elbow[e_idx][1][:, sl], 0.0)
                 cands.append((ug[sl], R, (1, -1)[e_idx], ri))
                 k += 1
+        if not cands and n_placeable and not n_long:
+            return GraspFailure("short_rotation",
+                                f"no reachable FC target of stay finger {stay} allows "
+                                f"{math.degrees(min_rotation or 0.0):.2f} deg of rotation "
+                                f"(stay finger's own: {math.degrees(float(R_stay[0])):.2f} deg)",
+                                stay, aux)
+        if not cands and n_long:
+            return GraspFailure("not_allowed",
+                                f"the candidate filter rejects all {n_long} placeable targets "
+                                f"of stay finger {stay}", stay, aux)
         if not cands:
             return GraspFailure("none_reachable",
                                 f"no FC target of stay finger {stay} (u = {u_stay:.4f} rad) is "
@@ -277,6 +336,15 @@ class OursGraspSelect:
             ci = order[slot]
             ug, R, e, _ = cands[ci]
             u_star = float(sol.u[slot]) % TWO_PI
+            if judge is not None or min_rotation is not None:
+                u_star = self._recheck(state, stay, aux, direction, u_star, e, ug, R, R_stay,
+                                       min_rotation, judge)
+            if snap is not None:
+                got_u = snap(u_star, e, float(ug[0]), float(ug[-1]))
+                if got_u is None and snap_required:
+                    tried.append(u_star)
+                    continue
+                u_star = u_star if got_u is None else float(got_u) % TWO_PI
             if not is_force_closure(u_stay, u_star, shape, self.mu_deg):
                 tried.append(u_star)
                 continue
@@ -313,6 +381,7 @@ class OursGraspSelect:
                             f"the LP optima {tried} failed the FC / IK re-check", stay, aux)
 
 
+@GRASP_SELECT.register("ours_myopic")
 @GRASP_SELECT.register("ours")
 def _make_ours(hand: Hand, shape: Ellipse, mu_deg: float, **options: object) -> OursGraspSelect:
     return OursGraspSelect(hand, shape, mu_deg, **options)  # type: ignore[arg-type]

@@ -267,13 +267,14 @@ class LookaheadGraspSelect:
         return [(float(u2[idx[int(j)]]), int(e2[idx[int(j)]])) for j in pick]
 
     # ------------------------------------------------------------------ select
-    def select(self, state: HandState, stay: int, aux: int,
-               direction: int) -> GraspChoice | GraspFailure:
+    def select(self, state: HandState, stay: int, aux: int, direction: int,
+               min_rotation: float | None = None) -> GraspChoice | GraspFailure:
         """Grasp Select with lookahead (module docstring); same contract as
-        :meth:`OursGraspSelect.select`."""
+        :meth:`OursGraspSelect.select` (``min_rotation`` rad: only candidates whose predicted
+        rotation ``R1`` is at least that, else ``short_rotation``)."""
         t0 = time.perf_counter()
         release = check_select_args(state, self.hand, stay, aux, direction, _SRC)
-        first = self.inner.select(state, stay, aux, direction)
+        first = self.inner.select(state, stay, aux, direction, min_rotation=min_rotation)
         if not isinstance(first, GraspChoice):
             return first
         cands: list[tuple[float, int]] = []
@@ -293,8 +294,12 @@ class LookaheadGraspSelect:
         looks: list[Outlook] = []
         for u, e in cands:
             o = self.outlook(state, stay, aux, release, direction, u, e)
-            if o is not None:
+            if o is not None and (min_rotation is None or o.rotation >= min_rotation):
                 looks.append(o)
+        if not looks:
+            return GraspFailure("short_rotation", "no candidate turns the object by "
+                                f"min_rotation = {math.degrees(min_rotation or 0.0):.2f} deg",
+                                stay, aux)
         good = [o for o in looks if o.next_ok]
         summary = [{"u": o.u, "elbow": o.elbow, "R1": o.rotation, "R2": o.next_rotation,
                     "next": o.next_reason} for o in looks]

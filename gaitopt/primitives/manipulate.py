@@ -36,7 +36,6 @@ from gaitopt.core.grasp import (
     SingularGrasp,
     contact_frames_from_tips,
     grasp_map,
-    hand_jacobian,
     solve_manipulation,
 )
 from gaitopt.core.hand import Hand
@@ -68,6 +67,104 @@ def _link_margin(hand: Hand, shape: Ellipse, theta_i: np.ndarray, i: int,
     m1 = seg_omega_min(sb[0, 0], sb[0, 1] - sb[0, 0], shape.a, shape.b, 1.0)
     m2 = seg_omega_min(sb[1, 0], sb[1, 1] - sb[1, 0], shape.a, shape.b, 1.0 - 1.0 / n)
     return float(min(m1, m2))
+
+
+class _Kernel:
+    """Eq. (4) and the COLLISION_DETECT event margin of one grasping pair, in scalar float
+    arithmetic: the same math as :func:`gaitopt.core.grasp.hand_jacobian` /
+    ``np.linalg.solve`` and :func:`_link_margin` (``manipulate`` checks the rates against
+    :func:`gaitopt.core.grasp.solve_manipulation` at the start of every call, and the tests
+    check both against those functions), without their per-call validation and array
+    allocation, which dominated the integration (thousands of right-hand sides per call).
+
+    ``J_h`` is block diagonal, one (2, 2) block per finger: with ``g_sc = g_ps^-1 g_po g_oc``
+    (contact frame fixed to the body, object at angle ``phi`` about ``(cx, cy)``) and
+    ``g_cs = g_sc^-1 = (R_cs, p_cs)``, ``B^T Ad(g_cs) J^s = [w, R_cs (q_y, -q_x) + w]`` with
+    ``w = (p_cs_y, -p_cs_x)`` and ``q = len1 (cos theta_1, sin theta_1)`` the elbow in ``S_i``
+    (:meth:`gaitopt.core.hand.Hand.jacobian_spatial`); each block is solved by Cramer's rule.
+    """
+
+    def __init__(self, hand: Hand, shape: Ellipse, fingers: tuple[int, int],
+                 frames: list[np.ndarray], GtV: np.ndarray, center: tuple[float, float],
+                 phi0: float, d: float, rate: float) -> None:
+        self.l1, self.l2 = float(hand.len1), float(hand.len2)
+        self.a, self.b = float(shape.a), float(shape.b)
+        self.cx, self.cy = center
+        self.phi0, self.d, self.rate = phi0, d, rate
+        self.fingers = []
+        for k, f in enumerate(fingers):
+            g = hand.bases[f]
+            fr = np.asarray(frames[k], float)
+            self.fingers.append((
+                float(g[0, 0]), float(g[0, 1]), float(g[1, 0]), float(g[1, 1]),  # R_ps
+                float(g[0, 2]), float(g[1, 2]),  # o_s
+                float(fr[0, 0]), float(fr[0, 1]), float(fr[1, 0]), float(fr[1, 1]),  # R_oc
+                float(fr[0, 2]), float(fr[1, 2]),  # x_c (body frame)
+                float(GtV[2 * k]), float(GtV[2 * k + 1]),
+            ))
+
+    def rates(self, s: float, y: np.ndarray) -> np.ndarray:
+        """``d y / d s`` (4,): joint rates of both fingers per rad of rotation ``s``."""
+        phi = self.phi0 + self.d * s
+        cph, sph = math.cos(phi), math.sin(phi)
+        yl = y.tolist()
+        out = [0.0, 0.0, 0.0, 0.0]
+        for k in range(2):
+            (r00, r01, r10, r11, ox, oy, c00, c01, c10, c11, xc, yc, v0, v1) = self.fingers[k]
+            # R_po R_oc and the contact point in P
+            m00, m01 = cph * c00 - sph * c10, cph * c01 - sph * c11
+            m10, m11 = sph * c00 + cph * c10, sph * c01 + cph * c11
+            px = self.cx + cph * xc - sph * yc - ox
+            py = self.cy + sph * xc + cph * yc - oy
+            # g_sc = (R_ps^T M, R_ps^T (p - o_s))
+            s00, s01 = r00 * m00 + r10 * m10, r00 * m01 + r10 * m11
+            s10, s11 = r01 * m00 + r11 * m10, r01 * m01 + r11 * m11
+            qx, qy = r00 * px + r10 * py, r01 * px + r11 * py
+            # g_cs = (R_sc^T, -R_sc^T p_sc)
+            pcx = -(s00 * qx + s10 * qy)
+            pcy = -(s01 * qx + s11 * qy)
+            w0, w1 = pcy, -pcx
+            t1 = yl[2 * k]
+            ex, ey = self.l1 * math.cos(t1), self.l1 * math.sin(t1)
+            a01 = s00 * ey + s10 * (-ex) + w0
+            a11 = s01 * ey + s11 * (-ex) + w1
+            det = w0 * a11 - a01 * w1
+            if det == 0.0 or not math.isfinite(det):
+                raise np.linalg.LinAlgError("Singular matrix")
+            out[2 * k] = (v0 * a11 - a01 * v1) / det / self.rate
+            out[2 * k + 1] = (w0 * v1 - w1 * v0) / det / self.rate
+        return np.array(out)
+
+    def link_margin(self, k: int, t1: float, t2: float, s: float) -> float:
+        """:func:`_link_margin` of finger ``k`` (0, 1 of the pair) at joint angles
+        ``(t1, t2)`` (rad) and rotation ``s`` (rad)."""
+        (r00, r01, r10, r11, ox, oy, *_rest) = self.fingers[k]
+        phi = self.phi0 + self.d * s
+        cph, sph = math.cos(phi), math.sin(phi)
+        exs, eys = self.l1 * math.cos(t1), self.l1 * math.sin(t1)
+        fxs = exs + self.l2 * math.cos(t1 + t2)
+        fys = eys + self.l2 * math.sin(t1 + t2)
+        pts = []
+        for qx, qy in ((0.0, 0.0), (exs, eys), (fxs, fys)):
+            wx = ox + r00 * qx + r01 * qy - self.cx
+            wy = oy + r10 * qx + r11 * qy - self.cy
+            pts.append((cph * wx + sph * wy, -sph * wx + cph * wy))
+        m1 = _seg_omega_min_scalar(pts[0], pts[1], self.a, self.b, 1.0)
+        m2 = _seg_omega_min_scalar(pts[1], pts[2], self.a, self.b, 1.0 - 1.0 / 10)
+        return min(m1, m2)
+
+
+def _seg_omega_min_scalar(p: tuple[float, float], q: tuple[float, float], a: float, b: float,
+                          t_hi: float) -> float:
+    """:func:`gaitopt.primitives.limits.seg_omega_min` for one segment ``p -> q`` (body
+    frame, m): the minimum of ``Omega`` over ``t in [0, t_hi]`` (a convex quadratic)."""
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    qa = (dx / a) ** 2 + (dy / b) ** 2
+    qb = 2.0 * (p[0] * dx / a**2 + p[1] * dy / b**2)
+    qc = (p[0] / a) ** 2 + (p[1] / b) ** 2 - 1.0
+    t = -qb / (2.0 * qa) if qa > 0 else 0.0
+    t = min(max(t, 0.0), t_hi)
+    return qa * t**2 + qb * t + qc
 
 
 def manipulate(
@@ -143,7 +240,6 @@ def manipulate(
     s_end = max_rotation
     if phi_stop is not None:
         s_end = min(s_end, abs(phi_stop - phi0))
-    full = theta0.copy()
 
     # eq. (4): G^T V_b is constant (body-fixed contact frames, constant body twist), so it is
     # formed once; J_h(theta, phi) is re-formed at every stage. Same math as
@@ -151,10 +247,8 @@ def manipulate(
     GtV = grasp_map(frames).T @ V_b
     td0 = solve_manipulation(hand, theta0, [i, j], shape, pose0, V_b, g_ocs=frames)
 
-    def rhs(s: float, y: np.ndarray) -> np.ndarray:
-        full[i], full[j] = y[:2], y[2:]
-        J = hand_jacobian(hand, full, [i, j], frames, pose_at(phi0 + d * s))
-        return np.linalg.solve(J, GtV) / rate
+    kern = _Kernel(hand, shape, (i, j), frames, GtV, (cx, cy), phi0, d, rate)
+    rhs = kern.rates
 
     if not np.allclose(rhs(0.0, np.concatenate([theta0[i], theta0[j]])) * rate,
                        np.concatenate([td0[i], td0[j]]), rtol=1e-9, atol=1e-12):
@@ -173,8 +267,8 @@ def manipulate(
             t2 = math.atan2(math.sin(y[off + 1]), math.cos(y[off + 1]))
             return hand.theta2_max - abs(t2)
 
-        def ev_col(s: float, y: np.ndarray, off: int = off, f: int = f) -> float:
-            return _link_margin(hand, shape, y[off:off + 2], f, pose_at(phi0 + d * s))
+        def ev_col(s: float, y: np.ndarray, off: int = off, k: int = k) -> float:
+            return kern.link_margin(k, float(y[off]), float(y[off + 1]), s)
 
         for ev in (ev_ws_lo, ev_ws_hi, ev_col):
             ev.terminal = True  # type: ignore[attr-defined]

@@ -54,6 +54,7 @@ from gaitopt.primitives.verify import verify_path
 __all__ = [
     "PaperFingerMove",
     "PaperGraspSelect",
+    "batch_cartesian_ik",
     "cartesian_trajectory",
     "lspb",
     "paper_stay",
@@ -93,6 +94,30 @@ def cartesian_trajectory(hand: Hand, finger: int, theta_init: np.ndarray,
     out[:, 0] += theta_init[0] - out[0, 0] + 2 * math.pi * round((out[0, 0] - theta_init[0])
                                                                  / (2 * math.pi))
     return out
+
+
+def batch_cartesian_ik(hand: Hand, finger: int, theta_init: np.ndarray, p_final: np.ndarray,
+                       n: int = 50) -> np.ndarray:
+    """Joint angles (U, n, 2) rad of the :func:`cartesian_trajectory` lines of ``finger``
+    from ``theta_init`` (2,) to each of ``p_final`` (U, 2) in P (m), batched; a line with a
+    point out of reach is all NaN. ``theta_1`` is left wrapped to (-pi, pi] (the link points
+    do not care); use :func:`cartesian_trajectory` for the continuous joint path."""
+    p0 = hand.fk(theta_init, finger)
+    s = lspb(n)[None, :, None]
+    pts = p0 + s * (np.asarray(p_final, float)[:, None, :] - p0)  # (U, n, 2)
+    g = hand.bases[finger]
+    d = pts - g[:2, 2]
+    px = g[0, 0] * d[..., 0] + g[1, 0] * d[..., 1]  # R^T (p - o) in S_finger
+    py = g[0, 1] * d[..., 0] + g[1, 1] * d[..., 1]
+    l1, l2 = hand.len1, hand.len2
+    c2 = (px * px + py * py - l1**2 - l2**2) / (2.0 * l1 * l2)
+    reach = (c2 <= 1.0 + 1e-12) & (c2 >= -1.0 - 1e-12)
+    t2 = elbow_of(theta_init) * np.arccos(np.clip(c2, -1.0, 1.0))
+    t1 = np.arctan2(py, px) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    t1 = np.arctan2(np.sin(t1), np.cos(t1))
+    th = np.stack([t1, t2], axis=-1)
+    th[~reach.all(axis=1)] = np.nan
+    return th
 
 
 def trajectory_collides(hand: Hand, shape: Ellipse, finger: int, traj: np.ndarray,
@@ -137,22 +162,52 @@ class PaperGraspSelect:
                       aux: int) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """The feasible list: ``[(u, point (2,) in P, theta_final (2,)), ...]`` in database
         order."""
+        us, xs, ok = self._feasible(state, stay, aux)
+        th_aux = np.asarray(state.theta[aux], float)
+        out = []
+        for k in np.nonzero(ok)[0]:
+            traj = cartesian_trajectory(self.hand, aux, th_aux, xs[k], self.n_traj)
+            if traj is not None:  # reachable by the batched test, so always
+                out.append((float(us[k]) % TWO_PI, xs[k], traj[-1]))
+        return out
+
+    def _feasible(self, state: HandState, stay: int,
+                  aux: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Algorithm 3's feasibility test for every discretized target at once: the target
+        parameters ``u`` (U,) rad, their points (U, 2) in P (m, the same values as transforming
+        each on its own) and the mask (U,) of targets whose Cartesian trajectory stays in
+        reach and has no link point inside the object (:func:`cartesian_trajectory` +
+        :func:`trajectory_collides`, all trajectories in one batch: the same test, up to the
+        rounding of the batched inverse kinematics)."""
         u_stay = contact_u(self.shape, self.hand, state, stay)
         pose = np.asarray(state.pose, float)
         g_po = se2.g(*(float(v) for v in pose))
         th_aux = np.asarray(state.theta[aux], float)
-        out = []
+        us_l = []
         for lo, hi in target_ranges(self.db, u_stay):
             n = max(2, math.ceil((hi - lo) * self.n_per_rad) + 1)
             eps = 1e-6 * (hi - lo)
-            for u in np.linspace(lo + eps, hi - eps, n):
-                x = se2.transform(g_po, self.shape.point(u))
-                traj = cartesian_trajectory(self.hand, aux, th_aux, x, self.n_traj)
-                if traj is None:
-                    continue
-                if not trajectory_collides(self.hand, self.shape, aux, traj, pose):
-                    out.append((float(u) % TWO_PI, x, traj[-1]))
-        return out
+            us_l.append(np.linspace(lo + eps, hi - eps, n))
+        if not us_l:
+            return np.zeros(0), np.zeros((0, 2)), np.zeros(0, bool)
+        us = np.concatenate(us_l)
+        # one stacked matmul per point: the arithmetic of se2.transform on a single point
+        xs = (self.shape.point(us)[:, None, :] @ g_po[:2, :2].T)[:, 0] + g_po[:2, 2]
+        th = batch_cartesian_ik(self.hand, aux, th_aux, xs, self.n_traj)  # (U, n, 2)
+        ok = np.all(np.isfinite(th[..., 0]), axis=1)
+        if ok.any():
+            hit = np.zeros(len(us), bool)
+            sel = np.nonzero(ok)[0]
+            pts = link_points_batch(self.hand, th[sel].reshape(-1, 2), aux, 10)
+            pb = se2.transform(se2.g_inv(g_po), pts)
+            om = self.shape.omega(pb)
+            cand = om < 0.0
+            if np.any(cand):
+                inside = np.zeros(om.shape, bool)
+                inside[cand] = self.shape.signed_distance(pb[cand]) < -1e-6
+                hit[sel] = inside.reshape(len(sel), -1).any(axis=1)
+            ok &= ~hit
+        return us, xs, ok
 
     def select(self, state: HandState, stay: int, aux: int,
                direction: int) -> GraspChoice | GraspFailure:
@@ -160,14 +215,22 @@ class PaperGraspSelect:
         of ``omega_dem``."""
         t0 = time.perf_counter()
         release = check_select_args(state, self.hand, stay, aux, direction, "GraspSelect(paper)")
-        feas = self.feasible_list(state, stay, aux)
-        if not feas:
+        us, pts, ok = self._feasible(state, stay, aux)
+        if not ok.any():
             return GraspFailure("none_reachable",
                                 f"empty feasible list for aux finger {aux} (stay {stay})",
                                 stay, aux)
-        xs = np.array([f[1][0] for f in feas])
-        k = int(np.argmin(xs)) if direction > 0 else int(np.argmax(xs))
-        u, x, th = feas[k]
+        idx = np.nonzero(ok)[0]
+        xs = pts[idx, 0]
+        k = int(idx[int(np.argmin(xs)) if direction > 0 else int(np.argmax(xs))])
+        u, x = float(us[k]) % TWO_PI, pts[k]
+        traj = cartesian_trajectory(self.hand, aux, np.asarray(state.theta[aux], float), x,
+                                    self.n_traj)
+        if traj is None:  # pragma: no cover - reachable by the batched test
+            return GraspFailure("none_reachable", f"target u = {u:.4f} left the workspace",
+                                stay, aux)
+        th = traj[-1]
+        feas = idx
         return GraspChoice(aux=aux, stay=stay, release=release, u=u, point=x,
                            elbow=elbow_of(th), theta_target=th, predicted_rotation=float("nan"),
                            info={"total_ms": (time.perf_counter() - t0) * 1e3,

@@ -26,9 +26,11 @@ GJK_TOL``, see :data:`gaitopt.primitives.collision.GJK_TOL`).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
+import fcl
 import numpy as np
 
 from gaitopt.core import se2
@@ -37,7 +39,7 @@ from gaitopt.core.shapes import Ellipse
 from gaitopt.primitives.collision import GJK_TOL, FclScene
 from gaitopt.primitives.retreat import link_clearances, retreat_rule
 
-__all__ = ["PathCheck", "densify", "verify_path"]
+__all__ = ["PathCheck", "densify", "verify_path", "verify_path_dense"]
 
 
 @dataclass(frozen=True)
@@ -70,7 +72,7 @@ def densify(path: np.ndarray, hand: Hand, step: float) -> tuple[np.ndarray, np.n
     return np.vstack(out), np.concatenate(segs)
 
 
-def verify_path(
+def verify_path_dense(
     hand: Hand,
     shape: Ellipse,
     scene: FclScene,
@@ -89,7 +91,10 @@ def verify_path(
     ``"place"`` (approach segment last), ``"lift"`` (approach segment first) or ``"free"``
     (no contact at either end). ``margin`` (m) as in the module docstring. With ``early_exit``
     the check stops at the first failing sample (the minima then cover the samples up to it).
-    ``samples`` counts the configurations of the dense sampling."""
+    ``samples`` counts the configurations of the dense sampling.
+
+    This is the reference implementation: every sample, every capsule pair through fcl.
+    :func:`verify_path` returns the same :class:`PathCheck` with far fewer fcl queries."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
     need = margin + GJK_TOL  # fcl may over-report small distances by up to GJK_TOL
@@ -146,3 +151,179 @@ def verify_path(
             if early_exit:
                 break
     return PathCheck(first_bad < 0, min_obj, min_fin, len(th), first_bad)
+
+
+#: fcl over-reports distances by at most ``GJK_TOL`` below 1 mm, 4e-5 m at 1-3 mm and up to ~13 %
+#: farther (:data:`gaitopt.primitives.collision.GJK_TOL`); the skipping bound assumes 20 %
+FCL_OVER_REPORT = 0.2
+
+
+def fcl_lower_bound(d: float) -> float:
+    """A lower bound (m) on the true distance behind an fcl distance ``d`` (m):
+    ``d / (1 + FCL_OVER_REPORT) - GJK_TOL``, below all of fcl's measured over-reporting."""
+    return d / (1.0 + FCL_OVER_REPORT) - GJK_TOL if d > 0 else d - GJK_TOL
+
+
+def _placements(hand: Hand, finger: int,
+                th: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """fcl placements of both links of ``finger`` at the configurations ``th`` (N, 2) rad:
+    rotations (N, 2, 3, 3), translations (N, 2, 3) (m) and lengths (N, 2) (m), the values
+    :func:`gaitopt.primitives.collision.capsule_transform` gives for :meth:`Hand.capsules`,
+    computed for all samples at once with the same floating-point operations (a stacked
+    ``matmul`` runs the per-row kernel of the single-configuration ``se2.transform``; a plain
+    2-D ``matmul`` would not, and fcl's GJK is sensitive to the last bit)."""
+    g = hand.bases[finger]
+    RT = g[:2, :2].T
+    e = (hand.elbow_base(th)[:, None, :] @ RT)[:, 0] + g[:2, 2]
+    f = (hand.fk_base(th)[:, None, :] @ RT)[:, 0] + g[:2, 2]
+    base = np.broadcast_to(g[:2, 2], e.shape)
+    p0 = np.stack([base, e], axis=1)  # (N, 2 links, 2)
+    p1 = np.stack([e, f], axis=1)
+    d = p1 - p0
+    n = np.hypot(d[..., 0], d[..., 1])
+    ok = n >= 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx = np.where(ok, d[..., 0] / n, 1.0)
+        cy = np.where(ok, d[..., 1] / n, 0.0)
+    rot = np.zeros((*n.shape, 3, 3))
+    rot[..., 0, 1], rot[..., 0, 2] = -cy, cx
+    rot[..., 1, 1], rot[..., 1, 2] = cx, cy
+    rot[..., 2, 0] = -1.0
+    rot[~ok] = np.eye(3)
+    mid = 0.5 * (p0 + p1)
+    trans = np.concatenate([mid, np.zeros((*n.shape, 1))], axis=-1)
+    return rot, trans, np.linalg.norm(d, axis=-1)
+
+
+def verify_path(
+    hand: Hand,
+    shape: Ellipse,
+    scene: FclScene,
+    finger: int,
+    path: np.ndarray,
+    pose: np.ndarray,
+    static_fingers: list[tuple[int, np.ndarray]],
+    kind: str,
+    margin: float,
+    step: float | None = None,
+    tip_exclusion: float | None = None,
+    early_exit: bool = True,
+) -> PathCheck:
+    """:func:`verify_path_dense` (same arguments, same :class:`PathCheck`: verdict, minima,
+    ``samples``, ``first_bad``) with fcl queried only where its answer can matter.
+
+    Skipping rule, per *channel* (one link of the moving finger against the object, or
+    against one static capsule): a channel last measured by fcl at sample ``n'`` with distance
+    ``D`` is at sample ``n`` at least ``LB = fcl_lower_bound(D) - disp_l(n', n)`` away
+    (:func:`fcl_lower_bound` undoes fcl's over-reporting, ``GJK_TOL`` near, ~13 % far), where
+    ``disp_l`` sums the joint steps' displacement bound of the link's points (link 1:
+    ``|d theta_1| len1``; link 2: ``|d theta_1| (len1 + len2) + |d theta_2| len2``, the bound
+    :func:`densify` samples by), since a distance is 1-Lipschitz in the points and fcl never
+    under-reports. fcl at ``n`` would report at least
+    ``LB``, so the channel skips sample ``n`` when ``LB >= margin + GJK_TOL`` (the verdict
+    there is "clear", as fcl's would be) *and* ``LB`` exceeds the smallest distance measured so
+    far in the channel's group (object / fingers), so the reported minima are the dense ones
+    (minima only decrease). The samples that are measured are placed exactly as the dense check
+    places them (same arithmetic; fcl's GJK answer can move by ~1e-6 m under 1e-18 m input
+    changes), and the samples of the approach segment (the place approach, the lift retreat)
+    are checked exactly as in the dense version."""
+    r = hand.link_radius
+    step = 0.25 * r if step is None else step
+    need = margin + GJK_TOL
+    ex = 2.0 * r if tip_exclusion is None else tip_exclusion
+    th, seg = densify(path, hand, step)
+    N = len(th)
+    K = len(path)
+    approach = {"place": K - 2, "lift": 0}.get(kind, -1)
+    scene.set_object_pose([float(v) for v in pose])
+    statics = [hand.capsules(t, k) for k, t in static_fingers]
+    scene.set_static(np.concatenate(statics) if statics else np.zeros((0, 2, 2)))
+    n_st = scene.n_static
+    g_op = se2.g_inv(se2.g(*(float(v) for v in pose)))
+    dth = np.abs(np.diff(th, axis=0))
+    cum_l = [np.concatenate([[0.0], np.cumsum(dth[:, 0] * hand.len1)]).tolist(),
+             np.concatenate([[0.0], np.cumsum(dth[:, 0] * (hand.len1 + hand.len2)
+                                              + dth[:, 1] * hand.len2)]).tolist()]
+    rot, trans, lengths = _placements(hand, finger, th)
+    placed: dict[tuple[int, int], fcl.Transform] = {}
+
+    def placement(n: int, link: int) -> fcl.Transform:
+        """The fcl placement of ``link`` at sample ``n`` (as :meth:`FclScene.clearance`)."""
+        tf = placed.get((n, link))
+        if tf is None:
+            tf = placed[(n, link)] = fcl.Transform(rot[n, link], trans[n, link])
+        return tf
+
+    n_tg = 1 + n_st  # channel ch: link ch // n_tg, target ch % n_tg (0: object, j: static j-1)
+    n_ch = 2 * n_tg
+    nxt = [0] * n_ch  # the first sample at which each channel is due
+    min_obj, min_fin = math.inf, math.inf
+    first_bad = -1
+    retreat_bad = -1
+    special = np.zeros(N, dtype=bool)  # samples checked as in the dense version
+    if kind == "lift":
+        n_r = int(np.count_nonzero(seg == 0)) - 1
+        special[:n_r] = True
+        c = link_clearances(hand, shape, finger, th[: n_r + 1], np.asarray(pose, float))
+        retreat_bad = retreat_rule(c, margin)
+        if retreat_bad == n_r:
+            retreat_bad = -1
+    elif kind == "place":
+        special[seg == approach] = True
+    spec_idx = np.nonzero(special)[0].tolist()
+
+    def measure(n: int, ch: int) -> float:
+        """fcl distance of channel ``ch`` at sample ``n``; schedules when it is next due."""
+        link, tgt = divmod(ch, n_tg)
+        obj = scene.moving(link, lengths[n, link], placement(n, link))
+        d = scene.dist_object(obj) if tgt == 0 else scene.dist_static(obj, tgt - 1)
+        # skip m while LB(m) = lower(d) - (cum[m] - cum[n]) >= need and > the group
+        # minimum (the minimum before n is used: it is no smaller than any later one)
+        cum = cum_l[link]
+        budget = fcl_lower_bound(d) + cum[n]
+        m = bisect.bisect_right(cum, budget - need)
+        group_min = min_obj if tgt == 0 else min_fin
+        if group_min < math.inf:
+            m = min(m, bisect.bisect_left(cum, budget - group_min))
+        else:
+            m = n + 1
+        nxt[ch] = max(n + 1, m)
+        return d
+
+    n = 0
+    while n < N:
+        if not special[n]:
+            due = [ch for ch in range(n_ch) if nxt[ch] <= n]
+            if not due:  # every channel provably clear here: jump to the next due sample
+                k = bisect.bisect_left(spec_idx, n)
+                n = min(min(nxt), spec_idx[k] if k < len(spec_idx) else N)
+                continue
+            d_obj = min((measure(n, ch) for ch in due if ch % n_tg == 0), default=math.inf)
+            d_fin = min((measure(n, ch) for ch in due if ch % n_tg), default=math.inf)
+            ok = d_obj >= need and d_fin >= need
+        elif kind == "lift":
+            # leaving a (possibly limited) contact: the retreat rule, the hand's
+            # COLLISION_DETECT and the other fingers (the retreat knot is checked in full)
+            ok = n != retreat_bad and not hand.collision_detect(th[n], finger, shape, pose)
+            d_obj = math.inf
+            d_fin = min((measure(n, ch) for ch in range(n_ch) if ch % n_tg and nxt[ch] <= n),
+                        default=math.inf)
+            ok = ok and d_fin >= need
+        else:
+            cp = hand.capsules(th[n], finger)
+            l2 = cp[1].copy()
+            l2[1] = l2[0] + (l2[1] - l2[0]) * (1.0 - ex / hand.len2)
+            d1, f1 = scene.clearance(cp[:1])
+            d2, f2 = scene.clearance(l2[None])
+            tip_b = se2.transform(g_op, cp[1, 1])
+            ok = (d1 >= need and d2 >= GJK_TOL and float(shape.omega(tip_b)) >= -1e-9
+                  and min(f1, f2) >= need)
+            d_obj, d_fin = min(d1, d2), min(f1, f2)
+        min_obj = min(min_obj, d_obj)
+        min_fin = min(min_fin, d_fin)
+        if not ok and first_bad < 0:
+            first_bad = n
+            if early_exit:
+                break
+        n += 1
+    return PathCheck(first_bad < 0, min_obj, min_fin, N, first_bad)

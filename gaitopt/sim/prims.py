@@ -18,10 +18,24 @@ deg). So Grasp Select (both sets, the same for both plants) plans with a frictio
 ``FC_MARGINS[0] * mu`` first and, only when that admits no target (``no_fc_target`` /
 ``none_reachable``), with the next fraction, down to the true ``mu``. The failure returned when
 every fraction fails is that of the true ``mu``. Drops are still judged with the true ``mu``.
+
+Default Grasp Select of ``ours``: ``ours_viable``
+(:mod:`gaitopt.primitives.viable`: the convex program restricted to the targets whose next
+switch state is in the viability kernel). Its cascade has two passes: first every fraction in
+``mode="viable"`` (the first fraction with a *viable* target wins, so viability beats the
+friction margin), then, only if none has one, the fallback (the longest-surviving targets) at
+the true ``mu``. The myopic program stays selectable as ``ours_myopic`` (also registered as
+``ours``), the lookahead as ``ours_lookahead``.
+
+``min_rotation`` (rad, or None) of :meth:`LibraryPrimitives.grasp_select`: the new grasp must
+allow at least that much rotation in the demanded direction before its next limit (the
+planners' assumption A5 after a gait); selectors without the keyword (the paper's) are checked
+on their ``predicted_rotation``; the failure is ``short_rotation``.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any
 
@@ -45,6 +59,10 @@ from gaitopt.sim.executor import PrimitiveSet
 RESAMPLE_DEG = 0.5
 #: fractions of the friction angle Grasp Select plans with, in order (module docstring)
 FC_MARGINS = (0.7, 0.85, 1.0)
+#: the Grasp Select the ``ours`` set uses unless another is named (module docstring)
+OURS_DEFAULT_GRASP_SELECT = "ours_viable"
+#: failures after which the cascade tries the next friction fraction
+_NEXT_FRACTION = ("no_fc_target", "none_reachable", "not_viable", "short_rotation")
 
 PRIMITIVE_SETS: Registry[Any] = Registry("primitive set")
 
@@ -56,14 +74,16 @@ class LibraryPrimitives(PrimitiveSet):
                  grasp_select: str | None = None) -> None:
         self.name = name
         #: the GRASP_SELECT registry name actually used (``grasp_select`` or the set's own)
-        self.grasp_select_name = grasp_select or name
+        self.grasp_select_name = grasp_select or (
+            OURS_DEFAULT_GRASP_SELECT if name == "ours" else name)
+        self.viable = self.grasp_select_name == "ours_viable"
         self.hand, self.shape, self.mu_deg = hand, shape, mu_deg
         import importlib
 
         from gaitopt.primitives.registry import FINGER_MOVE, GRASP_SELECT
 
         # the implementations register themselves when imported
-        for mod in ("grasp_select", "finger_move", "paper"):
+        for mod in ("grasp_select", "finger_move", "paper", "lookahead", "viable"):
             try:
                 importlib.import_module(f"gaitopt.primitives.{mod}")
             except ModuleNotFoundError as exc:
@@ -82,6 +102,13 @@ class LibraryPrimitives(PrimitiveSet):
             if self.grasp_select_name == "ours_lookahead":
                 # the lookahead judges the next switch with the same friction-margin cascade
                 kw["next_mu_deg"] = [f * self.mu_deg for f in FC_MARGINS if f >= fraction]
+            if self.viable:
+                # one kernel at the true mu for every fraction; the executor's early limit
+                from gaitopt.sim.api import LIMIT_EARLY_DEG
+
+                kw.update(kernel_mu_deg=self.mu_deg,
+                          limit_early=math.radians(max(LIMIT_EARLY_DEG.values())),
+                          resample=math.radians(RESAMPLE_DEG))
             self._gs_by_margin[fraction] = self._gs_factory(self.hand, self.shape,
                                                             fraction * self.mu_deg, **kw)
         return self._gs_by_margin[fraction]
@@ -124,24 +151,62 @@ class LibraryPrimitives(PrimitiveSet):
                                 res.state, res.rotation)
 
     # ---------------------------------------------------------------- grasp select / move
+    def _select_one(self, fraction: float, hs: HandState, stay: int, aux: int,
+                    direction: int, min_rotation: float | None,
+                    mode: str | None = None) -> GraspChoice | GraspFailure:
+        sel = self._selector(fraction)
+        if mode is not None:
+            got: GraspChoice | GraspFailure = sel.select(hs, stay, aux, direction,
+                                                         min_rotation=min_rotation, mode=mode)
+            return got
+        if min_rotation is None:
+            got = sel.select(hs, stay, aux, direction)
+            return got
+        if "min_rotation" in inspect.signature(sel.select).parameters:
+            got = sel.select(hs, stay, aux, direction, min_rotation=min_rotation)
+            return got
+        got = sel.select(hs, stay, aux, direction)
+        if isinstance(got, GraspChoice) and got.predicted_rotation < min_rotation:
+            return GraspFailure("short_rotation",
+                                f"predicted rotation {math.degrees(got.predicted_rotation):.2f}"
+                                f" deg < min_rotation {math.degrees(min_rotation):.2f} deg",
+                                stay, aux)
+        return got
+
     def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
-                     direction: int) -> GraspChoice | GraspFailure:
+                     direction: int, min_rotation: float | None = None
+                     ) -> GraspChoice | GraspFailure:
         """Where finger ``aux`` lands to form an FC grasp with ``stay`` (``release``, the other
-        grasping finger, is lifted next); ``direction`` the demanded rotation sign."""
+        grasping finger, is lifted next); ``direction`` the demanded rotation sign;
+        ``min_rotation`` (rad, >= 0, or None): required rotation before the next limit
+        (module docstring)."""
+        if min_rotation is not None and not (math.isfinite(min_rotation) and min_rotation >= 0):
+            raise InputError("min_rotation", min_rotation, "must be finite and >= 0 (rad)",
+                             "PrimitiveSet.grasp_select")
         got: GraspChoice | GraspFailure = GraspFailure("no_fc_target", "no fraction tried",
                                                        stay, aux)
+        mode = "viable" if self.viable else None
         for fraction in FC_MARGINS:
-            got = self._selector(fraction).select(hs, stay, aux, direction)
+            got = self._select_one(fraction, hs, stay, aux, direction, min_rotation, mode)
             if not isinstance(got, GraspFailure):
                 return got
-            if got.reason not in ("no_fc_target", "none_reachable"):
+            if got.reason not in _NEXT_FRACTION:
                 return got  # e.g. the stay finger is limited: a smaller cone does not help
+        if self.viable and isinstance(got, GraspFailure) and got.reason == "not_viable":
+            # nothing viable at any fraction: the longest-surviving targets at the true mu
+            got = self._select_one(FC_MARGINS[-1], hs, stay, aux, direction, min_rotation,
+                                   "fallback")
         return got
 
     def has_margin_target(self, hs: HandState, stay: int, aux: int, direction: int) -> bool:
         """Whether Grasp Select finds a target for ``aux`` with the full friction margin
         (``FC_MARGINS[0] * mu``): the start grasp's first-switch lookahead
-        (:func:`gaitopt.sim.setup.initial_configuration`)."""
+        (:func:`gaitopt.sim.setup.initial_configuration`). With ``ours_viable``: whether a
+        target with a viable successor exists at some friction fraction."""
+        if self.viable:
+            # the start grasp must lead to a viable first switch (any friction fraction)
+            return any(isinstance(self._select_one(f, hs, stay, aux, direction, None, "viable"),
+                                  GraspChoice) for f in FC_MARGINS)
         got = self._selector(FC_MARGINS[0]).select(hs, stay, aux, direction)
         return not isinstance(got, GraspFailure)
 

@@ -1,0 +1,412 @@
+"""Viability kernel of the finger gait: which grasp switches lead to a gait that never stalls.
+
+Why. The myopic Grasp Select (:mod:`gaitopt.primitives.grasp_select`) maximizes the rotation
+until the *next* limit; a grasp can be the best for that and leave the hand, at the next
+switch, with no force-closure target the free finger can reach (``none_reachable``: the gait
+stops). This module decides, once per (hand, object, friction angle, direction), which switch
+states admit an infinite gait, and how much rotation the others still allow.
+
+Model (M = 3 fingers, object centre fixed at ``center``, rotation in ``direction``).
+
+* *Switch state* ``z = (s, x, e_s, u_s, phi)``: finger ``s`` stays, holding the body point
+  ``x(u_s)`` (rad) on elbow branch ``e_s`` (+1/-1); finger ``x`` has just been declared limited
+  and will be released; the third finger ``a`` is off the object and is placed now; ``phi`` (rad)
+  is the object angle.
+* *Cells*: a grid value ``u_k`` stands for the cell ``[u_k, u_k+1)`` (the database interval
+  whose target ranges its contact has); the cell's rotation until the limit is the smaller of
+  the values at its two ends and it is placeable only if both ends are (conservative: the
+  rotation moves by more than a degree per degree of ``u`` near a limit; the cell start alone
+  made the kernel promise a 3.5 deg switch that was 0.9 deg in the closed loop, Table II 2.2).
+* *Choices at z*: a landing point ``(e_a, u_a)`` of ``a``: ``u_a`` in the FC target ranges of
+  ``u_s`` (:class:`gaitopt.core.database.GraspDatabase` at the true friction angle ``mu_deg``,
+  the largest set the executor's friction-margin cascade ever uses), placeable at ``phi``
+  (:func:`gaitopt.primitives.common.placement_feasible`: reachable, no WS_LIMIT /
+  COLLISION_DETECT, links clear of the object with the selector's clearance), and the stay
+  finger not limited at ``phi``.
+* *Transition* (deterministic): Manipulate with body-fixed contacts turns the object by
+  ``R = min(R_s, R_a)``, the rotation until the first limit of either finger (closed form,
+  :func:`gaitopt.primitives.limits.rotation_until_limit`). The executor declares the limit
+  early: its Manipulate trajectory is re-sampled in ``n = ceil(R / resample)`` equal steps
+  (``gaitopt.sim.prims.RESAMPLE_DEG``) and cut ``early`` rad before its end
+  (``gaitopt.sim.api.LIMIT_EARLY_DEG``), so the object stops after exactly
+  ``stop(R) = floor((R - early) / h) h``, ``h = R / n`` (:func:`executor_stop`). The finger
+  that limits is released next (``a`` if ``R_a <= R_s``): the successor is
+  ``(s, a, e_s, u_s, phi + d stop)`` or ``(a, s, e_a, u_a, phi + d stop)``. A switch must turn
+  the object by at least ``min_advance`` (so an infinite path is an unbounded rotation, not a
+  loop of switches in place).
+
+Discretization. ``u`` on ``n_u`` points (default 180: 2 deg), ``phi`` on ``n_phi`` points
+(default 360: 1 deg); the successor angle is rounded to the nearest grid angle (error at most
+half a step, 0.5 deg, below the executor's 1.5 deg early margin: a state rounded forward is
+still short of the limit it was declared for, so the rounding never turns a limited finger into
+a free one by more than the margin the closed loop keeps anyway). Rotations are evaluated
+exactly at the grid states (not read off the grid), so the stop rule above is applied to the
+true ``R``; only the successor is snapped.
+
+Computation. The graph (states ``6 x 2 x n_u x n_phi``, one edge per choice, duplicates of
+the same successor merged) is built with numpy in chunks of angles. The viability kernel is the
+greatest fixed point ``V = {z : some choice at z leads into V}``, computed by layered removal
+(reverse-edge counting: a state is removed once all its successors are removed; layer ``k`` is
+what the ``k``-th sweep removes). States not in ``V`` form a DAG in removal order, on which the
+*rotation still achievable* ``W(z)`` (rad; +inf in ``V``) is the longest path: ``W = 0`` at a
+dead end, ``W(z) = max (adv + W(z'))`` over the successors, capped at ``cap``.
+
+What the model leaves out, and where it is made up for. Finger-finger collisions are not in the
+graph (the released finger's contact is not part of the state); the selector checks them
+exactly at every real switch (:class:`gaitopt.primitives.viable.ViableGraspSelect`) and only
+the *next* state is judged by the kernel. The friction-margin cascade (``FC_MARGINS``): the
+kernel uses the targets of the true ``mu`` (the cascade's last resort), the selector prefers
+viable targets at the smaller fractions first. Grid vs continuous states: a lookup takes the
+grid contact (exact: the selector snaps its landings to it) at the two grid angles around the
+continuous angle (``robust``, the default: a choice of the graph is good only if *both* grid
+states around its successor's angle are viable, and a lookup takes the worse of the two; the
+nearest angle alone made the kernel promise, for a = .065, b = 1.25a, mu = 35, a continuation
+that the 0.44 deg between the real angle and the grid angle had cut below ``min_advance``).
+
+Build time (``gaitopt bench``-free figure, 2-core machine, a = .065, b = 1.25a): about 2-4 s
+CPU per (hand, object, mu, direction), dominated by the rotation grid; kernels are cached per
+process (:func:`viability_kernel`), nothing touches the disk.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitopt.core.database import GraspDatabase
+from gaitopt.core.fc import check_mu_deg
+from gaitopt.core.hand import Hand
+from gaitopt.core.shapes import Ellipse
+from gaitopt.errors import InputError
+from gaitopt.primitives.common import TWO_PI, placement_feasible, target_ranges
+from gaitopt.primitives.limits import rotation_until_limit
+from gaitopt.primitives.state import HandState
+
+__all__ = ["ViabilityKernel", "executor_stop", "viability_kernel"]
+
+Array = NDArray[np.float64]
+_SRC = "ViabilityKernel"
+
+#: the six (stay, release) roles of three fingers, in state-index order
+ROLES: tuple[tuple[int, int], ...] = tuple((s, x) for s in range(3) for x in range(3) if s != x)
+_RIDX = {r: k for k, r in enumerate(ROLES)}
+
+
+def executor_stop(R: Array | float, early: float, resample: float) -> Array:
+    """Rotation (rad, >= 0) the executor actually turns for a planned rotation ``R`` (rad) to a
+    limit: the trajectory re-sampled every ``resample`` rad at most (``n = ceil(R/resample)``
+    equal steps ``h``) and cut ``early`` rad before its end (the last sample with at most
+    ``R - early`` done is kept). Fewer than 2 steps: ``max(R - early, 0)``. Any shape."""
+    RR = np.asarray(R, float)
+    n = np.ceil(RR / resample)
+    h = RR / np.maximum(n, 1.0)
+    lim = RR - early
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.floor(lim / np.where(h > 0, h, 1.0))
+    # the executor compares the samples k h (numpy's linspace arithmetic) with R - early
+    k = np.where((k + 1) * h <= lim, k + 1, k)
+    k = np.where(k * h > lim, k - 1, k)
+    fine = np.maximum(k, 0.0) * h
+    return np.asarray(np.where(n >= 2, fine, np.maximum(RR - early, 0.0)))
+
+
+@dataclass
+class ViabilityKernel:
+    """The viability kernel and the value ``W`` over switch states (module docstring).
+
+    Arrays: ``us`` (n_u,) rad, ``phis`` (n_phi,) rad; ``R`` (3, 2, n_u, n_phi) rad rotation
+    until the limit of finger f on elbow (+1 at index 0, -1 at 1) holding ``x(u)`` from ``phi``;
+    ``place`` (3, 2, n_u, n_phi) bool placeable; ``fc`` (n_u, n_u) bool target mask;
+    ``value`` (6, 2, n_u, n_phi) rad (+inf: viable); ``layer`` (same) removal sweep (-1:
+    viable). ``build_s`` CPU seconds of the build; ``stats`` counts."""
+
+    hand: Hand
+    shape: Ellipse
+    mu_deg: float
+    direction: int
+    n_u: int
+    n_phi: int
+    early: float
+    resample: float
+    min_advance: float
+    clearance: float
+    cap: float
+    center: tuple[float, float] = (0.0, 0.0)
+    n_db: int = 180
+    conservative: bool = False
+    robust: bool = True
+    us: Array = field(init=False, repr=False)
+    phis: Array = field(init=False, repr=False)
+    R: Array = field(init=False, repr=False)
+    place: NDArray[np.bool_] = field(init=False, repr=False)
+    fc: NDArray[np.bool_] = field(init=False, repr=False)
+    value: Array = field(init=False, repr=False)
+    layer: NDArray[np.int64] = field(init=False, repr=False)
+    edges: tuple[NDArray[np.int64], NDArray[np.int64], Array] = field(init=False, repr=False)
+    #: (src (C,), dst (2, C), adv (C,) rad) of the choices
+    build_s: float = field(init=False, default=0.0)
+    stats: dict[str, Any] = field(init=False, default_factory=dict)
+
+    # ------------------------------------------------------------------ build
+    def build(self) -> ViabilityKernel:
+        """Compute the grids, the graph, the kernel and the values (module docstring)."""
+        t0 = time.process_time()
+        if self.hand.M != 3:
+            raise InputError("hand", self.hand.M, "the viability kernel is implemented for M = 3",
+                             _SRC)
+        n_u, n_phi, d = self.n_u, self.n_phi, self.direction
+        self.us = np.arange(n_u, dtype=np.float64) * (TWO_PI / n_u)
+        self.phis = np.arange(n_phi, dtype=np.float64) * (TWO_PI / n_phi)
+        a, b = self.shape.a, self.shape.b
+        E = np.array([1.0, -1.0])
+        R = np.zeros((3, 2, n_u, n_phi))
+        for f in range(3):
+            R[f] = rotation_until_limit(self.hand, f, E[:, None, None], self.us[None, :, None],
+                                        self.phis[None, None, :], d, a, b, self.center,
+                                        horizon=math.pi)
+        # a state's u stands for its whole cell [u_k, u_k+1) (the database interval whose
+        # targets it has): its rotation is the smaller of the two ends (the rotation moves by
+        # more than a degree per degree of u near a limit, so the cell start alone is
+        # optimistic for half of the cell)
+        self.R = np.minimum(R, np.roll(R, -1, axis=2)) if self.conservative else R
+        place = np.zeros((3, 2, n_u, n_phi), dtype=bool)
+        theta0 = np.zeros((3, 2))
+        u2 = np.concatenate([self.us, self.us])
+        e2 = np.repeat(E, n_u)
+        for k, ph in enumerate(self.phis):
+            st = HandState(theta0, np.zeros(3, bool), (self.center[0], self.center[1], float(ph)))
+            for f in range(3):
+                ok, _ = placement_feasible(self.hand, self.shape, st, f, e2, u2, [],
+                                           self.clearance)
+                place[f, :, :, k] = ok.reshape(2, n_u)
+        # conservative: placeable at both cell ends
+        self.place = place & np.roll(place, -1, axis=2) if self.conservative else place
+        db = GraspDatabase(self.shape, self.mu_deg, self.n_db)
+        fc = np.zeros((n_u, n_u), dtype=bool)
+        for i, u in enumerate(self.us):
+            for lo, hi in target_ranges(db, float(u)):
+                w = (self.us - lo) % TWO_PI
+                fc[i] |= w <= (hi - lo) + 1e-12
+        self.fc = fc
+        t_grid = time.process_time() - t0
+        src, dst, adv = self._graph()
+        t_graph = time.process_time() - t0 - t_grid
+        self.edges = (src, dst, adv)
+        self._fixed_point(src, dst, adv)
+        self.build_s = time.process_time() - t0
+        nv = int(np.isinf(self.value).sum())
+        self.stats.update({"edges": int(src.size), "states": int(self.value.size),
+                           "viable": nv, "grid_s": t_grid, "graph_s": t_graph,
+                           "build_s": self.build_s})
+        return self
+
+    def index(self, role: int | NDArray[np.int64], eu: NDArray[np.int64],
+              ip: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Flat state index of (role, elbow-and-u index ``e * n_u + iu``, angle index)."""
+        return np.asarray((np.asarray(role) * (2 * self.n_u) + eu) * self.n_phi + ip)
+
+    def _graph(self) -> tuple[NDArray[np.int64], NDArray[np.int64], Array]:
+        """Edges ``(src, dst, adv)``: flat state indices and the grid advance (rad)."""
+        n_u, n_phi, d = self.n_u, self.n_phi, self.direction
+        dphi = TWO_PI / n_phi
+        n2 = 2 * n_u
+        fc2 = np.tile(self.fc, (2, 2))  # (2 n_u stay eu, 2 n_u aux eu): elbow-independent
+        srcs: list[NDArray[np.int64]] = []
+        dsts: list[NDArray[np.int64]] = []
+        dsts2: list[NDArray[np.int64]] = []
+        advs: list[Array] = []
+        # per angle only the few holdable stay rows and placeable aux columns matter (a finger
+        # reaches a small arc of the boundary: about 5 % of the (elbow, u) cells)
+        for s, x in ROLES:
+            a = 3 - s - x
+            r_same, r_swap = _RIDX[(s, a)], _RIDX[(a, s)]
+            r0 = _RIDX[(s, x)]
+            Rs_all = self.R[s].reshape(n2, n_phi)
+            Ra_all = self.R[a].reshape(n2, n_phi)
+            pa_all = self.place[a].reshape(n2, n_phi)
+            for ip in range(n_phi):
+                rows = np.nonzero(Rs_all[:, ip] > 0.0)[0]
+                cols = np.nonzero(pa_all[:, ip])[0]
+                if rows.size == 0 or cols.size == 0:
+                    continue
+                ok = fc2[np.ix_(rows, cols)]
+                Rs = Rs_all[rows, ip][:, None]
+                Ra = Ra_all[cols, ip][None, :]
+                Rm = np.minimum(Rs, Ra)
+                stop = executor_stop(Rm, self.early, self.resample)
+                ok &= stop >= self.min_advance
+                ii, jj = np.nonzero(ok)
+                if ii.size == 0:
+                    continue
+                st = stop[ii, jj]
+                # the successor's angle lies between two grid angles: both must be viable
+                # (robust) or the nearest (not robust)
+                fl = np.floor(st / dphi + 1e-9).astype(np.int64)
+                if self.robust:
+                    c1, c2 = fl, np.where(st / dphi - fl > 1e-9, fl + 1, fl)
+                else:
+                    c1 = c2 = np.rint(st / dphi).astype(np.int64)
+                aux_lim = Ra[0, jj] <= Rs[ii, 0]
+                srcs.append(self.index(r0, rows[ii], np.full(ii.size, ip)))
+                for cc, out in ((c1, dsts), (c2, dsts2)):
+                    ipn = (ip + d * cc) % n_phi
+                    out.append(np.where(aux_lim, self.index(r_same, rows[ii], ipn),
+                                        self.index(r_swap, cols[jj], ipn)))
+                advs.append(st)
+        src = np.concatenate(srcs)
+        dst = np.concatenate(dsts)
+        dst2 = np.concatenate(dsts2)
+        adv = np.concatenate(advs)
+        # merge duplicate choices (aux-limited choices share their successors)
+        _, first = np.unique(np.stack([src, dst, dst2]), axis=1, return_index=True)
+        return src[first], np.stack([dst[first], dst2[first]]), adv[first]
+
+    def _fixed_point(self, src: NDArray[np.int64], dst: NDArray[np.int64], adv: Array) -> None:
+        """Greatest fixed point by layered removal, then the longest-path values.
+
+        ``src`` (C,) the state of each choice, ``dst`` (2, C) its two successor states (equal
+        when not robust), ``adv`` (C,) rad. A choice dies when either successor is removed; a
+        state is removed when its last choice dies."""
+        nS = 6 * 2 * self.n_u * self.n_phi
+        C = src.size
+        cnt = np.bincount(src, minlength=nS)
+        alive = np.ones(C, dtype=bool)
+        # choices by successor state (each choice listed under both of its successors)
+        ch = np.concatenate([np.arange(C), np.arange(C)])
+        dd = np.concatenate([dst[0], dst[1]])
+        order_d = ch[np.argsort(dd, kind="stable")]
+        ptr_d = np.concatenate([[0], np.cumsum(np.bincount(dd, minlength=nS))])
+        layer = np.full(nS, -1, dtype=np.int64)
+        frontier = np.nonzero(cnt == 0)[0]
+        layer[frontier] = 0
+        k = 0
+        while frontier.size:
+            k += 1
+            lo, hi = ptr_d[frontier], ptr_d[frontier + 1]
+            n_in = hi - lo
+            tot = int(n_in.sum())
+            if tot == 0:
+                break
+            idx = np.repeat(lo - np.cumsum(np.concatenate([[0], n_in[:-1]])), n_in) + \
+                np.arange(tot)
+            e = np.unique(order_d[idx])
+            e = e[alive[e]]
+            alive[e] = False
+            dec = np.bincount(src[e], minlength=nS)
+            cnt -= dec
+            new = np.nonzero((cnt == 0) & (dec > 0) & (layer < 0))[0]
+            layer[new] = k
+            frontier = new
+        self.layer = layer.reshape(6, 2, self.n_u, self.n_phi)
+        # longest rotation on the removed states, layer by layer (a choice's value is that
+        # of its worse successor as known when its state is processed)
+        W = np.full(nS, np.inf)
+        removed = layer >= 0
+        W[removed] = 0.0
+        order_s = np.argsort(src, kind="stable")
+        ptr_s = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=nS))])
+        by_layer = np.argsort(layer[removed], kind="stable")
+        ids = np.nonzero(removed)[0][by_layer]
+        lays = layer[ids]
+        bounds = np.concatenate([[0], np.nonzero(np.diff(lays))[0] + 1, [ids.size]])
+        for q in range(1, bounds.size - 1):
+            grp = ids[bounds[q]: bounds[q + 1]]
+            lo, hi = ptr_s[grp], ptr_s[grp + 1]
+            n_out = hi - lo
+            has = n_out > 0
+            grp, lo, n_out = grp[has], lo[has], n_out[has]
+            if grp.size == 0:
+                continue
+            idx = np.repeat(lo - np.cumsum(np.concatenate([[0], n_out[:-1]])), n_out) + \
+                np.arange(int(n_out.sum()))
+            e = order_s[idx]
+            val = adv[e] + np.minimum(W[dst[0, e]], W[dst[1, e]])
+            starts = np.concatenate([[0], np.cumsum(n_out)[:-1]])
+            W[grp] = np.minimum(np.maximum.reduceat(val, starts), self.cap)
+        self.value = W.reshape(6, 2, self.n_u, self.n_phi)
+
+    # ------------------------------------------------------------------ lookups
+    def lookup(self, stay: int, release: int, elbow: NDArray[Any] | int, u: NDArray[Any] | float,
+               phi: NDArray[Any] | float, robust: bool | None = None) -> Array:
+        """``W`` (rad, +inf viable) of switch states (broadcast over ``elbow``, ``u`` rad,
+        ``phi`` rad) with roles ``(stay, release)``: the grid contact whose database interval
+        holds ``u`` (exact for the snapped contacts of the closed loop) at the two grid angles
+        around ``phi`` (the smaller value; ``robust`` False: the nearest angle). ``robust``
+        None: the kernel's own setting."""
+        rob = self.robust if robust is None else bool(robust)
+        r = _RIDX[(int(stay), int(release))]
+        ee = np.where(np.asarray(elbow) > 0, 0, 1)
+        fu = (np.asarray(u, float) % TWO_PI) / (TWO_PI / self.n_u)
+        fp = (np.asarray(phi, float) % TWO_PI) / (TWO_PI / self.n_phi)
+        iu = np.floor(fu + 1e-9).astype(np.int64) % self.n_u
+        V = self.value[r]
+        if not rob:
+            ip = np.rint(fp).astype(np.int64) % self.n_phi
+            return np.asarray(V[ee, iu, ip])
+        i0 = np.floor(fp + 1e-9).astype(np.int64)
+        i1 = np.where(fp - i0 > 1e-9, i0 + 1, i0)
+        return np.asarray(np.minimum(V[ee, iu, i0 % self.n_phi], V[ee, iu, i1 % self.n_phi]))
+
+    def successor_value(self, stay: int, aux: int, e_stay: int, u_stay: float, phi: float,
+                        e_aux: Array, u_aux: Array, R_stay: float, R_aux: Array,
+                        robust: bool | None = None) -> tuple[Array, Array]:
+        """For candidate landings ``(e_aux, u_aux)`` (n,) of finger ``aux`` next to ``stay``
+        (contact ``u_stay`` rad, branch ``e_stay``) at angle ``phi`` with rotations until the
+        limits ``R_stay`` (rad) and ``R_aux`` (n,) rad: ``(stop, W_next)`` (n,) rad, the
+        rotation the executor turns and the value of the next switch state."""
+        Ra = np.asarray(R_aux, float)
+        Rm = np.minimum(float(R_stay), Ra)
+        stop = executor_stop(Rm, self.early, self.resample)
+        phin = phi + self.direction * stop
+        aux_lim = Ra <= float(R_stay)
+        w_same = self.lookup(stay, aux, e_stay, u_stay, phin, robust)
+        w_swap = self.lookup(aux, stay, np.asarray(e_aux), np.asarray(u_aux, float), phin, robust)
+        return stop, np.asarray(np.where(aux_lim, w_same, w_swap))
+
+
+_CACHE: dict[tuple[Any, ...], ViabilityKernel] = {}
+
+
+def viability_kernel(hand: Hand, shape: Ellipse, mu_deg: float, direction: int,
+                     early: float = math.radians(1.5), resample: float = math.radians(0.5),
+                     min_advance: float = math.radians(1.0), clearance: float = 5e-4,
+                     n_u: int = 180, n_phi: int = 360, cap: float = 4 * math.pi,
+                     center: tuple[float, float] = (0.0, 0.0),
+                     n_db: int = 180, conservative: bool = False,
+                     robust: bool = True) -> ViabilityKernel:
+    """The process-wide cached :class:`ViabilityKernel` for these arguments (built on first
+    request). ``mu_deg`` in degrees; ``direction`` +1 (ccw) / -1 (cw); ``early``, ``resample``,
+    ``min_advance`` rad; ``clearance`` m; ``cap`` rad caps the values of non-viable states;
+    ``n_db`` intervals of the grasp database whose target ranges are the choices (the
+    selector's own, so that the kernel and the runtime see the same target sets);
+    ``conservative``: cells instead of grid contacts; ``robust``: a choice needs both grid
+    angles around its successor's angle viable (module docstring)."""
+    mu = check_mu_deg(mu_deg, _SRC)
+    if direction not in (1, -1):
+        raise InputError("direction", direction, "must be +1 or -1", _SRC)
+    if not isinstance(shape, Ellipse):
+        raise InputError("shape", shape, "the viability kernel supports Ellipse objects", _SRC)
+    for name, v in (("n_u", n_u), ("n_phi", n_phi), ("n_db", n_db)):
+        if int(v) != v or v < 8:
+            raise InputError(name, v, "must be an integer >= 8", _SRC)
+    for name, f in (("early", early), ("resample", resample), ("min_advance", min_advance),
+                    ("clearance", clearance), ("cap", cap)):
+        if not (math.isfinite(f) and f >= 0):
+            raise InputError(name, f, "must be finite and >= 0", _SRC)
+    key = (hand.bases.tobytes(), hand.len1, hand.len2, hand.theta_preset, hand.theta2_max,
+           hand.link_radius, shape.a, shape.b, mu, int(direction), float(early), float(resample),
+           float(min_advance), float(clearance), int(n_u), int(n_phi), float(cap),
+           tuple(float(c) for c in center), int(n_db), bool(conservative), bool(robust))
+    k = _CACHE.get(key)
+    if k is None:
+        k = ViabilityKernel(hand, shape, mu, int(direction), int(n_u), int(n_phi), float(early),
+                            float(resample), float(min_advance), float(clearance), float(cap),
+                            (float(center[0]), float(center[1])), int(n_db),
+                            bool(conservative), bool(robust)).build()
+        _CACHE[key] = k
+    return k
