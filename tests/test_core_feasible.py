@@ -82,3 +82,29 @@ def test_documented_failure_at_20_degrees_for_b_13a():
     hand = default_hand(E)
     phis = np.radians(np.arange(0.0, 61.0, 5.0))
     assert any(find_fc_grasp(hand, E, 20.0, (0.0, 0.0, p), n_u=120) is None for p in phis)
+
+
+def test_refinement_finds_the_narrow_band_a_coarse_grid_misses():
+    # a = .065, b = 1.25a at mu = 20 deg, phi = 28 deg: the plain 4 deg grid finds no holdable
+    # FC pair (the failing case), the refined search finds one; a plain 0.5 deg grid agrees
+    E = Ellipse(0.065, 0.065 * 1.25)
+    hand = default_hand(E)
+    pose = (0.0, 0.0, math.radians(28.0))
+    assert find_fc_grasp(hand, E, 20.0, pose, n_u=90, refine=1) is None
+    g = find_fc_grasp(hand, E, 20.0, pose, n_u=90)
+    fine = find_fc_grasp(hand, E, 20.0, pose, n_u=720, refine=1)
+    assert g is not None and fine is not None
+    assert 0.0 < g.margin <= fine.margin + 1e-9
+    u = np.array(g.u)
+    assert is_force_closure_lp(E.point(u), E.normal(u), 20.0)
+    for f, th in zip(g.fingers, g.theta, strict=True):
+        assert not hand.ws_limit(th) and not hand.collision_detect(th, f, E, pose)
+
+
+def test_refine_must_be_positive():
+    from gaitopt.errors import InputError
+
+    E = Ellipse(0.07, 0.077)
+    with pytest.raises(InputError) as ei:
+        find_fc_grasp(default_hand(E), E, 30.0, refine=0)
+    assert ei.value.param == "refine"

@@ -166,3 +166,120 @@ def test_optimized_hand_not_worse_than_default(a, k):
     assert s_opt["score"] >= s_def["score"] - 1e-12
     assert info["score"] >= info["default_score"]
     assert s_opt["min_base_clearance"] >= -1e-12
+
+
+# ----------------------------------------------------------------- low friction (issue 6)
+def _brute_force_window(hand, i, E, elbow, n_theta2=40000):
+    """Contact angles (deg, relative to the base direction) finger ``i`` of ``hand`` can hold
+    on the circle ``E`` on branch ``elbow``, by sampling theta_2 over its WS-free range,
+    putting the tip on the circle (circle-circle intersection, no IK) and keeping the
+    configurations without COLLISION_DETECT as the paper defines it (points of the
+    discretized links, 10 per link as in Hand.collision_detect, strictly inside: distance to
+    the centre below r - 1e-6). Independent of the closed form (segment minima of Omega) that
+    contact_arcs uses. Returns the longest run of hit angles without a gap over 0.3 deg (near
+    the base direction the contact angle moves fast with theta_2), as (lo, hi) deg."""
+    r = E.a
+    base = hand.base_positions[i]
+    psi = math.atan2(base[1], base[0])
+    l1, l2 = hand.len1, hand.len2
+    t2 = elbow * np.linspace(hand.theta_preset, hand.theta2_max, n_theta2)
+    rho = np.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * np.cos(t2))
+    D = np.linalg.norm(base)
+    cos_g = (D**2 + r**2 - rho**2) / (2 * D * r)  # tip on both circles
+    ok = np.abs(cos_g) <= 1.0
+    g = np.concatenate([np.arccos(cos_g[ok]), -np.arccos(cos_g[ok])])
+    t2 = np.concatenate([t2[ok], t2[ok]])
+    tip = r * np.stack([np.cos(psi + g), np.sin(psi + g)], axis=-1)
+    q = (tip - base) @ hand.bases[i][:2, :2]  # tip in S_i
+    t1 = np.arctan2(q[:, 1], q[:, 0]) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    th = np.stack([t1, t2], axis=-1)
+    np.testing.assert_allclose(hand.fk(th, i), tip, atol=1e-12)
+    elb = hand.elbow(th, i)
+    s = np.linspace(0.0, 1.0, 11)[None, :, None]
+    pts = np.concatenate([base + s[:, :-1] * (elb - base)[:, None, :],
+                          elb[:, None, :] + s * (tip - elb)[:, None, :]], axis=1)
+    free = np.all(np.linalg.norm(pts, axis=-1) >= r - 1e-6, axis=1)
+    hits = np.sort(np.degrees(g[free]))
+    gaps = np.nonzero(np.diff(hits) > 0.3)[0]
+    starts = np.concatenate([[0], gaps + 1])
+    ends = np.concatenate([gaps, [len(hits) - 1]])
+    k = int(np.argmax(hits[ends] - hits[starts]))
+    return float(hits[starts[k]]), float(hits[ends[k]])
+
+
+@pytest.mark.parametrize("D_mm", [16.05, 19.0, 21.56, 24.0])
+def test_contact_window_matches_brute_force_joint_sampling(D_mm):
+    E = Ellipse(0.08, 0.08)
+    hand = default_hand(E, R=0.08 + D_mm / 1000)
+    arcs = P.contact_arcs(hand, 0, E, n=7200)
+    for elbow in (1, -1):
+        lo, hi = np.degrees(arcs[elbow]["window"])
+        blo, bhi = _brute_force_window(hand, 0, E, elbow)
+        assert abs(lo - blo) < 0.25 and abs(hi - bhi) < 0.25, (elbow, lo, hi, blo, bhi)
+    # the branches mirror each other (the hand and the circle are symmetric)
+    np.testing.assert_allclose(np.degrees(arcs[1]["window"]),
+                               -np.degrees(arcs[-1]["window"])[::-1], atol=0.06)
+
+
+def test_contact_window_limits_separate():
+    # default hand, a = b = .08: COLLISION_DETECT (not WS_LIMIT) cuts each branch's window
+    E = Ellipse(0.08, 0.08)
+    hand = default_hand(E)
+    arcs = P.contact_arcs(hand, 0, E, n=3600)
+    a = arcs[1]
+    ang = np.degrees(arcs["angle"])
+    ws_free = ang[a["ws"]]
+    assert ws_free.min() < -16.0 and ws_free.max() > 16.0  # WS alone: about +-16.4 deg
+    lo, hi = np.degrees(a["window"])
+    assert 0.5 < lo < 2.0 and 16.0 < hi < 17.0  # both limits: [1.2, 16.45] deg
+    inside = (ang > -10.0) & (ang < 0.0)
+    assert np.all(a["ws"][inside] & ~a["collision"][inside])
+
+
+@pytest.mark.parametrize("mu", [22.0, 25.0, 28.0])
+def test_window_model_search_agrees_with_the_threshold(mu):
+    c = P.circle_gait_threshold_deg(mu)
+    assert c == pytest.approx(60.0 - 2.0 * mu)
+    for x, expect in ((c + 1.0, True), (c - 1.0, False)):
+        w = [[(-x, x), (-x, x)]] * 3
+        r = P.window_gait([90.0, 210.0, 330.0], w, mu, delta_deg=0.25, n_switch=60)
+        assert r["sustained"] is expect, (mu, x, r)
+        if expect:  # at most x per grasp on average, and close to it
+            assert x - 1.0 < r["per_switch_deg"] <= x + 1e-9
+
+
+def test_window_model_branch_split_windows_do_not_gait():
+    # the union of the branches [-16.45, 16.45] would gait at mu = 25; one branch at a time
+    # (what a held finger is bound to) does not
+    union = [[(-16.45, 16.45)]] * 3
+    split = [[(1.2, 16.45), (-16.45, -1.2)]] * 3
+    assert P.window_gait([90.0, 210.0, 330.0], union, 25.0, n_switch=40)["sustained"]
+    assert not P.window_gait([90.0, 210.0, 330.0], split, 25.0, n_switch=40)["sustained"]
+
+
+@pytest.mark.parametrize("D_mm", [16.05, 19.0, 21.56])
+def test_best_gait_agrees_with_the_window_model(D_mm):
+    # the kinematic exhaustive search against the window model fed with the brute-force-checked
+    # windows; D = 19 mm is where the elbow-merged grid (before the fix) "completed" the turn
+    E = Ellipse(0.08, 0.08)
+    hand = default_hand(E, R=0.08 + D_mm / 1000)
+    arcs = P.contact_arcs(hand, 0, E, n=3600)
+    w = [[tuple(np.degrees(arcs[e]["window"])) for e in (1, -1)]] * 3
+    model = P.window_gait([90.0, 210.0, 330.0], w, 25.0, delta_deg=0.25, n_switch=60)
+    grid = P.best_gait(hand, E, 25.0, n_u=120, n_phi=240)
+    assert grid["complete"] == model["sustained"], (D_mm, grid, model)
+    if not model["sustained"]:
+        assert math.degrees(grid["rotation"]) <= model["rotation_deg"] + 2.0
+
+
+def test_bad_window_model_inputs():
+    with pytest.raises(InputError) as ei:
+        P.window_gait([0.0, 120.0], [[(-10, 10)]] * 3, 25.0)
+    assert ei.value.param == "psi_deg/windows_deg"
+    with pytest.raises(InputError) as ei:
+        P.window_gait([0.0, 120.0, 240.0], [[(-10, 10)]] * 3, 25.0, delta_deg=0.0)
+    assert ei.value.param == "delta_deg"
+    with pytest.raises(InputError) as ei:
+        P.best_gait(default_hand(Ellipse(0.08, 0.08)), Ellipse(0.08, 0.08), 25.0,
+                    start_fingers=(1, 1))
+    assert ei.value.param == "start_fingers"

@@ -83,16 +83,46 @@ def find_fc_grasp(
     pose: ArrayLike = (0.0, 0.0, 0.0),
     fingers: tuple[int, int] | None = None,
     n_u: int = 180,
+    refine: int = 4,
 ) -> FCGrasp | None:
     """The holdable two-finger grasp with the largest angular FC margin at ``pose`` ((x, y, phi)
     of O in P), over ``n_u`` boundary samples and every finger pair (or just ``fingers``).
-    ``mu_deg``: friction angle in degrees. ``None`` if no holdable pair is FC."""
+    ``mu_deg``: friction angle in degrees. ``None`` if no holdable pair is FC.
+
+    If the grid finds no FC pair, the cells next to each held sample are resampled ``refine``
+    times finer (1: the plain grid only; a pair the grid finds is returned as before).
+    Without it a None depended on the grid: for a = .065, b = 1.25a at mu = 20 deg a
+    4 deg grid (n_u = 90) found no holdable FC pair at 4 of 31 orientations in [0, 60] deg,
+    a 2 deg grid at none (the placement study's 2 deg grid agrees with this function at every
+    orientation on the same grid; the two never disagreed, their grids did)."""
     check_mu_deg(mu_deg, "find_fc_grasp")
     if int(n_u) < 4:
         raise InputError("n_u", n_u, "must be >= 4", "find_fc_grasp")
-    us = np.arange(int(n_u)) * (2.0 * np.pi / int(n_u))
+    if int(refine) < 1:
+        raise InputError("refine", refine, "must be an integer >= 1", "find_fc_grasp")
+    step = 2.0 * np.pi / int(n_u)
+    us = np.arange(int(n_u)) * step
     pairs = [fingers] if fingers is not None else list(combinations(range(hand.M), 2))
     held = {i: holdable(hand, i, shape, us, pose) for p in pairs for i in p}
+    best = _best_pair(held, pairs, shape, mu_deg)
+    if best is None and int(refine) > 1:
+        # the FC band at low friction is narrow and lies at the ends of the held arcs (the
+        # contacts as far apart as the reach allows): sample the cells next to every held grid
+        # point ``refine`` times finer, so a band between two grid points is not missed
+        off = np.arange(-int(refine) + 1, int(refine)) * (step / int(refine))
+        for i in held:
+            if held[i]:
+                cand = np.unique(np.round((np.array([h[0] for h in held[i]])[:, None]
+                                           + off[None, :]).ravel() % (2.0 * np.pi), 12))
+                held[i] = holdable(hand, i, shape, cand, pose)
+        best = _best_pair(held, pairs, shape, mu_deg)
+    return best
+
+
+def _best_pair(held: dict[int, list[tuple[float, Array]]], pairs: list[tuple[int, int]],
+               shape: ConvexShape, mu_deg: float) -> FCGrasp | None:
+    """The pair of held points (``held[i]``: ``(u, theta)`` lists of :func:`holdable`) with the
+    largest angular FC margin over the finger ``pairs``; None if none is FC."""
     best: FCGrasp | None = None
     for i, j in pairs:
         if not held[i] or not held[j]:

@@ -2,27 +2,81 @@
 
 A hand factory takes ``(shape, M, mu_deg)`` (the object, the number of fingers and the friction
 angle in degrees) and returns a :class:`~gaitopt.core.hand.Hand`; the friction angle is an
-argument because a placement may be chosen for the friction it must gait at. ``default`` is
-:func:`~gaitopt.core.hand.default_hand` (bases evenly spaced, independent of ``mu_deg``).
-An unknown name raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
+argument because a placement may be chosen for the friction it must gait at. An unknown name
+raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
+
+* ``default``: :func:`~gaitopt.core.hand.default_hand` (bases evenly spaced on the circle of
+  radius R in the middle of the admissible window, independent of ``mu_deg``).
+* ``table2``: the paper's fingers (len1 = .02 m, len2 = .01 m, M = 3, theta_preset = 15 deg,
+  fold-back limit 170 deg, link radius 2 mm), bases evenly spaced, the base radius chosen per
+  object and friction. For a circle at ``mu_deg < 30`` the base radius is
+  :func:`~gaitopt.core.placement.clear_base_radius` + 1 mm (a = .08: R = 101.6 mm, 21.6 mm
+  from the surface, against 96.0 mm for ``default``); otherwise the default placement.
+  Why: on a circle a periodic rotation-only gait needs each finger's per-elbow contact window
+  to have a half-width ``x >= 60 - 2 mu`` deg
+  (:func:`~gaitopt.core.placement.circle_gait_threshold_deg`): 10 deg at mu = 25. At the
+  default radius COLLISION_DETECT (link 2 of the folded finger cutting the surface) cuts
+  each elbow branch's window to one side of the base direction, [1.2, 16.5] deg (half-width
+  7.6 deg), and the exhaustive branch-consistent search
+  (:func:`~gaitopt.core.placement.best_gait`) stalls after 18 deg; from 20.6 mm out the
+  links clear the object everywhere the reach allows; at the chosen radius the window is
+  [-13.05, 13.05] deg and the search completes the turn (27 switches, also when the aux finger
+  may land only where our primitives place it). 1 mm past the threshold keeps link 2 0.2 mm
+  clear of the surface where it passes closest (link centre line; a 2 mm capsule touches
+  there). In the kinematic closed loop the mu = 25 circle then runs 720 deg only with a start
+  grasp of small FC margin (sep 130-136 deg; ``gaitopt.sim.setup`` picks one with 0.7 mu
+  margin, whose first switch has no target) and a grasp database finer than N = 64 (its cells
+  cost up to 11 deg of the 3 deg slack): the study's section 5. At mu = 20 no design of the
+  paper's fingers can gait the circle (x would have to reach 20 deg; no branch window
+  exceeds 13.95 deg, and no spacing or per-finger radius helps: the study's section 3); the
+  hand is returned anyway (the widest window), and the study ``sims/studies/low_friction.py``
+  prints the evidence. The Table II ellipses are gaited by the default placement in the
+  exhaustive search (the study), so they keep it; with our primitives' landing rule
+  (capsules clear) the mu = 30, a = .07, b = 1.1a cell stalls there (36 deg, and at most
+  108 deg for any radius of the evenly spaced family): open.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from gaitopt.core.hand import Hand, default_hand
-from gaitopt.core.shapes import ConvexShape
+from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.registry import Registry
 
 HandFactory = Callable[[ConvexShape, int, float], Hand]
 
 HANDS: Registry[HandFactory] = Registry("hand")
 
+#: distance (m) the ``table2`` circle hand keeps past the collision-free base radius
+TABLE2_RADIUS_MARGIN = 0.001
+#: below this friction angle (deg) the ``table2`` hand moves a circle's bases out
+TABLE2_MU_SWITCH = 30.0
+
 
 @HANDS.register("default")
 def _default(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
     return default_hand(shape, M=M)
+
+
+def table2_radius(shape: ConvexShape, mu_deg: float) -> float | None:
+    """The base radius (m) the ``table2`` hand uses for ``shape`` at friction angle ``mu_deg``
+    (deg), or None where it keeps :func:`~gaitopt.core.hand.default_hand`'s radius."""
+    from gaitopt.core.placement import clear_base_radius
+
+    if not isinstance(shape, Ellipse) or not math.isclose(shape.a, shape.b, rel_tol=1e-9):
+        return None
+    if float(mu_deg) >= TABLE2_MU_SWITCH:
+        return None
+    R = clear_base_radius(shape)
+    return None if R is None else R + TABLE2_RADIUS_MARGIN
+
+
+@HANDS.register("table2")
+def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
+    R = table2_radius(shape, mu_deg)
+    return default_hand(shape, M=M) if R is None else default_hand(shape, M=M, R=R)
 
 
 def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,

@@ -30,7 +30,8 @@ frame), object centre ``center`` (m, palm frame P):
   Grasp switches per turn are about ``2 pi / median_rotation``.
 
 What the score leaves out: finger-finger collisions (the off-object finger is free to move out
-of the way), and whether the *auxiliary* finger can reach an FC target at the limit state (the
+of the way; for Table II hands they cannot happen at all), and whether the *auxiliary* finger
+can reach an FC target at the limit state (the
 real gait also needs that: :func:`best_gait` searches, on the same grid, the best sequence of
 finger substitutions, and the score includes its rotation over a full turn and its rotation
 per grasp; :func:`greedy_gait` is the one-step-greedy version).
@@ -50,10 +51,33 @@ Two facts fix the search space (they are checked in the tests):
   completes at 45 deg (``best_gait``; tests).
 
 Search (:func:`optimize_placement`, :func:`optimized_hand`): a mirror-symmetric family
-(finger 0 at ``psi0``, fingers 1, 2 at ``psi0 +- Delta``; radii ``R0``, ``R12`` between ``R_lo`` of
-:func:`gaitopt.core.hand.base_radius_window`, the clearance constraint, and the window's
-middle) on a grid with ``scipy.optimize.brute``; the winner is kept only if its fine-grid score
-is not below the default's. A global turn of the hand only shifts ``phi`` and is not searched.
+(finger 0 at ``psi0``, fingers 1, 2 at ``psi0 +- Delta``; radii ``R0``, ``R12`` anywhere in
+:func:`gaitopt.core.hand.base_radius_window`) on a grid with ``scipy.optimize.brute``; the
+winner is kept only if its fine-grid score is not below the default's. A global turn of the
+hand only shifts ``phi`` and is not searched.
+
+Low friction (issue 6; ``sims/studies/low_friction.py`` prints the figures):
+
+* **A held finger keeps its elbow branch** (the branches meet only at ``theta_2 = 0``, a
+  WS_LIMIT). Session 1's grids merged the branches per cell, so :func:`best_gait` let a stay
+  finger continue on the other branch's run after a switch (optimistic: at a = b = .08,
+  R = r + 19 mm it "completed" the mu = 25 turn; branch-consistent: 20 deg). The multi-grasp
+  searches now run on (branch, point) options (:func:`_grids_split`).
+* **Per-branch windows** (:func:`contact_arcs`): at the default radius (a = b = .08, D = R - r
+  = 16 mm) a branch holds [1.2, 16.45] deg about the base direction (COLLISION_DETECT: link 2
+  of the folded finger cuts the surface on the other side), not the +-16.45 deg of the union.
+  From D = 20.6 mm (:func:`clear_base_radius`) the links clear the object everywhere the reach
+  allows and a branch holds +-13.75 deg, shrinking as D grows (+-10.1 at 25 mm).
+* **The periodic-gait condition** on a circle with evenly spaced fingers is ``x >= 60 - 2 mu``
+  deg for the branch windows' half-width ``x`` (:func:`circle_gait_threshold_deg`; checked
+  against the exhaustive window model :func:`window_gait` and against :func:`best_gait`):
+  10 deg at mu = 25 (met for D in [20.6, ~25] mm: the ``table2`` hand of
+  :mod:`gaitopt.core.hands`), 20 deg at mu = 20 (no branch window of the paper's fingers
+  reaches it: mu = 20 is not gaitable by any placement, spacing or theta_preset >= 3 deg).
+* Where our primitives may *land* a finger is narrower than where it may hold (capsule
+  clearance, :func:`_place_ok`); ``best_gait(place_clearance=...)`` searches with that rule.
+* Finger-finger collisions cannot occur for the Table II hands (bases more than
+  ``2 (len1 + len2 + link_radius)`` apart, :func:`fingers_never_collide`).
 """
 
 from __future__ import annotations
@@ -86,11 +110,16 @@ __all__ = [
     "MU_TABLE_II",
     "base_clearance",
     "best_gait",
+    "circle_gait_threshold_deg",
+    "clear_base_radius",
+    "contact_arcs",
+    "fingers_never_collide",
     "greedy_gait",
     "hand_from_params",
     "optimize_placement",
     "optimized_hand",
     "placement_score",
+    "window_gait",
 ]
 
 Array = NDArray[np.float64]
@@ -110,8 +139,26 @@ def _seg_omega_min(p0: Array, d: Array, a: float, b: float, t_hi: float) -> Arra
     return np.asarray(qa * ts**2 + qb * ts + qc)
 
 
+def _place_ok(hand: Hand, i: int, elbow: int, u: AnyArr, phi: AnyArr, a: float, b: float,
+              center: AnyArr, clearance: float) -> AnyArr:
+    """Where finger ``i`` on ``elbow`` may *land* on body point ``x(u)`` at ``phi`` (broadcast):
+    holdable (:func:`_finger_margins` > 0) and the capsules clear of the object as our Finger
+    Move / Grasp Select demand (:func:`gaitopt.primitives.common.placement_feasible`, restated
+    without the finger-finger part): link 1 by ``link_radius + clearance`` (m), link 2 without
+    its last ``2 link_radius`` by ``link_radius``, distances from the conservative ``(sqrt(1 +
+    Omega) - 1) min(a, b)``."""
+    m = _finger_margins(hand, i, elbow, u, phi, a, b, center, parts=True)
+    ok, m1, m2 = m[0] > 0.0, m[1], m[2]
+    r = hand.link_radius
+
+    def dist(om: Array) -> Array:
+        return np.asarray((np.sqrt(np.maximum(om + 1.0, 0.0)) - 1.0) * min(a, b))
+
+    return np.asarray(ok & (dist(m1) >= r + clearance) & (dist(m2) >= r))
+
+
 def _finger_margins(hand: Hand, i: int, elbow: int, u: AnyArr, phi: AnyArr, a: float, b: float,
-                    center: AnyArr, n_per_link: int = 10) -> Array:
+                    center: AnyArr, n_per_link: int = 10, parts: bool = False) -> Array:
     """Combined limit margin (< 0: WS_LIMIT or COLLISION_DETECT; -1: unreachable) of finger
     ``i`` on elbow ``elbow`` holding body point ``x(u)`` at object angle ``phi`` (broadcast).
 
@@ -145,7 +192,13 @@ def _finger_margins(hand: Hand, i: int, elbow: int, u: AnyArr, phi: AnyArr, a: f
     tip_b = np.broadcast_to(np.stack(np.broadcast_arrays(xb, yb), axis=-1), elbow_b.shape)
     m1 = _seg_omega_min(base_b, elbow_b - base_b, a, b, 1.0)
     m2 = _seg_omega_min(elbow_b, tip_b - elbow_b, a, b, 1.0 - 1.0 / n_per_link)
-    return np.asarray(np.where(reach, np.minimum(ws, np.minimum(m1, m2)), -1.0))
+    total = np.asarray(np.where(reach, np.minimum(ws, np.minimum(m1, m2)), -1.0))
+    if not parts:
+        return total
+    # for _place_ok: link 1's Omega minimum and link 2's without its last 2 link_radius
+    t_hi = max(0.0, 1.0 - 2.0 * hand.link_radius / l2)
+    m2p = _seg_omega_min(elbow_b, tip_b - elbow_b, a, b, t_hi)
+    return np.stack(np.broadcast_arrays(total, m1, m2p))
 
 
 def base_clearance(hand: Hand, shape: Ellipse, center: ArrayLike = (0.0, 0.0)) -> Array:
@@ -175,19 +228,55 @@ def _run_lengths(ok: AnyArr, direction: int) -> AnyArr:
 
 def _grids(shape: Ellipse, hand: Hand, center: AnyArr, n_u: int, n_phi: int
            ) -> tuple[AnyArr, AnyArr, AnyArr]:
-    """Holdable mask (M, n_u, n_phi) and run lengths (M, 2 dirs, n_u, n_phi) (cells)."""
+    """Holdable mask (M, n_u, n_phi) and run lengths (M, 2 dirs, n_u, n_phi) (cells), both
+    merged over the elbow branches (the best branch per cell). Right for one grasp (the finger
+    picks its branch when it lands); for a sequence of grasps use :func:`_grids_split`."""
+    us, hold2, runs2 = _grids_split(shape, hand, center, n_u, n_phi)
+    hold = hold2[:, :n_u] | hold2[:, n_u:]
+    runs = np.maximum(runs2[:, :, :n_u], runs2[:, :, n_u:])
+    return us[:n_u], hold, runs
+
+
+def _grids_split(shape: Ellipse, hand: Hand, center: AnyArr, n_u: int, n_phi: int
+                 ) -> tuple[AnyArr, AnyArr, AnyArr]:
+    """The grids of :func:`_grids` with the elbow branch kept: a contact *option* ``o = e n_u +
+    n`` is boundary point ``us[n]`` held on elbow ``+1`` (``e = 0``) or ``-1`` (``e = 1``).
+    Returns ``us`` (2 n_u,) rad (the point of each option), holdable (M, 2 n_u, n_phi) and run
+    lengths (M, 2 dirs, 2 n_u, n_phi) (cells).
+
+    A finger holding a body point cannot change branch: the branches meet only at
+    ``theta_2 = 0`` (WS_LIMIT) and the other branch puts the elbow elsewhere. A run length
+    merged over the branches per cell (what :func:`_grids` gives) lets a held finger continue
+    on the other branch's run after a switch: for a = b = .08 at R = r + 19 mm the merged grid
+    "completes" a turn at mu = 25 deg that no branch-consistent gait can (the study in
+    ``sims/studies/low_friction.py``)."""
     us = np.arange(n_u) * (2.0 * math.pi / n_u)
     ph = np.arange(n_phi) * (2.0 * math.pi / n_phi)
     U, P = us[:, None], ph[None, :]
-    hold = np.zeros((hand.M, n_u, n_phi), dtype=bool)
-    runs = np.zeros((hand.M, 2, n_u, n_phi), dtype=np.int64)
+    hold = np.zeros((hand.M, 2 * n_u, n_phi), dtype=bool)
+    runs = np.zeros((hand.M, 2, 2 * n_u, n_phi), dtype=np.int64)
     for i in range(hand.M):
-        for elbow in (1, -1):
+        for e_idx, elbow in enumerate((1, -1)):
+            sl = slice(e_idx * n_u, (e_idx + 1) * n_u)
             ok = _finger_margins(hand, i, elbow, U, P, shape.a, shape.b, center) > 0.0
-            hold[i] |= ok
+            hold[i, sl] = ok
             for d_idx, d in enumerate((1, -1)):
-                runs[i, d_idx] = np.maximum(runs[i, d_idx], _run_lengths(ok, d))
-    return us, hold, runs
+                runs[i, d_idx, sl] = _run_lengths(ok, d)
+    return np.concatenate([us, us]), hold, runs
+
+
+def _place_grid(shape: Ellipse, hand: Hand, center: AnyArr, n_u: int, n_phi: int,
+                clearance: float) -> AnyArr:
+    """The landing mask (M, 2 n_u, n_phi) of :func:`_place_ok` on the options of
+    :func:`_grids_split` (``clearance`` m)."""
+    us = np.arange(n_u) * (2.0 * math.pi / n_u)
+    ph = np.arange(n_phi) * (2.0 * math.pi / n_phi)
+    place = np.zeros((hand.M, 2 * n_u, n_phi), dtype=bool)
+    for i in range(hand.M):
+        for e_idx, elbow in enumerate((1, -1)):
+            place[i, e_idx * n_u:(e_idx + 1) * n_u] = _place_ok(
+                hand, i, elbow, us[:, None], ph[None, :], shape.a, shape.b, center, clearance)
+    return place
 
 
 def placement_score(
@@ -234,7 +323,10 @@ def placement_score(
     if hand.M < 2:
         raise InputError("hand", hand, "needs at least two fingers", "placement_score")
     c = np.asarray(center, dtype=float)
-    us, hold, runs = _grids(shape, hand, c, int(n_u), int(n_phi))
+    us2, hold2, runs2 = _grids_split(shape, hand, c, int(n_u), int(n_phi))
+    us = us2[:n_u]
+    hold = hold2[:, :n_u] | hold2[:, n_u:]  # one grasp: the best branch per cell
+    runs = np.maximum(runs2[:, :, :n_u], runs2[:, :, n_u:])
     step = 2.0 * math.pi / n_phi
     # rotation (rad) a finger allows from each cell: full cells after the start, capped
     rot = np.minimum(np.maximum(runs - 1, 0) * step, horizon)  # (M, 2, n_u, n_phi)
@@ -265,9 +357,9 @@ def placement_score(
         }
         if gait and hand.M == 3:
             if n_gait is None:
-                g_us, g_hold, g_runs = us, hold, runs
+                g_us, g_hold, g_runs = us2, hold2, runs2
             else:
-                g_us, g_hold, g_runs = _grids(shape, hand, c, n_gait[0], n_gait[1])
+                g_us, g_hold, g_runs = _grids_split(shape, hand, c, n_gait[0], n_gait[1])
             gs = [_best_gait(g_us, g_hold, g_runs, shape, mu, d, turn) for d in directions]
             rot_g = float(np.mean([g["rotation"] for g in gs]))
             per_grasp = float(np.mean([g["rotation"] / (g["switches"] + 1) for g in gs]))
@@ -344,8 +436,11 @@ def optimize_placement(
     Only ``M = 3`` is searched (the paper's hand), in the mirror-symmetric family: finger 0
     at polar angle ``psi0`` (rad) and radius ``R0``, fingers 1 and 2 at ``psi0 +- Delta`` and
     radius ``R12``, x-axes towards the centre (orientation is irrelevant, module docstring).
-    ``Delta`` in [110, 130] deg, ``R0`` and ``R12`` in the lower half of
-    :func:`gaitopt.core.hand.base_radius_window` (m; closer bases reach a wider arc), searched
+    ``Delta`` in [110, 130] deg, ``R0`` and ``R12`` over the whole of
+    :func:`gaitopt.core.hand.base_radius_window` (m; session 1 searched only its lower half,
+    reasoning that closer bases reach a wider arc: they do in union over the elbow branches,
+    but COLLISION_DETECT then cuts each branch's window to one side, :func:`contact_arcs`, and
+    the mu = 25 circle gaits only from R = r + 20.6 mm out, in the upper half), searched
     by ``scipy.optimize.brute`` on an ``Ns``-point grid per parameter with the coarse score
     (``n_u = 72``, ``n_phi = 120``, ccw gait only: the family and the ellipse are mirror
     symmetric, so cw is the mirror image). That grid is coarse (it only ranks candidates).
@@ -374,7 +469,7 @@ def optimize_placement(
                              directions=(1,), n_gait=None)
         return -float(sc["score"])
 
-    ranges = ((math.radians(110.0), math.radians(130.0)), (lo, mid), (lo, mid))
+    ranges = ((math.radians(110.0), math.radians(130.0)), (lo, hi), (lo, hi))
     x = np.asarray(brute(cost, ranges, Ns=int(Ns), finish=None), dtype=float)
     cand = make(x)
     s_c = placement_score(cand, shape, mu_deg, center, directions=(1,))["score"]
@@ -419,7 +514,8 @@ def greedy_gait(
     if hand.M != 3:
         raise InputError("hand", hand, "greedy_gait needs M = 3", "greedy_gait")
     c = np.asarray(center, dtype=float)
-    us, hold, runs = _grids(shape, hand, c, n_u, n_phi)
+    us, hold, runs = _grids_split(shape, hand, c, n_u, n_phi)  # options: (elbow, point)
+    n_u = len(us)
     d_idx = 0 if direction > 0 else 1
     R = np.maximum(runs[:, d_idx] - 1, 0)  # (M, n_u, n_phi) cells of rotation
     fc = fc_angle_margin(us[:, None], us[None, :], shape, mu_deg) > 0.0
@@ -477,6 +573,8 @@ def best_gait(
     center: Sequence[float] = (0.0, 0.0),
     n_u: int = 90,
     n_phi: int = 180,
+    start_fingers: tuple[int, int] | None = None,
+    place_clearance: float | None = None,
 ) -> dict[str, Any]:
     """The best grid-level finger-substitution gait (dynamic programming, not greedy).
 
@@ -486,21 +584,44 @@ def best_gait(
     searched: backward induction over the rotation done so far (grid cells of ``2 pi / n_phi``
     in ``direction``, up to ``turn`` rad) maximizes the rotation reached, then minimizes the
     grasp switches. Start at ``phi = 0`` with any holdable FC pair. A stay finger already at its
-    limit gets one zero-rotation switch (the paper's rewind). Returns ``{"rotation" (rad),
-    "switches", "complete" (bool: ``turn`` reached)}``. Ignores finger-finger collisions and
-    the aux finger's path, so it is an upper bound on what any Grasp Select can do.
+    limit gets one zero-rotation switch (the paper's rewind). A held finger keeps its elbow
+    branch (the state carries it: :func:`_grids_split`). Returns ``{"rotation" (rad),
+    "switches", "complete" (bool: ``turn`` reached), "start": {"fingers" (i, j), "u" (rad, body
+    frame), "elbow" (+1/-1 each)} or None}`` (the optimal start; ``start_fingers`` restricts it
+    to one pair). ``place_clearance`` (m): the auxiliary finger (and the second start finger)
+    may land only where our primitives place a finger (capsules clear of the object,
+    :func:`_place_ok`, 5e-4 in Grasp Select); None: wherever it could hold (the paper's model:
+    COLLISION_DETECT on the link centre lines). Ignores the aux finger's path and
+    finger-finger collisions (for Table II hands these cannot occur: the bases are more than
+    ``2 (len1 + len2 + link_radius)`` apart, :func:`fingers_never_collide`), so it is an upper
+    bound on what any Grasp Select can do.
     """
     check_mu_deg(mu_deg, "best_gait")
     if hand.M != 3:
         raise InputError("hand", hand, "best_gait needs M = 3", "best_gait")
-    us, hold, runs = _grids(shape, hand, np.asarray(center, dtype=float), n_u, n_phi)
-    return _best_gait(us, hold, runs, shape, mu_deg, direction, turn)
+    if start_fingers is not None:
+        sf = tuple(int(f) for f in start_fingers)
+        if len(sf) != 2 or sf[0] == sf[1] or not all(0 <= f < 3 for f in sf):
+            raise InputError("start_fingers", start_fingers, "need two distinct fingers of 0..2",
+                             "best_gait")
+    c = np.asarray(center, dtype=float)
+    us, hold, runs = _grids_split(shape, hand, c, n_u, n_phi)
+    place = (None if place_clearance is None
+             else _place_grid(shape, hand, c, n_u, n_phi, float(place_clearance)))
+    return _best_gait(us, hold, runs, shape, mu_deg, direction, turn,
+                      start_fingers=None if start_fingers is None else (sf[0], sf[1]),
+                      place=place)
 
 
 def _best_gait(us: AnyArr, hold: AnyArr, runs: AnyArr, shape: Ellipse, mu_deg: float,
-               direction: int, turn: float) -> dict[str, Any]:
-    """:func:`best_gait` on precomputed grids (:func:`_grids`)."""
+               direction: int, turn: float, split: bool = True,
+               start_fingers: tuple[int, int] | None = None,
+               place: AnyArr | None = None) -> dict[str, Any]:
+    """:func:`best_gait` on precomputed grids (:func:`_grids_split`; ``split``: the options are
+    (elbow, point) pairs, elbow +1 first, so the start can name its branch; ``place``: where
+    the auxiliary finger may land, same shape as ``hold``, default ``hold``)."""
     n_u, n_phi = hold.shape[1], hold.shape[2]
+    land = hold if place is None else place
     d_idx = 0 if direction > 0 else 1
     R = np.maximum(runs[:, d_idx] - 1, 0)  # (3, n_u, n_phi) cells
     fc = fc_angle_margin(us[:, None], us[None, :], shape, mu_deg) > 0.0
@@ -519,7 +640,7 @@ def _best_gait(us: AnyArr, hold: AnyArr, runs: AnyArr, shape: Ellipse, mu_deg: f
         """(n_u stay, n_u aux) value of placing aux ``a`` next to stay ``s`` at cell ``t``."""
         k = (sgn * t) % n_phi
         rs, ra = R[s][:, k][:, None], R[a][None, :, k]
-        ok = hold[s][:, k][:, None] & hold[a][None, :, k] & fc
+        ok = hold[s][:, k][:, None] & land[a][None, :, k] & fc
         adv = np.minimum(np.minimum(rs, ra), T - t)
         tn = t + adv
         s_stays = ra <= rs  # aux limits first (or both): s keeps holding, aux is released
@@ -536,14 +657,266 @@ def _best_gait(us: AnyArr, hold: AnyArr, runs: AnyArr, shape: Ellipse, mu_deg: f
             k = (sgn * t) % n_phi
             at_lim = hold[s][:, k] & (R[s][:, k] == 0)
             if at_lim.any():
-                ok = hold[s][:, k][:, None] & hold[a][None, :, k] & fc
+                ok = hold[s][:, k][:, None] & land[a][None, :, k] & fc
                 rew = np.where(ok, edge_values(a, x, t, V).max(axis=1)[None, :] - 2, -BIG * T)
                 best = np.where(at_lim, np.maximum(best, rew.max(axis=1)), best)
             V[ridx[(s, x)], :, t] = np.maximum(best, 0)  # stuck: no further rotation
     start = 0
-    for i, j in combinations(range(3), 2):
+    first: tuple[int, int, int, int] | None = None
+    pairs = [start_fingers] if start_fingers is not None else list(combinations(range(3), 2))
+    for i, j in pairs:
         # an initial pair (i, j) behaves like a switch state with i staying and j placed
-        start = max(start, int(edge_values(i, j, 0, V).max()))
+        ev = edge_values(i, j, 0, V)
+        oi, oj = np.unravel_index(int(np.argmax(ev)), ev.shape)
+        if int(ev[oi, oj]) > start:
+            start, first = int(ev[oi, oj]), (i, int(oi), j, int(oj))
     cells = start // BIG + (1 if start % BIG else 0)
     sw = cells * BIG - start
-    return {"rotation": cells * step, "switches": int(sw), "complete": cells >= T}
+    out: dict[str, Any] = {"rotation": cells * step, "switches": int(sw),
+                           "complete": cells >= T, "start": None}
+    if first is not None:
+        half = n_u // 2  # options of a split grid: elbow +1 points, then elbow -1 points
+        f0, o0, f1, o1 = first
+        out["start"] = {"fingers": (f0, f1), "u": (float(us[o0]), float(us[o1])),
+                        "elbow": tuple((1, -1)[o // half] if split else 0 for o in (o0, o1))}
+    return out
+
+
+# --------------------------------------------------------------------------- reachable arcs
+def contact_arcs(
+    hand: Hand,
+    i: int,
+    shape: Ellipse,
+    phi: float = 0.0,
+    center: Sequence[float] = (0.0, 0.0),
+    n: int = 7200,
+) -> dict[str, Any]:
+    """Where on the object finger ``i`` can hold, per elbow branch and per limit.
+
+    The boundary of ``shape`` at orientation ``phi`` (rad, object centre at ``center``, m, P) is
+    sampled at ``n`` boundary parameters; each sample is labelled by its palm-frame polar angle
+    about the centre *relative to the base direction* ``psi_i`` (rad, wrapped to (-pi, pi]).
+    Returns ``{"angle" (n,) rad, and per elbow e in (1, -1): {"reach", "ws", "collision", "ok"}
+    (n,) bool masks (closed-form IK reaches; no WS_LIMIT; no COLLISION_DETECT of the link
+    segments; all three), "window": (lo, hi) rad, the longest contiguous run of ``ok`` in
+    angle (or None)}``. While it holds a body point the finger stays on one branch (the branches
+    meet only at ``theta_2 = 0``), so the rotation one grasp allows is bounded by its window's
+    width, not by the union over branches.
+    """
+    ii = int(i)
+    if not 0 <= ii < hand.M:
+        raise InputError("i", i, f"finger index must be in 0..{hand.M - 1}", "contact_arcs")
+    if int(n) != n or n < 16:
+        raise InputError("n", n, "must be an integer >= 16", "contact_arcs")
+    c = np.asarray(center, dtype=float)
+    u = np.arange(int(n)) * (2.0 * math.pi / int(n))
+    pts = se2.transform(se2.g(float(c[0]), float(c[1]), float(phi)), shape.point(u))
+    base = hand.base_positions[ii]
+    psi = math.atan2(base[1] - c[1], base[0] - c[0])
+    ang = np.angle(np.exp(1j * (np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]) - psi)))
+    order = np.argsort(ang)
+    out: dict[Any, Any] = {"angle": ang[order]}
+    for elbow in (1, -1):
+        # WS_LIMIT alone and COLLISION_DETECT alone from the same closed form
+        m_all = _finger_margins(hand, ii, elbow, u[order], np.array(phi), shape.a, shape.b, c)
+        loose = Hand(hand.bases, hand.len1, hand.len2, 0.0, math.pi, hand.link_radius)
+        m_col = _finger_margins(loose, ii, elbow, u[order], np.array(phi), shape.a, shape.b, c)
+        reach = m_all > -1.0
+        ok = m_all > 0.0
+        collision_free = reach & (m_col > 0.0)
+        ws = reach & _ws_ok(hand, ii, elbow, pts[order])
+        out[elbow] = {"reach": reach, "ws": ws, "collision": collision_free, "ok": ok,
+                      "window": _longest_run(ok, ang[order])}
+    return out
+
+
+def _ws_ok(hand: Hand, i: int, elbow: int, p: Array) -> AnyArr:
+    """No WS_LIMIT for finger ``i`` on branch ``elbow`` with its tip at ``p`` (K, 2) (P)."""
+    ps = se2.transform(se2.g_inv(hand.bases[i]), p)
+    c2 = (np.sum(ps**2, axis=-1) - hand.len1**2 - hand.len2**2) / (2.0 * hand.len1 * hand.len2)
+    t2 = np.arccos(np.clip(c2, -1.0, 1.0))
+    return (np.abs(c2) <= 1.0) & (t2 >= hand.theta_preset) & (t2 <= hand.theta2_max)
+
+
+def _longest_run(ok: AnyArr, ang: Array) -> tuple[float, float] | None:
+    """``(lo, hi)`` (rad) of the longest run of True in ``ok`` over the sorted ``ang``."""
+    best, start, run_lo = 0, -1, 0
+    for k, v in enumerate(ok):
+        if v:
+            if start < 0:
+                start = k
+            if k - start + 1 > best:
+                best, run_lo = k - start + 1, start
+        else:
+            start = -1
+    if best == 0:
+        return None
+    return float(ang[run_lo]), float(ang[run_lo + best - 1])
+
+
+# --------------------------------------------------------------------------- the window model
+def circle_gait_threshold_deg(mu_deg: float, spacing_deg: float = 120.0) -> float:
+    """The smallest per-branch contact window half-width ``x`` (deg) at which three evenly
+    spaced fingers can gait a circle forever by rotation alone: ``x = 180 - 2 mu - spacing``
+    (``60 - 2 mu`` for 120 deg; 0 means any window works).
+
+    Derivation (all angles in degrees, palm frame, contacts moving ccw). Two contacts on a
+    circle are force closure iff their angular separation is at least ``s = 180 - 2 mu``
+    (the chord meets each normal at ``(180 - sep) / 2``). Write each contact as ``psi_i + y_i``
+    with ``y_i`` in the finger's window ``[-x, x]`` (same for both elbow branches). In a grasp
+    of neighbours T (trailing) and L = T + 120 the FC condition is ``y_L - y_T >= c = s - 120``,
+    so L limits first (at ``y_L = x``) with ``y_T = z <= x - c``; T stays, the third finger is
+    placed behind T at ``y_A <= z - c``, ``y_A >= -x``: feasible iff ``z >= c - x``. Hence a
+    switch is possible forever iff ``c - x <= x - c``, i.e. ``x >= c``; the mean rotation per
+    grasp is then at most ``x`` (the contacts' windows are each travelled once per two grasps).
+    :func:`window_gait` searches the same model exhaustively (any windows, spacings, both
+    branches, either finger released); the tests check they agree.
+    """
+    m = check_mu_deg(mu_deg, "circle_gait_threshold_deg")
+    return max(0.0, 180.0 - 2.0 * m - float(spacing_deg))
+
+
+def window_gait(
+    psi_deg: ArrayLike,
+    windows_deg: Sequence[Sequence[tuple[float, float] | None]],
+    mu_deg: float,
+    delta_deg: float = 0.25,
+    n_switch: int = 120,
+) -> dict[str, Any]:
+    """Exhaustive search of the circle's rotation-only gaits in the window model (ccw).
+
+    Three fingers with bases at palm polar angles ``psi_deg`` (3,) (deg); finger ``i`` on
+    branch ``e`` holds contacts at palm angles ``psi_i + y`` with ``y`` in
+    ``windows_deg[i][e] = (lo, hi)`` (deg, relative to the base direction; None: the branch
+    holds nothing), snapped inwards to a ``delta_deg`` grid. FC: the contacts' angular
+    separation exceeds ``s = 180 - 2 mu_deg``. Between switches the contacts turn together;
+    the first to reach its window's ``hi`` is released (either, on a tie, and a zero-rotation
+    release of a stay finger at its limit), the third finger lands anywhere FC with the one
+    that stays, on either branch; a held finger keeps its branch. Value iteration over
+    ``n_switch`` switches gives the largest rotation any sequence achieves. Returns
+    ``{"rotation_deg"`` (best over starts, after ``n_switch`` switches or getting stuck),
+    ``"per_switch_deg"`` (growth over the last half of the switches: > 0 iff a sustained
+    gait exists), ``"sustained"`` (bool)}``. Independent of the hand's kinematics: the windows
+    come from :func:`contact_arcs` (circle, which turns about its centre, so they do not depend
+    on ``phi``).
+    """
+    m = check_mu_deg(mu_deg, "window_gait")
+    ps = np.asarray(psi_deg, dtype=float)
+    if ps.shape != (3,) or len(windows_deg) != 3:
+        raise InputError("psi_deg/windows_deg", (ps.shape, len(windows_deg)),
+                         "need three base angles and three window lists", "window_gait")
+    dlt = float(delta_deg)
+    if not (math.isfinite(dlt) and dlt > 0.0):
+        raise InputError("delta_deg", delta_deg, "must be > 0", "window_gait")
+    s = 180.0 - 2.0 * m
+    # options per finger: (branch, grid position) -> (y, hi)
+    opts: list[list[tuple[int, float, float]]] = []
+    for i in range(3):
+        lst = []
+        for e, w in enumerate(windows_deg[i]):
+            if w is None:
+                continue
+            lo, hi = math.ceil(w[0] / dlt - 1e-9), math.floor(w[1] / dlt + 1e-9)
+            lst += [(e, k * dlt, hi * dlt) for k in range(lo, hi + 1)]
+        opts.append(lst)
+    index = {}
+    states: list[tuple[int, int, int]] = []  # (stay S, option of S, released F)
+    for S in range(3):
+        for o in range(len(opts[S])):
+            for F in range(3):
+                if F != S:
+                    index[(S, o, F)] = len(states)
+                    states.append((S, o, F))
+    pos = [{(e, round(y / dlt)): k for k, (e, y, _) in enumerate(opts[i])} for i in range(3)]
+    rot: list[Array] = []
+    nxt: list[NDArray[np.int64]] = []
+    for S, o, F in states:
+        A = 3 - S - F
+        eS, yS, hS = opts[S][o]
+        r_l: list[float] = []
+        n_l: list[int] = []
+        for eA, yA, hA in opts[A]:
+            sep = abs((ps[S] + yS - ps[A] - yA + 180.0) % 360.0 - 180.0)
+            if sep <= s + 1e-9:
+                continue
+            rS, rA = hS - yS, hA - yA
+            r = min(rS, rA)
+            if rA <= rS + 1e-9:  # aux limits first (or together): S keeps holding
+                r_l.append(r)
+                n_l.append(index[(S, pos[S][(eS, round((yS + r) / dlt))], A)])
+            if rS <= rA + 1e-9:  # S limits first (or together, or at once: a rewind)
+                r_l.append(r)
+                n_l.append(index[(A, pos[A][(eA, round((yA + r) / dlt))], S)])
+        rot.append(np.asarray(r_l, dtype=float))
+        nxt.append(np.asarray(n_l, dtype=np.int64))
+    V = np.zeros(len(states))
+    hist = []
+    for _ in range(int(n_switch)):
+        V = np.array([max(0.0, float((r + V[x]).max())) if len(r) else 0.0
+                      for r, x in zip(rot, nxt, strict=True)])
+        hist.append(float(V.max()) if len(V) else 0.0)
+    half = len(hist) // 2
+    per = (hist[-1] - hist[half - 1]) / (len(hist) - half) if half >= 1 else 0.0
+    return {"rotation_deg": hist[-1] if hist else 0.0, "per_switch_deg": per,
+            "sustained": per > 1e-9}
+
+
+def clear_base_radius(
+    shape: Ellipse,
+    len1: float = DEFAULT_LEN1,
+    len2: float = DEFAULT_LEN2,
+    theta_preset: float = DEFAULT_THETA_PRESET,
+    theta2_max: float = DEFAULT_THETA2_MAX,
+    link_radius: float = DEFAULT_LINK_RADIUS,
+    n: int = 3600,
+    n_phi: int = 1,
+    tol: float = 1e-5,
+) -> float | None:
+    """The smallest base radius ``R`` (m, from the object centre) at which COLLISION_DETECT
+    never binds inside a finger's reachable, WS-limit-free arc, on either elbow branch, so each
+    branch holds the whole arc its reach allows (:func:`contact_arcs`); None if no ``R`` in
+    ``[r_max + link_radius + 1 mm, r_min + reach(theta_preset))`` does.
+
+    Closer bases reach a wider arc in union over the branches, but the folded finger's link 2
+    meets the surface steeply from one side, and COLLISION_DETECT cuts each branch's window to
+    one side of the base direction (default hand, a = b = .08: each branch holds only about
+    15 deg). Past this radius the window is symmetric and as wide as the reach allows.
+    Checked over ``n`` boundary samples and ``n_phi`` object angles in [0, pi) (1 suffices for
+    a circle); found by bisection (to ``tol`` m) and checked at the result.
+    """
+    kw = _hand_kw(len1, len2, theta_preset, theta2_max, link_radius)
+    lo = shape.r_max + link_radius + BASE_GAP
+    # the farthest base that still reaches the boundary beyond WS_LIMIT (0.1 mm to spare)
+    rho = math.sqrt(len1**2 + len2**2 + 2.0 * len1 * len2 * math.cos(theta_preset))
+    hi = shape.r_min + rho - 1e-4
+
+    def clear(R: float) -> bool:
+        hand = hand_from_params(shape, [math.pi / 2], [R], **kw)
+        for phi in np.arange(int(n_phi)) * (math.pi / int(n_phi)):
+            arcs: dict[Any, Any] = contact_arcs(hand, 0, shape, float(phi), n=n)
+            for e in (1, -1):
+                a = arcs[e]
+                if np.any(a["ws"] & ~a["collision"]) or not np.any(a["ok"]):
+                    return False
+        return True
+
+    if not clear(hi):
+        return None
+    if clear(lo):
+        return lo
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if clear(mid) else (mid, hi)
+    return hi
+
+
+def fingers_never_collide(hand: Hand) -> bool:
+    """True if no two fingers of ``hand`` can touch in any configuration: every pair of base
+    origins is more than ``2 (len1 + len2 + link_radius)`` apart (each finger's capsules lie
+    in the disc of radius ``len1 + len2 + link_radius`` about its base). Then finger-finger
+    collisions cannot constrain a gait, and :func:`best_gait` ignoring them is exact on
+    that point."""
+    p = hand.base_positions
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+    d = d[~np.eye(hand.M, dtype=bool)]
+    return bool(np.all(d > 2.0 * (hand.len1 + hand.len2 + hand.link_radius)))
