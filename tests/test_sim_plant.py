@@ -223,11 +223,16 @@ def test_bad_inputs_raise_project_errors():
         Segment(np.array([0.0, 1.0]), np.zeros((2, 3)))
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 6): on Table II row 1 the first Manipulate "
-                   "after a grasp switch drops the object in pybullet (the only reachable "
-                   "grasp is at the friction-cone edge, and with more friction the leading "
-                   "finger still runs away); strict, so the fix shows up here")
+@pytest.mark.slow
 def test_manipulate_after_a_grasp_switch_keeps_the_object_row1():
+    """Session 1's strict xfail (issue 6): with joint_pd this run dropped the object right
+    after the first switch (3.2 deg net, centre drift 19.5 mm). grasp_force holds it through
+    the switch and the next Manipulate.
+
+    A tripwire, not a proof of robustness: single pybullet runs are chaotic (a 1e-12 change
+    of a contact normal flips the outcome) and over 16 runs with the squeeze perturbed by
+    1e-7 N, 10 still dropped the object (the post-switch grasp sits 1-3 deg inside its cone
+    edge, the landing finger near its straight singularity: pybullet_plant docstring)."""
     from gaitopt.sim.api import RunConfig, run
 
     rec = run(RunConfig(plant="pybullet", rotation_deg=30.0, frames=False))
@@ -252,15 +257,25 @@ def _ten_degree_turn(plant, hand, theta):
                                  pose=pose))
 
 
-def test_grasp_control_defaults_to_joint_pd_and_an_unknown_name_is_an_input_error():
+def test_grasp_control_defaults_to_grasp_force_and_an_unknown_name_lists_the_valid_ones():
+    assert PlantConfig().grasp_control == "grasp_force"
+    with pytest.raises(UnknownNameError, match=r"grasp_force, joint_pd, object_impedance"):
+        PlantConfig(grasp_control="mujoco_pd").validate()
     plant, _, theta, _ = _pybullet()
     try:
-        assert plant.grasp_control == "joint_pd"
-        plant.grasp_control = "mujoco_pd"
+        plant.grasp_control = "mujoco_pd"  # type: ignore[attr-defined]
         with pytest.raises(InputError, match=r"grasp_control.*object_impedance"):
             plant.execute(_hold(theta, 0.01, [(0, 1)]))
     finally:
         plant.close()
+
+
+def test_grasp_control_goes_through_run_config_plant_settings():
+    from gaitopt.sim.api import RunConfig, run
+
+    with pytest.raises(UnknownNameError, match=r"grasp control.*grasp_force"):
+        run(RunConfig(plant="kinematic", frames=False,
+                      plant_settings={"grasp_control": "nope"}))
 
 
 @pytest.mark.parametrize("mu_deg", [30.0, 45.0])

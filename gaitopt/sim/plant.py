@@ -24,6 +24,7 @@ import numpy as np
 
 from gaitopt.errors import InputError
 from gaitopt.registry import Registry
+from gaitopt.sim.grasp_control import DEFAULT_GRASP_CONTROL, GRASP_CONTROLS
 
 #: a fingertip closer to the object boundary than this (m) counts as touching in the
 #: kinematic plant (and as the geometric half of the contact test in pybullet)
@@ -188,9 +189,12 @@ class PlantConfig:
     fingers' tracking bandwidth (rad/s; gains ``kp = I w^2``, ``kd = 2 I w``);
     ``solver_iterations`` for pybullet's constraint solver;
     ``link_radius`` the capsule radius of the simulated links (m; ``None``: the hand's
-    ``link_radius``, at most that). The fingertip is the round end of link 2, so it rolls on
-    the object as the finger turns relative to it (the paper's model is a point contact): the
-    record's slip (fingertip displacement along the object) includes that rolling.
+    ``link_radius``, at most that); ``grasp_control`` the pybullet plant's controller of the
+    squeezing fingers, a :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name (default
+    ``grasp_force``; the kinematic plant has no forces and ignores it). The fingertip is the
+    round end of link 2, so it rolls on the object as the finger turns relative to it (the
+    paper's model is a point contact): the record's slip (fingertip displacement along the
+    object) includes that rolling.
     """
 
     mu_deg: float = 45.0
@@ -202,6 +206,7 @@ class PlantConfig:
     object_mass: float = 0.05
     object_thickness: float = 0.01
     link_radius: float | None = None
+    grasp_control: str = DEFAULT_GRASP_CONTROL
 
     def validate(self, source: str = "PlantConfig") -> None:
         if not (np.isfinite(self.mu_deg) and 0.0 < self.mu_deg < 90.0):
@@ -214,6 +219,8 @@ class PlantConfig:
                 raise InputError(name, v, "must be a positive finite number", source)
         if int(self.solver_iterations) < 1:
             raise InputError("solver_iterations", self.solver_iterations, "must be >= 1", source)
+        # an unknown name raises UnknownNameError (an InputError) listing the valid ones
+        GRASP_CONTROLS.get(self.grasp_control, f"{source}: grasp_control")
 
 
 class Plant(Protocol):

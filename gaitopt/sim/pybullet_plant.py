@@ -25,33 +25,55 @@ Model (built in code with ``createMultiBody``; no files are written):
   friction are zero; friction anchors are on.
 * **Control**: fingers that do not squeeze track their joint trajectory with Bullet's implicit
   position motor (force-limited to ``FREE_FORCE_LIMIT``; stiff and stable). Fingers of a
-  squeezing pair ``(i, j)`` have the motor disabled and get, every physics step, the joint
-  torques ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T f_sq`` clipped to
-  ``joint_force_limit``:
+  squeezing pair have the motor disabled and get explicit joint torques every physics step,
+  clipped to ``joint_force_limit``, from the grasp controller ``PlantConfig.grasp_control``
+  (a :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name):
 
-  - ``e = J^-1 (x_d - x)`` and ``r = J^-1 v`` come from the *object*: ``x_d`` is the body
-    point the tip held at the segment start, carried by the planned object pose (the
-    segment's ``pose``, or the pose at the segment start when it has none: the grasp then
-    holds the object still), ``x`` the measured fingertip, ``v`` the planned velocity of that
-    body point. Object-level tracking: both tips are referred to one planned rigid motion, so
-    the fingers never fight each other through the object, and the object follows the plan;
-  - ``P`` is the identity for finger ``i`` (it holds the object's place along the squeeze
-    line) and, for finger ``j``, removes the component along that line (hybrid
-    force/position control: its normal force is the squeeze alone);
-  - ``f_sq`` is the **internal force** of the pair: ``squeeze_N`` along the line joining the
-    two fingertips, pointing inward (for a force-closure antipodal pair this line lies inside
-    both friction cones, so the squeeze holds the object without slip).
+  - ``grasp_force`` (the default, :meth:`PybulletPlant._grasp_force_torques`): the grasp
+    is controlled at the object. The plan's object pose passes through a critically damped
+    reference filter (bandwidth ``GF_REFERENCE_BANDWIDTH``: Manipulate's velocity steps
+    would otherwise demand unbounded contact forces); an impedance on the *measured* object
+    pose against it (``GF_OBJECT_BANDWIDTH``, object mass and yaw inertia) gives the wrench
+    ``W``; the pair realizes ``W`` on top of the internal squeeze with *balanced* contact
+    forces inside the friction cones (:func:`gaitopt.sim.grasp_control.pair_forces`: the
+    squeeze capped at ``GF_MAX_SQUEEZE squeeze_N``, the wrench scaled down when the cones
+    cannot carry it), applied at the contact points (on the tip sphere, ``r`` from its
+    centre) by ``J_c^T f``. Each finger's contact velocity relative to the object is damped
+    with its operational-space mass (capped at ``GF_MASS_CAP``): zero while the tip sticks
+    and rolls, so the damping never drags the object, it only stops sliding and bouncing.
+    The fingers' joint trajectories are not tracked: the tips follow the object. A placed
+    tip that does not touch yet closes in at ``GF_APPROACH_SPEED`` (a velocity servo; a
+    force alone would also push it sideways along the finger's anisotropic mobility). A
+    grasping finger that starts a segment nearly straight (``|theta_2| < GF_STIFF_DEG``)
+    stays on its position motor (at ``joint_force_limit``) for the segment: force control
+    through a near-singular Jacobian is ill-conditioned (the tip slides and the elbow
+    flips); its partner's force presses against it.
+    **Grasp switches**: when a segment's squeezing pairs differ from the last segment's and
+    every finger of the old pairs still touches (the three-finger phase: the auxiliary
+    finger has landed, the released one has not lifted yet), the squeeze and the wrench are
+    blended from the old pairs to the new ones over ``BLEND_S`` (raised cosine), the released
+    finger staying under force control until its share is zero; only then does its position
+    motor take over (and the executor lifts it).
+  - ``joint_pd`` (session 1's default): joint PD toward object-level references with hybrid
+    force/position on the squeeze line, ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T
+    f_sq`` (:meth:`PybulletPlant._grasp_reference`, :meth:`PybulletPlant._tangential`,
+    :meth:`PybulletPlant.squeeze_torques`); gains ``kp = I w^2``, ``kd = 2 I w`` with
+    ``w = track_bandwidth``.
+  - ``object_impedance`` (session 1's opt-in, :meth:`PybulletPlant._impedance_torques`).
 
-  The joint gains are ``kp = I w^2``, ``kd = 2 I w`` with ``w = track_bandwidth`` and ``I``
-  the joint's largest link inertia: a critically damped loop inside the explicit-torque
-  stability margin at the fixed time step.
-
-  That is the default, ``grasp_control = "joint_pd"``. The opt-in ``"object_impedance"``
-  (set ``PybulletPlant.grasp_control``; ``PlantConfig`` has no field for it, so it cannot go
-  through ``RunConfig.plant_settings``) replaces it for squeezing pairs with an impedance on
-  the measured object pose, contact forces chosen inside the friction cones and joint damping
-  shaped by the finger's mass matrix (:meth:`PybulletPlant._impedance_torques`). Experimental:
-  it does not yet hold the object through Table II row 1's post-switch Manipulate.
+  Findings (issue 6, session 2): Bullet's convex-hull contact between the tip sphere and the
+  256-vertex ellipse mesh is noisy: contact normals up to ~2.5 deg off the smooth normal
+  (independent of the vertex count: it is GJK's accuracy, not the facets) and penetration
+  depths jumping by ~0.08 mm when a manifold point is replaced, which kicks the contact
+  (penetration recovery). A two-finger grasp whose squeeze line is within a few degrees of a
+  cone edge (what Grasp Select returns on Table II row 1 after the first switch: 1-3 deg of
+  margin at mu = 45 deg, the landing finger at ``theta_2`` ~ -22 deg, near its straight
+  singularity) is not held reliably through the three-finger phase and the next Manipulate:
+  over 16 runs of row 1 (30 deg, squeeze perturbed by 1e-7 N) ``grasp_force`` dropped the
+  object in 10, ``joint_pd`` in 6 of 8. A low contact ERP (``CONTACT_ERP``) damps the kicks
+  (``grasp_force``: 8/8 dropped at Bullet's default ERP); it makes ``joint_pd`` worse (8/8).
+  Single runs are chaotic: a 1e-12 change of a contact normal flips the outcome, so compare
+  controllers over perturbed batches, not single runs.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
 
@@ -63,6 +85,7 @@ fingertip position in the object frame while touching.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -114,6 +137,13 @@ pb, bullet_client = _import_pybullet_quietly()
 
 from gaitopt.core.se2 import g, g_inv, transform  # noqa: E402
 from gaitopt.errors import GaitoptError, InputError  # noqa: E402
+from gaitopt.sim.grasp_control import (  # noqa: E402
+    GRASP_CONTROLS,
+    contact_jacobian,
+    ellipse_closest,
+    pair_forces,
+    shape_reference,
+)
 from gaitopt.sim.plant import (  # noqa: E402
     PLANTS,
     HandGeometry,
@@ -138,10 +168,32 @@ FREE_FORCE_LIMIT = 0.02
 HOLD_BODY_POINTS = False
 #: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
 OBJECT_DAMPING = 0.002
-#: grasp controllers of a squeezing pair (``PybulletPlant.grasp_control``): ``joint_pd`` (the
-#: default, see the module docstring) or ``object_impedance`` (opt-in, see
-#: :meth:`PybulletPlant._impedance_torques`)
-GRASP_CONTROLS = ("joint_pd", "object_impedance")
+#: grasp_force: bandwidth (rad/s) of the object pose loop on the shaped reference
+GF_OBJECT_BANDWIDTH = 60.0
+#: grasp_force: bandwidth (rad/s) of the reference filter (bounds the plan's acceleration)
+GF_REFERENCE_BANDWIDTH = 30.0
+#: Bullet's contact (and friction) ERP: the fraction of a penetration recovered per step. Low,
+#: because Bullet's convex-hull contact depth jumps by ~0.08 mm when a manifold point is
+#: replaced (GJK noise): at the default ERP that jump kicks the tip off at ~40 mm/s and
+#: starts a slip (module docstring, Findings). None: Bullet's default.
+CONTACT_ERP: float | None = 0.02
+#: Bullet's contact breaking threshold (m) and friction anchors of the tip-object contacts
+CONTACT_BREAKING_M = 0.002
+FRICTION_ANCHOR = 1
+#: grasp_force: friction cones about Bullet's contact normals (True) or the ellipse's (False;
+#: measured: the sensed normals come from persistent manifold points and were no better)
+GF_SENSED_NORMALS = False
+#: grasp_force: grasping fingers with |theta_2| below this (deg) are held by their position
+#: motor (0: none)
+GF_STIFF_DEG = 35.0
+#: grasp_force: cap (kg) on the contact point's operational-space mass in the damping
+GF_MASS_CAP = 0.02
+#: grasp_force: speed (m/s) at which a placed tip that does not touch yet closes in
+GF_APPROACH_SPEED = 0.02
+#: grasp_force: the largest internal force of a pair, as a multiple of squeeze_N
+GF_MAX_SQUEEZE = 2.0
+#: grasp_force: duration (s) of the squeeze blend from the old pair to the new one at a switch
+BLEND_S = 0.03
 #: object_impedance: bandwidth (rad/s) of the critically damped object pose loop
 OBJECT_BANDWIDTH = 200.0
 #: object_impedance: the fingers' relative damping bandwidth, as a fraction of track_bandwidth
@@ -201,12 +253,18 @@ class PybulletPlant:
         self._radius = 0.0
         self._hold_points: dict[int, np.ndarray] = {}
         self._modes: dict[int, str] = {}
+        #: the pairs squeezed by the last segment (grasp_force blends from them at a switch)
+        self._active_pairs: list[tuple[int, int]] = []
+        self._m_o = np.ones(3)
+        #: grasp_force: each finger's last contact parameter u (warm start of the closest
+        #: point on the ellipse)
+        self._u_cache: dict[int, float] = {}
         #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
         self.step_hooks: list[Any] = []
 
-    #: the squeezing pairs' controller, one of :data:`GRASP_CONTROLS`, read at every
-    #: ``execute`` (set it on an instance, or on the class for plants made inside ``run``)
-    grasp_control: str = "joint_pd"
+    #: overrides ``PlantConfig.grasp_control`` when set (a :data:`GRASP_CONTROLS` name; read
+    #: at every ``execute``); None: the config's
+    grasp_control: str | None = None
 
     # ------------------------------------------------------------------ building the world
     def reset(self, geometry: HandGeometry, shape: Any, config: PlantConfig,
@@ -224,6 +282,8 @@ class PybulletPlant:
         self._geo, self._shape, self._cfg = geometry, shape, config
         self._time = 0.0
         self._modes = {}
+        self._active_pairs = []
+        self._u_cache = {}
         bc = _quiet_client()
         self._bc = bc
         bc.resetSimulation()
@@ -235,8 +295,10 @@ class PybulletPlant:
             numSolverIterations=int(config.solver_iterations),
             numSubSteps=0,
             deterministicOverlappingPairs=1,
-            contactBreakingThreshold=0.002,
+            contactBreakingThreshold=CONTACT_BREAKING_M,
         )
+        if CONTACT_ERP is not None:
+            bc.setPhysicsEngineParameter(contactERP=CONTACT_ERP, frictionERP=CONTACT_ERP)
         mu_c = float(np.tan(np.radians(config.mu_deg)))
         self._radius = (geometry.radius if config.link_radius is None
                         else min(float(config.link_radius), geometry.radius))
@@ -294,9 +356,10 @@ class PybulletPlant:
         else:
             span = float(np.max(np.linalg.norm(ring, axis=1)))
             izz = ixx = iyy = m * span * span / 2.0
+        self._m_o = np.array([m, m, izz])
         bc.changeDynamics(self._obj, 2, localInertiaDiagonal=[ixx, iyy, izz],
                           lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
-                          spinningFriction=0.0, frictionAnchor=1)
+                          spinningFriction=0.0, frictionAnchor=FRICTION_ANCHOR)
         for link in (0, 1):
             bc.changeDynamics(self._obj, link, localInertiaDiagonal=[tiny * 1e-4] * 3)
         for link in range(3):
@@ -340,7 +403,7 @@ class PybulletPlant:
             bc.changeDynamics(fid, 0, localInertiaDiagonal=[i1, i1, i1])
             bc.changeDynamics(fid, 1, localInertiaDiagonal=[i2, i2, i2],
                               lateralFriction=float(np.sqrt(mu_c)), rollingFriction=0.0,
-                              spinningFriction=0.0, frictionAnchor=1)
+                              spinningFriction=0.0, frictionAnchor=FRICTION_ANCHOR)
             bc.changeDynamics(fid, 0, lateralFriction=float(np.sqrt(mu_c)))
             bc.setJointMotorControlArray(fid, [0, 1], pb.VELOCITY_CONTROL,
                                          targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
@@ -505,6 +568,49 @@ class PybulletPlant:
                                                             float(theta_i[1])])
         return np.asarray(m, dtype=float)
 
+    def _sensed_normal(self, i: int, x: np.ndarray, g_po: np.ndarray) -> tuple[np.ndarray, float]:
+        """Finger ``i``'s contact normal as Bullet has it: the normal-force weighted mean of its
+        tip link's contact normals (unit, inward, (2,) in ``P``), and the tip's distance (m)
+        from the true boundary (:meth:`_contact_normal`). Bullet's convex-hull collision puts
+        normals up to ~3 deg off the smooth ellipse normal; the friction cones that hold the
+        grasp are Bullet's. Without a pressing contact, the geometric normal."""
+        n_geo, dist = self._contact_normal(x, g_po)
+        acc = np.zeros(2)
+        for c in self._bc.getContactPoints(bodyA=self._fingers[i], bodyB=self._obj,
+                                           linkIndexA=1):
+            if c[9] > 0.0:
+                acc -= c[9] * np.array(c[7][:2])  # c[7]: normal on B (object) toward A
+        na = float(np.linalg.norm(acc))
+        if na < 1e-9 or float(acc @ n_geo) <= 0.0:
+            return n_geo, dist
+        return acc / na, dist
+
+    def _tip_normal(self, i: int, x: np.ndarray, g_po: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`_contact_normal` for finger ``i``'s tip ``x`` (2,) in ``P``, fast on an
+        ellipse: Newton's method from the parameter of the last call
+        (:func:`~gaitopt.sim.grasp_control.ellipse_closest`); other shapes, the first call
+        and a Newton step that does not converge use the shape's own ``closest_point``."""
+        a = getattr(self._shape, "a", None)
+        b = getattr(self._shape, "b", None)
+        u0 = self._u_cache.get(i)
+        if a is None or b is None or u0 is None:
+            body = transform(g_inv(g_po), x)
+            u0 = float(np.asarray(self._shape.closest_point(body)[1]))
+            if a is None or b is None:
+                return self._contact_normal(x, g_po)
+        # body frame point: rotate back by the object's orientation
+        R = g_po[:2, :2]
+        body = R.T @ (x - g_po[:2, 2])
+        u, n_body, dist = ellipse_closest(float(a), float(b), body, u0)
+        if abs(math.remainder(u - u0, 2.0 * math.pi)) > 0.1 or abs(dist) > 2e-3:
+            # the tip jumped (landed elsewhere): the exact method, then warm-start from it
+            self._u_cache.pop(i, None)
+            body_g = transform(g_inv(g_po), x)
+            u = float(np.asarray(self._shape.closest_point(body_g)[1]))
+            u, n_body, dist = ellipse_closest(float(a), float(b), body, u)
+        self._u_cache[i] = u
+        return R @ n_body, dist
+
     def _contact_normal(self, x: np.ndarray, g_po: np.ndarray) -> tuple[np.ndarray, float]:
         """Unit inward object normal (2,) in ``P`` at the boundary point closest to the
         fingertip ``x`` (2,) in ``P``, and the tip's distance (m) from the true boundary
@@ -645,12 +751,96 @@ class PybulletPlant:
                 tau[f] += self._mass_matrix(f, theta[f]) @ (2.0 * wf * (r - dtheta[f]))
         return tau
 
+    def _grasp_force_torques(self, theta: np.ndarray, dtheta: np.ndarray,
+                             pairs: list[tuple[tuple[int, int], float]], q_r: np.ndarray,
+                             v_r: np.ndarray, a_r: np.ndarray,
+                             fingers: list[int]) -> np.ndarray:
+        """``grasp_force`` control: joint torques (M, 2) N m of the torque-mode ``fingers``.
+
+        ``pairs``: the squeezing pairs with their weights (summing to 1; two pairs while a
+        squeeze is blended from the old grasp to the new one). ``q_r``, ``v_r``, ``a_r`` (3,):
+        the shaped object reference (pose, rate, acceleration;
+        :func:`~gaitopt.sim.grasp_control.shape_reference`). The object wrench is
+        ``W = M_o (a_r + w^2 (q_r - q) + 2 w (v_r - q')) + c v_r`` on the *measured* pose ``q``
+        (``M_o`` the object's mass and yaw inertia, ``w = GF_OBJECT_BANDWIDTH``, ``c`` the palm
+        damping); each pair realizes its weight's share of ``W`` and of the squeeze with
+        balanced forces inside its friction cones
+        (:func:`~gaitopt.sim.grasp_control.pair_forces`), applied at the contact points by
+        ``J_c^T f``. Each torque-mode finger also gets a damping of its contact point's
+        velocity relative to the object's material point there (operational-space mass, capped
+        at ``GF_MASS_CAP``, times ``2 track_bandwidth``): zero while the tip sticks and rolls,
+        so it never drags the object (joint gains toward a planned trajectory do, and push a
+        near-edge contact out of its cone); it stops sliding and bouncing. A tip of a pair that
+        has not landed is servoed toward the object at ``GF_APPROACH_SPEED`` instead.
+        """
+        _, geo = self._require()
+        tau = np.zeros((geo.M, 2))
+        pose = self.object_pose()
+        vel = self.object_velocity()
+        g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
+        w = GF_OBJECT_BANDWIDTH
+        wrench = self._m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
+        wrench = wrench + OBJECT_DAMPING * v_r
+        mu = float(np.tan(np.radians(self._cfg.mu_deg)))
+        sq = float(self._cfg.squeeze_N)
+        # Bullet puts the contact on the tip sphere's surface, r from its centre (the mesh's
+        # convex margin is taken off the offset, so it is not r + margin)
+        rho = self._radius
+        x = {f: geo.fingertip(theta[f], f) for f in fingers}
+        Js = {f: geo.tip_jacobian(theta[f], f) for f in fingers}
+        nd = {f: (self._sensed_normal(f, x[f], g_po) if GF_SENSED_NORMALS
+                  else self._tip_normal(f, x[f], g_po)) for f in fingers}
+        landed = [all(nd[f][1] <= LANDING_GAP_M for f in pair) for pair, _ in pairs]
+        # pairs that hold share the wrench and the squeeze; a pair with a tip still off the
+        # object (just placed, not pressing) only brings that tip in (approaching)
+        total = sum(wt for (_, wt), on in zip(pairs, landed, strict=True) if on)
+        approaching: set[int] = set()
+        for (pair, weight), on in zip(pairs, landed, strict=True):
+            if not on:
+                approaching |= {f for f in pair if nd[f][1] > LANDING_GAP_M}
+                continue
+            if weight <= 0.0:
+                continue
+            if min(abs(float(np.linalg.det(Js[f]))) for f in pair) < 1e-12:
+                continue
+            share = weight / total
+            n = np.array([nd[f][0] for f in pair])
+            c = np.array([x[f] for f in pair]) + rho * n
+            forces, _ = pair_forces(c, n, pose[:2], share * wrench, share * sq, mu,
+                                    FRICTION_USE, share * MIN_NORMAL_FRACTION * sq,
+                                    share * GF_MAX_SQUEEZE * sq)
+            for k, f in enumerate(pair):
+                tau[f] += contact_jacobian(Js[f], rho * n[k]).T @ forces[k]
+        wd = 2.0 * float(self._cfg.track_bandwidth)
+        for f in fingers:
+            n_f = nd[f][0]
+            # the link-2 point at the contact and the object's material point there
+            J_c = contact_jacobian(Js[f], rho * n_f)
+            rel = x[f] + rho * n_f - pose[:2]
+            v_obj = vel[:2] + vel[2] * np.array([-rel[1], rel[0]])
+            v_slip = J_c @ dtheta[f] - v_obj
+            M_f = self._mass_matrix(f, theta[f])
+            # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
+            # capped at GF_MASS_CAP: near the straight-finger singularity it grows without
+            # bound along the finger, and so would the damping force
+            # (from the mobility J_c M^-1 J_c^T, which stays finite at the singularity)
+            mob_w, mob_v = np.linalg.eigh(J_c @ np.linalg.solve(M_f, J_c.T))
+            Lam = (mob_v / np.maximum(mob_w, 1.0 / GF_MASS_CAP)) @ mob_v.T
+            # off the object: closes in along its normal at GF_APPROACH_SPEED (a velocity
+            # servo: a force would also accelerate the tip sideways, along the finger's
+            # anisotropic mobility J M^-1 J^T)
+            v_ref = GF_APPROACH_SPEED * n_f if f in approaching else np.zeros(2)
+            # the contact's relative velocity damped (zero while the tip sticks or rolls: it
+            # acts only when the tip slides or bounces, and never pulls the object along)
+            tau[f] += J_c.T @ (-wd * (Lam @ (v_slip - v_ref)))
+        return tau
+
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
         bc, geo = self._require()
-        if self.grasp_control not in GRASP_CONTROLS:
-            raise InputError("grasp_control", self.grasp_control,
-                             f"valid: {', '.join(GRASP_CONTROLS)}", "PybulletPlant.execute")
+        control = self.grasp_control if self.grasp_control is not None else (
+            self._cfg.grasp_control)
+        GRASP_CONTROLS.get(control, "PybulletPlant.execute: grasp_control")
         if segment.theta.shape[1] != geo.M:
             raise InputError("Segment.theta", segment.theta.shape,
                              f"has {segment.theta.shape[1]} fingers, the hand {geo.M}")
@@ -665,10 +855,23 @@ class PybulletPlant:
         else:
             dth_seg = np.zeros((0, th_d.shape[1]))
         limit = self._cfg.joint_force_limit
-        squeezing = sorted({f for pair in segment.squeeze for f in pair})
-        free = [i for i in range(geo.M) if i not in squeezing]
-        for i in squeezing:
+        new_pairs: list[tuple[int, int]] = [(int(i), int(j)) for i, j in segment.squeeze]
+        squeezing = sorted({f for pair in new_pairs for f in pair})
+        # grasp_force: a grasp switch (the squeezing pairs change while every finger of the
+        # old pairs still touches) blends the squeeze from the old pairs to the new ones
+        old_pairs: list[tuple[int, int]] = []
+        if control == "grasp_force" and new_pairs and self._active_pairs and (
+                set(self._active_pairs) != set(new_pairs)):
+            p_now = self.contacts()[0]
+            if all(p_now[f] for pair in self._active_pairs for f in pair):
+                old_pairs = [p for p in self._active_pairs if p not in new_pairs]
+        blend_steps = max(1, round(min(BLEND_S, segment.duration) / dt)) if old_pairs else 0
+        releasing = sorted({f for pair in old_pairs for f in pair} - set(squeezing))
+        for i in squeezing + releasing:
             self._set_mode(i, "torque")
+        for i in list(self._u_cache):
+            if i not in squeezing + releasing:
+                del self._u_cache[i]  # a finger off the grasp: its next contact is elsewhere
         check_every = max(1, round(segment.stop_every_s / dt))
         # the object pose the grasp must realize: the plan's, or (no plan) hold it where it is
         if segment.pose is not None and np.all(np.isfinite(segment.pose)):
@@ -684,6 +887,14 @@ class PybulletPlant:
         g_op0 = g_inv(g(float(pose0[0]), float(pose0[1]), float(pose0[2])))
         th0, _ = self.joint_state()
         self._hold_points = {i: transform(g_op0, geo.fingertip(th0[i], i)) for i in squeezing}
+        # grasp_force: near-straight grasping fingers (|theta_2| < GF_STIFF_DEG) stay on their
+        # position motor for the whole segment
+        stiff: set[int] = set()
+        if control == "grasp_force" and GF_STIFF_DEG > 0.0:
+            stiff = {i for i in squeezing + releasing
+                     if abs(math.sin(float(th0[i, 1]))) < math.sin(math.radians(GF_STIFF_DEG))}
+        # grasp_force: the shaped reference starts at the measured object state
+        q_r, v_r = pose0.copy(), self.object_velocity()
         for k in range(1, n_steps + 1):
             tk = min(k * dt, segment.duration)
             if ts.size > 1:
@@ -698,7 +909,27 @@ class PybulletPlant:
                 pose_d, pose_rate = pose_plan[0], np.zeros(3)
             target = target.reshape(geo.M, 2)
             rate = rate.reshape(geo.M, 2)
-            if squeezing and self.grasp_control == "object_impedance":
+            torque_fingers = list(squeezing)
+            if control == "grasp_force" and squeezing:
+                q_r, v_r, a_r = shape_reference(q_r, v_r, pose_d, pose_rate, GF_REFERENCE_BANDWIDTH,
+                                                dt)
+                if k <= blend_steps:
+                    s = 0.5 * (1.0 - np.cos(np.pi * k / blend_steps))
+                    pairs = ([(p, s / len(new_pairs)) for p in new_pairs]
+                             + [(p, (1.0 - s) / len(old_pairs)) for p in old_pairs])
+                    torque_fingers = squeezing + releasing
+                else:
+                    pairs = [(p, 1.0 / len(new_pairs)) for p in new_pairs]
+                th, dth = self.joint_state()
+                tau = self._grasp_force_torques(th, dth, pairs, q_r, v_r, a_r, torque_fingers)
+                tau = np.clip(tau, -limit, limit)
+                # near-straight fingers are held by their (implicit, stiff) position motor on
+                # the plan: force control through a near-singular Jacobian is ill-conditioned
+                torque_fingers = [i for i in torque_fingers if i not in stiff]
+                for i in torque_fingers:
+                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
+                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
+            elif squeezing and control == "object_impedance":
                 th, dth = self.joint_state()
                 tau = self._impedance_torques(th, dth, segment.squeeze, pose_d, pose_rate)
                 tau = np.clip(tau, -limit, limit)
@@ -715,7 +946,19 @@ class PybulletPlant:
                 for i in squeezing:
                     bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
                                                  forces=[float(tau[i, 0]), float(tau[i, 1])])
-            for i in free:
+            for i in stiff:
+                if i in torque_fingers or not (control == "grasp_force" and squeezing):
+                    continue
+                self._set_mode(i, "position")
+                bc.setJointMotorControlArray(
+                    self._fingers[i], [0, 1], pb.POSITION_CONTROL,
+                    targetPositions=[float(target[i, 0]), float(target[i, 1])],
+                    targetVelocities=[float(rate[i, 0]), float(rate[i, 1])],
+                    forces=[float(limit)] * 2, positionGains=[POSITION_GAIN] * 2,
+                    velocityGains=[1.0, 1.0])
+            for i in range(geo.M):
+                if i in torque_fingers or (i in stiff and control == "grasp_force" and squeezing):
+                    continue
                 # free fingers: Bullet's implicit position motor (stiff and stable), force-limited
                 self._set_mode(i, "position")
                 bc.setJointMotorControlArray(
@@ -731,7 +974,9 @@ class PybulletPlant:
             if segment.stop is not None and k % check_every == 0 and k < n_steps:
                 st = self.state()
                 if segment.stop(st):
+                    self._active_pairs = new_pairs
                     return st
+        self._active_pairs = new_pairs
         return self.state()
 
     def _set_mode(self, i: int, mode: str) -> None:

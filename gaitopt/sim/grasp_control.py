@@ -1,0 +1,215 @@
+"""Grasp control math (pure numpy): contact forces of a squeezing pair, reference shaping, and
+the registry of the pybullet plant's grasp controllers.
+
+Frames and units: everything in the palm frame ``P`` (metres, newtons, seconds). A planar wrench
+on the object is ``[fx, fy, tau]`` (N, N, N m) with the torque about the object centre; a
+contact force is the force (2,) the fingertip exerts *on the object*. Friction: ``mu`` is the
+Coulomb coefficient ``tan(mu_deg)`` (not the angle).
+
+Contact forces of a pair (:func:`pair_forces`). Two contacts at ``c_0``, ``c_1`` with inward
+unit normals ``n_0``, ``n_1``. Every solution of ``G f = W`` (``G`` the (3, 4) planar grasp map
+of point contacts with friction, eq. (2) of the paper, here in ``P``) is ``f_W + s z``: ``f_W``
+the least-norm solution and ``z = (d, -d)`` the internal force along the unit chord ``d`` from
+``c_0`` to ``c_1`` (the null space of ``G``). Each friction-cone face ``(mu_e n_k +- t_k) . f_k
+>= 0`` and the least normal force ``n_k . f_k >= f_min`` is linear in ``s``, so the feasible
+``s`` of the scaled wrench ``alpha W`` is an interval: the forces take ``s`` closest to the
+demanded squeeze in it, with ``alpha = 1`` when possible, else the largest feasible ``alpha``
+(the object gets less wrench than asked, the contacts stay in their cones). ``mu_e`` is
+``friction_use * mu`` (a margin below the Coulomb limit, which a stiff contact solver realizes
+only approximately). A force-closure pair whose chord lies outside that margin cone (a grasp
+near its cone edge; Grasp Select can return those) gets the margin shrunk to half the chord's
+remaining slack: its forces stay balanced (``alpha W`` plus a squeeze along the chord) rather
+than being projected into the smaller cones one by one, which would leave an unbalanced wrench
+that spins the free object up. A pair that is not force closure gets the bare squeeze.
+
+Reference shaping (:func:`shape_reference`): Manipulate's plan starts and stops the object
+with velocity steps; realized literally they demand unbounded contact forces. The object-level
+reference is the plan passed through a critically damped second-order filter (bandwidth
+``w_r``), whose acceleration is bounded by ``w_r^2`` times the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitopt.registry import Registry
+
+Array = NDArray[np.float64]
+
+#: the pybullet plant's grasp controllers of a squeezing pair, by name (value: a one-line
+#: description; the plant implements each, :class:`gaitopt.sim.pybullet_plant.PybulletPlant`).
+#: ``PlantConfig.grasp_control`` selects one; an unknown name lists the valid ones.
+GRASP_CONTROLS: Registry[str] = Registry("grasp control")
+GRASP_CONTROLS.add("grasp_force", "object impedance on a shaped reference, realized by "
+                   "balanced contact forces inside the friction cones (J_c^T f), normal "
+                   "damping; the squeeze is blended from the old pair to the new one while "
+                   "three fingers touch (the default)")
+GRASP_CONTROLS.add("joint_pd", "joint-space PD toward object-level references, hybrid "
+                   "force/position on the squeeze line (session 1's default)")
+GRASP_CONTROLS.add("object_impedance", "object impedance on the raw plan, contact forces in "
+                   "the cones, mass-matrix joint damping (session 1's opt-in)")
+#: the default grasp controller
+DEFAULT_GRASP_CONTROL = "grasp_force"
+
+
+def _tangent(n: Array) -> Array:
+    """Counter-clockwise unit tangents (..., 2) of inward unit normals ``n`` (..., 2)."""
+    return np.stack([-n[..., 1], n[..., 0]], axis=-1)
+
+
+def grasp_map_points(c: Array, center: Array) -> Array:
+    """Planar grasp map (3, 2k) in ``P``: forces (k, 2) at points ``c`` (k, 2) flattened to
+    (2k,) -> wrench ``[fx, fy, tau]`` with the torque about ``center`` (2,)."""
+    c = np.asarray(c, dtype=float).reshape(-1, 2)
+    r = c - np.asarray(center, dtype=float).reshape(2)
+    k = c.shape[0]
+    G = np.zeros((3, 2 * k))
+    for i in range(k):
+        G[0, 2 * i] = 1.0
+        G[1, 2 * i + 1] = 1.0
+        G[2, 2 * i] = -r[i, 1]
+        G[2, 2 * i + 1] = r[i, 0]
+    return G
+
+
+def wrench_of(forces: Array, c: Array, center: Array) -> Array:
+    """Net wrench (3,) ``[fx, fy, tau about center]`` of forces (k, 2) N at points ``c`` (k, 2)."""
+    return np.asarray(grasp_map_points(c, center) @ np.asarray(forces, dtype=float).reshape(-1))
+
+
+def chord_ratio(c: Array, n: Array) -> float:
+    """The friction coefficient a pure squeeze between contacts ``c`` (2, 2) with inward unit
+    normals ``n`` (2, 2) needs: ``max_k |t_k . d_k| / (n_k . d_k)`` with ``d_0 = c_1 - c_0``,
+    ``d_1 = -d_0`` (``inf`` when a chord points out of its object)."""
+    d = np.asarray(c[1] - c[0], dtype=float)
+    t = _tangent(np.asarray(n, dtype=float))
+    worst = 0.0
+    for k, dk in ((0, d), (1, -d)):
+        dn = float(n[k] @ dk)
+        if dn <= 0.0:
+            return float("inf")
+        worst = max(worst, abs(float(t[k] @ dk)) / dn)
+    return worst
+
+
+def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float, mu: float,
+                friction_use: float = 0.9, f_min: float = 0.0,
+                max_squeeze: float = np.inf) -> tuple[Array, float]:
+    """Contact forces (2, 2) N on the object at ``c`` (2, 2) m with inward unit normals ``n``
+    (2, 2), realizing ``alpha * wrench`` (3,) (torque about ``center`` (2,)) on top of an
+    internal squeeze closest to ``squeeze`` (N), inside cones ``|t . f| <= mu_e n . f`` with
+    ``n . f >= f_min`` and an internal force ``s <= max(max_squeeze, squeeze)``; and ``alpha``
+    in [0, 1] (module docstring; ``mu`` the Coulomb coefficient, ``mu_e = friction_use mu`` or
+    less for a pair near its cone edge). Near a cone edge a wrench is carried only by a large
+    squeeze (the chord turns toward the cone axis as the squeeze grows): ``max_squeeze`` caps
+    it, and the wrench is scaled down instead."""
+    c = np.asarray(c, dtype=float).reshape(2, 2)
+    n = np.asarray(n, dtype=float).reshape(2, 2)
+    wrench = np.asarray(wrench, dtype=float).reshape(3)
+    d = c[1] - c[0]
+    nd = float(np.linalg.norm(d))
+    if nd < 1e-12:
+        return np.zeros((2, 2)), 0.0
+    d = d / nd
+    z = np.stack([d, -d])
+    need = chord_ratio(c, n)
+    if not need < mu:
+        # not force closure: nothing balanced is inside the cones; the bare squeeze
+        return np.asarray(max(squeeze, f_min) * z), 0.0
+    mu_e = friction_use * mu
+    if need >= mu_e:
+        mu_e = need + 0.5 * (mu - need)
+    G = grasp_map_points(c, center)
+    f_w = (np.linalg.pinv(G) @ wrench).reshape(2, 2)
+    t = _tangent(n)
+    # rows (k, a, b): a . f_k >= b
+    rows = []
+    for k in range(2):
+        rows += [(k, n[k], f_min), (k, mu_e * n[k] + t[k], 0.0), (k, mu_e * n[k] - t[k], 0.0)]
+
+    s_max = max(float(max_squeeze), float(squeeze))
+
+    def interval(alpha: float) -> tuple[float, float]:
+        lo, hi = -np.inf, s_max
+        for k, a, b in rows:
+            coef = float(a @ z[k])
+            rhs = b - alpha * float(a @ f_w[k])
+            if abs(coef) < 1e-12:
+                if rhs > 1e-12:
+                    return np.inf, -np.inf
+            elif coef > 0:
+                lo = max(lo, rhs / coef)
+            else:
+                hi = min(hi, rhs / coef)
+        return lo, hi
+
+    alpha = 1.0
+    lo, hi = interval(1.0)
+    if lo > hi:
+        # alpha = 0 is feasible (the chord is inside the mu_e cones): bisect the largest alpha
+        a_lo, a_hi = 0.0, 1.0
+        for _ in range(24):
+            mid = 0.5 * (a_lo + a_hi)
+            m_lo, m_hi = interval(mid)
+            if m_lo <= m_hi:
+                a_lo = mid
+            else:
+                a_hi = mid
+        alpha = a_lo
+        lo, hi = interval(alpha)
+    s = float(np.clip(squeeze, lo, hi))
+    return np.asarray(alpha * f_w + s * z), alpha
+
+
+def shape_reference(q_r: Array, v_r: Array, q_d: Array, v_d: Array, w_r: float,
+                    dt: float) -> tuple[Array, Array, Array]:
+    """One step ``dt`` (s) of the critically damped reference filter (module docstring).
+
+    ``q_r``, ``v_r`` (3,): the shaped reference pose ``(x, y, phi)`` and rate; ``q_d``, ``v_d``
+    (3,): the plan at this instant; ``w_r`` bandwidth (rad/s). Returns the new ``(q_r, v_r,
+    a_r)`` (semi-implicit Euler; ``a_r`` the reference acceleration used)."""
+    a_r = w_r * w_r * (np.asarray(q_d) - q_r) + 2.0 * w_r * (np.asarray(v_d) - v_r)
+    # exact for the velocity part of the damping: keeps the filter stable for dt w_r <= 1
+    v_new = v_r + dt * a_r
+    q_new = q_r + dt * v_new
+    return np.asarray(q_new), np.asarray(v_new), np.asarray(a_r)
+
+
+def contact_jacobian(J_tip: Array, offset: Array) -> Array:
+    """(2, 2) Jacobian (m/rad) of the link-2 point at ``offset`` (2,) m from the fingertip
+    centre, from the tip-centre Jacobian ``J_tip`` (2, 2): both joints turn link 2, so
+    ``v = J_tip theta' + (theta_1' + theta_2') rot90(offset)``."""
+    o = np.asarray(offset, dtype=float).reshape(2)
+    return np.asarray(J_tip, dtype=float) + np.outer([-o[1], o[0]], [1.0, 1.0])
+
+
+def ellipse_closest(a: float, b: float, p: Array, u0: float,
+                    iters: int = 4) -> tuple[float, Array, float]:
+    """Closest point of the ellipse ``(a cos u, b sin u)`` (semi-axes ``a``, ``b`` m, body
+    frame) to ``p`` (2,) m near it, by Newton's method on ``f(u) = (x(u) - p) . x'(u)`` from
+    the guess ``u0`` (rad; the last step's parameter: the tip moves a few micrometres per
+    physics step, so a few iterations converge to machine precision). Returns ``u`` (rad),
+    the inward unit normal (2,) at ``x(u)`` and the signed distance (m, negative inside).
+    Scalar ``math``: this runs for every grasping finger at every physics step."""
+    import math
+
+    px, py = float(p[0]), float(p[1])
+    u = float(u0)
+    k = b * b - a * a
+    for _ in range(iters):
+        s, c = math.sin(u), math.cos(u)
+        f = k * s * c + a * px * s - b * py * c
+        fp = k * (c * c - s * s) + a * px * c + b * py * s
+        if fp <= 0.0:
+            break  # far from the boundary (not a local minimum's basin): stop
+        u -= f / fp
+    s, c = math.sin(u), math.cos(u)
+    nx, ny = -b * c, -a * s
+    nn = math.hypot(nx, ny)
+    nx, ny = nx / nn, ny / nn
+    dx, dy = px - a * c, py - b * s
+    dist = math.hypot(dx, dy)
+    if dx * nx + dy * ny > 0.0:
+        dist = -dist
+    return u, np.array([nx, ny]), dist
