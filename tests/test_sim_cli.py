@@ -10,7 +10,16 @@ import pytest
 
 from gaitopt.cli import main
 from gaitopt.errors import InputError
-from gaitopt.sim.api import RunConfig, row_cells, run, run_config, spec_params, table2
+from gaitopt.sim.api import (
+    PLANNER_N,
+    RunConfig,
+    default_max_steps,
+    row_cells,
+    run,
+    run_config,
+    spec_params,
+    table2,
+)
 
 REQUIRED = {"works", "net_rotation_deg", "grasp_switches", "dropped", "max_center_drift_m",
             "wall_seconds", "sim_seconds", "assumption_violations"}
@@ -118,3 +127,31 @@ def test_pybullet_run_json_stdout_is_only_json():
     assert REQUIRED <= set(out)
     assert out["config"]["plant"] == "pybullet"
     assert proc.returncode == (0 if out["works"] else 1)
+
+
+def test_planner_defaults_resolve_per_controller():
+    # N = 256: the A5 contract's demand after a gait, (1 + overshoot) w + margins, stays
+    # below the rotation most grasps give (gaitopt.sim.api.PLANNER_N)
+    assert PLANNER_N % 8 == 0
+    assert RunConfig(controller="gait_planner_2").resolved().N == PLANNER_N
+    assert RunConfig(controller="gait_planner_2", N=64).resolved().N == 64
+    assert RunConfig().resolved().max_steps == 600 == default_max_steps("gait_controller", 8, 1)
+    # Planner 2 at N = 64: T_A = 8, T_B = 24; ten rounds cross 8 + 20 * 16 sectors
+    assert default_max_steps("gait_planner_2", 64, 10) == 600 + 6 * (8 + 20 * 16)
+    assert default_max_steps("gait_planner_1", 64, 10) == 600 + 6 * 24
+    assert RunConfig(controller="gait_planner_1", max_steps=7).resolved().max_steps == 7
+    with pytest.raises(InputError, match="N"):
+        RunConfig(N=2).validate()
+
+
+def test_plain_gait_planner_1_command_reaches_t3_cleanly(capsys):
+    """``gaitopt run --plant kinematic --controller gait_planner_1 --json`` on its defaults
+    (Table II row 1, N = PLANNER_N): the goal sector (the paper's t3 angle, 135 deg), no
+    assumption violation, with ``on_violation="stop"``."""
+    rc = main(["run", "--plant", "kinematic", "--controller", "gait_planner_1", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["config"]["N"] == PLANNER_N and out["config"]["on_violation"] == "stop"
+    assert rc == 0 and out["works"], {k: out[k] for k in ("stop_reason", "primitive_failures")}
+    assert out["assumption_violations"] == [] and out["guarantee_violations"] == []
+    assert out["stop_reason"] == f"goal t{3 * PLANNER_N // 8} reached"
+    assert out["net_rotation_deg"] == pytest.approx(135.0, abs=360.0 / PLANNER_N)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -41,14 +42,33 @@ class ScriptedPrimitives(PrimitiveSet):
 
     name = "scripted"
 
-    def __init__(self, hand, shape, mu_deg):  # type: ignore[no-untyped-def]
+    def __init__(self, hand, shape, mu_deg, honour=True,  # type: ignore[no-untyped-def]
+                 worst=False):
         self.hand, self.shape, self.mu = hand, shape, mu_deg
+        #: an adversarial Grasp Select: the target with the *shortest* free rotation
+        self.worst = worst
+        #: whether ``min_rotation`` is honoured (the paper's Grasp Select knows no such thing)
+        self.honour = honour
+        #: every ``min_rotation`` the executor asked for (rad or None)
+        self.requests: list[float | None] = []
 
     def manipulate(self, hs, pair, direction, stop_phi, phi_dot):  # type: ignore[no-untyped-def]
         return manipulate(self.hand, self.shape, hs, pair, direction * phi_dot,
                           phi_stop=stop_phi)
 
-    def grasp_select(self, hs, stay, aux, release, direction):  # type: ignore[no-untyped-def]
+    def grasp_select(self, hs, stay, aux, release, direction,  # type: ignore[no-untyped-def]
+                     min_rotation=None):
+        """The best grid target; with ``min_rotation`` (and ``honour``) a target whose own
+        room is shorter is refused (``short_rotation``)."""
+        self.requests.append(min_rotation)
+        got = self._best(hs, stay, aux, release, direction)
+        if (self.honour and min_rotation is not None and isinstance(got, GraspChoice)
+                and got.predicted_rotation < min_rotation):
+            return GraspFailure("short_rotation", f"best {got.predicted_rotation:.4f} rad < "
+                                f"{min_rotation:.4f} rad", stay, aux)
+        return got
+
+    def _best(self, hs, stay, aux, release, direction):  # type: ignore[no-untyped-def]
         g_op = se2.g_inv(se2.g(*hs.pose))
         _, u_stay = self.shape.closest_point(se2.transform(g_op, self.hand.fk(hs.theta[stay],
                                                                              stay)))
@@ -63,6 +83,11 @@ class ScriptedPrimitives(PrimitiveSet):
                 continue
             rot = rotation_until_limit(self.hand, aux, elbow, us[ok], hs.phi, direction,
                                        self.shape.a, self.shape.b, hs.pose[:2])
+            if self.worst:
+                k = int(np.argmin(np.where(rot > 0, rot, np.inf)))
+                if best is None or rot[k] < best[0]:
+                    best = (float(rot[k]), float(us[ok][k]), elbow, m.theta[ok][k])
+                continue
             k = int(np.argmax(rot))
             if best is None or rot[k] > best[0]:
                 best = (float(rot[k]), float(us[ok][k]), elbow, m.theta[ok][k])
@@ -82,7 +107,7 @@ class ScriptedPrimitives(PrimitiveSet):
 
 
 def _executor(strategy: StrategyTable, env_override, settings: ExecutorSettings | None = None,
-              monitor=None):  # type: ignore[no-untyped-def]
+              monitor=None, honour=True, worst=False):  # type: ignore[no-untyped-def]
     hand = default_hand(SHAPE)
     theta0 = initial_configuration(hand, SHAPE, MU, [0, 1])
     plant = make_plant("kinematic")
@@ -91,23 +116,41 @@ def _executor(strategy: StrategyTable, env_override, settings: ExecutorSettings 
                                        rotation_goal_deg=1e6, frames=False)
     rec = RunRecord(config={"a": SHAPE.a, "b": SHAPE.b, "mu_deg": MU})
     ex = Executor(hand, SHAPE, strategy, load_mapping(), plant,
-                  ScriptedPrimitives(hand, SHAPE, MU), cfg, rec, monitor=monitor,
+                  ScriptedPrimitives(hand, SHAPE, MU, honour, worst), cfg, rec, monitor=monitor,
                   env_override=env_override)
+    if hasattr(env_override, "executor"):
+        env_override.executor = ex
     return ex, rec
+
+
+def _spec_monitor(strategy: StrategyTable):  # type: ignore[no-untyped-def]
+    """The verification harness's monitor of the strategy's spec (an independent checker)."""
+    from gaitopt_verify.monitor import Monitor
+
+    from gaitopt.spec import load
+
+    return Monitor(load(strategy.spec, dict(strategy.params)))
 
 
 def _scripted_env(script: dict[int, list[int]]):  # type: ignore[no-untyped-def]
     """An environment that adds limits on the listed fingers at the first step >= the listed
     one where the hand is in free manipulation (no limit now or in the current node, two
-    fingers on, the listed ones among them), so the injection respects A4; everything else is
-    measured. ``env.injected`` logs ``(step, fingers)``."""
+    fingers on, the listed ones among them), so the injection respects A4; in a planner also
+    only after a step without torque and without the flag (a limit after a torque step that
+    crossed a sector boundary would contradict GP2's unchanged t; after the flag it would
+    break A5); everything else is measured. ``env.injected`` logs ``(step, fingers)``;
+    ``env.executor`` is set by :func:`_executor` (the current node is read from it)."""
     pending = sorted(script.items())
     injected: list[tuple[int, list[int]]] = []
     last = [False]  # whether the previous environment (the current node's l's) had a limit
 
     def env(step, measured, st):  # type: ignore[no-untyped-def]
         out = dict(measured)
-        free = not any(measured.values()) and not last[0] and int(np.sum(st.p)) == 2
+        ex = env.executor  # type: ignore[attr-defined]
+        node = ex.strat.state(ex.node) if ex.node is not None else {}
+        quiet = not (node.get("tau_r") or node.get("tau_l") or node.get("flag"))
+        free = (not any(measured.values()) and not last[0] and int(np.sum(st.p)) == 2
+                and quiet)
         if pending and step >= pending[0][0] and free and all(st.p[i] for i in pending[0][1]):
             _, fingers = pending.pop(0)
             for i in fingers:
@@ -117,7 +160,60 @@ def _scripted_env(script: dict[int, list[int]]):  # type: ignore[no-untyped-def]
         return out
 
     env.injected = injected  # type: ignore[attr-defined]
+    env.executor = None  # type: ignore[attr-defined]
     return env
+
+
+def _limit_onsets(rec: RunRecord, M: int) -> list[tuple[int, list[int]]]:
+    """Every limit the run met, scripted or measured: ``(k, fingers)`` where the environment
+    measured at the end of step ``k - 1`` has limits on ``fingers`` and step ``k - 1``'s node
+    had none (the start of a gait)."""
+    out = []
+    for s in rec.steps:
+        lim = [i for i in range(M) if s.env_measured.get(f"l{i}")]
+        if lim and not any(s.state[f"l{i}"] for i in range(M)):
+            out.append((s.step + 1, lim))
+    return out
+
+
+def _check_answers(strat: StrategyTable, rec: RunRecord, onsets) -> int:  # type: ignore[no-untyped-def]
+    """Every step took the strategy's move, and every limit in ``onsets`` was answered by the
+    gait of Figure 3 before any torque: the auxiliary finger placed (all fingers on), then
+    each limited finger lifted, all within the gait (the steps until the strategy's node has
+    no limit again), with no Manipulate while a limit is present (GP3, Table I). A gait cut
+    off by the end of the run is skipped; returns how many gaits were checked."""
+    steps = rec.steps
+    M = strat.M
+    for a, b in itertools.pairwise(steps):
+        # the node taken is the strategy's successor for the environment measured after a
+        assert b.node in strat.successors(a.node, a.env_measured), (a.step, b.step)
+        # and the plant's contacts after b's contact phase are the node's p's
+        want = [bool(strat.state(b.node)[f"p{i}"]) for i in range(M)]
+        assert b.p_measured == want, (b.step, b.p_measured, want)
+    checked = 0
+    for k, fingers in onsets:
+        # env of step k is measured at the end of step k - 1 and drives the move into step k
+        at = next(s for s in steps if s.step == k - 1)
+        assert all(at.env_measured[f"l{i}"] for i in fingers)
+        gait, done = [], False
+        for s in steps:
+            if s.step < k:
+                continue
+            if not any(s.state[f"l{i}"] for i in range(M)):
+                done = True
+                break
+            gait.append(s)
+        if not done:
+            continue  # the run ended inside this gait
+        assert gait, f"no gait after the limit at step {k}"
+        assert all(s.primitive != "manipulate" for s in gait), "torque while limited"
+        placed = [n for n, s in enumerate(gait) if all(s.p_measured)]
+        assert placed, f"auxiliary finger not placed after the limit at step {k}"
+        for i in fingers:
+            lifted = [n for n, s in enumerate(gait) if not s.p_measured[i]]
+            assert lifted and lifted[0] > placed[0], f"finger {i} not lifted after the placement"
+        checked += 1
+    return checked
 
 
 @pytest.mark.parametrize("script", [
@@ -133,27 +229,38 @@ def test_executor_answers_each_scripted_limit_with_the_strategys_move(script):
     assert rec.error is None, rec.error
     assert not rec.primitive_failures, rec.primitive_failures
     assert not rec.assumption_violations, rec.assumption_violations
-    steps = rec.steps
-    assert len(steps) >= 12
-    for a, b in itertools.pairwise(steps):
-        # the node taken is the strategy's successor for the environment measured after a
-        succ = strat.successors(a.node, a.env_measured)
-        assert b.node in succ
-        # and the plant's contacts after b's contact phase are the node's p's
-        want = [bool(strat.state(b.node)[f"p{i}"]) for i in range(3)]
-        assert b.p_measured == want, (b.step, b.p_measured, want)
-    # every injected limit was answered with the gait of Figure 3: the auxiliary finger
-    # placed (all three on), then the limited finger lifted
+    assert len(rec.steps) >= 12
     assert [f for _, f in env.injected] == [f for _, f in sorted(script.items())]
-    for k, fingers in env.injected:
-        # env of step k is measured at the end of step k - 1 and drives the move into step k
-        at = next(s for s in steps if s.step == k - 1)
-        assert all(at.env_measured[f"l{i}"] for i in fingers)
-        later = [s for s in steps if s.step >= k]
-        assert any(all(s.p_measured) for s in later[:3]), "auxiliary finger not placed"
-        for i in fingers:
-            assert any(not s.p_measured[i] for s in later), f"finger {i} never lifted"
+    onsets = _limit_onsets(rec, 3)
+    assert {k for k, _ in env.injected} <= {k for k, _ in onsets}
+    assert _check_answers(strat, rec, env.injected) == len(env.injected)
+    _check_answers(strat, rec, onsets)
     assert rec.grasp_switches >= sum(len(v) for v in script.values())
+
+
+@pytest.mark.parametrize("name", ["gait_planner_1", "gait_planner_2"])
+@pytest.mark.parametrize("script", [{2: [0]}, {2: [1], 12: [0]}, {3: [0, 1]}])
+def test_planners_answer_each_scripted_limit_with_the_strategys_move(name, script):
+    """The planners under limits the scripted environment injects between torque steps: each
+    answered with the strategy's gait, the A5 contract kept (no assumption broken, checked
+    by the harness's monitor), the sector never mispredicted."""
+    strat = strategy_table(name, M=3, N=64)
+    env = _scripted_env(script)
+    cfg = ExecutorSettings(mu_deg=MU, max_steps=45, N=64, frames=False)
+    ex, rec = _executor(strat, env, cfg, monitor=_spec_monitor(strat))
+    ex.run()
+    s = rec.summary()
+    assert s["error"] is None and not s["primitive_failures"], s
+    assert not s["assumption_violations"] and not s["guarantee_violations"], s
+    assert s["t_mismatches"] == 0 and not s["contract_misses"]
+    assert [f for _, f in env.injected] == [f for _, f in sorted(script.items())]
+    onsets = _limit_onsets(rec, 3)
+    assert {k for k, _ in env.injected} <= {k for k, _ in onsets}
+    # every injected limit, and every measured one, answered with the strategy's gait
+    assert _check_answers(strat, rec, env.injected) == len(env.injected)
+    _check_answers(strat, rec, onsets)
+    # the torque came back after every gait, and the sector kept moving
+    assert max(st.t_measured for st in rec.steps if st.t_measured is not None) >= 3
 
 
 def test_scripted_limits_on_figure3_handmade_strategy():
@@ -314,60 +421,115 @@ def test_hand_state_puts_a_touching_tip_on_the_boundary():
 # ---------------------------------------------------------------------------- planners
 
 
-def test_gait_planner_1_goes_from_t0_to_t3():
-    """N = 32 sectors (11.25 deg), the goal at the paper's t3 angle (GOAL = 3N/8 = 12). A
-    grasp here turns the object 6-15 deg, so a limit sometimes comes right after a gait
-    (A5 broken); with ``on_violation="resync"`` each is recorded and the run goes on."""
-    strat = strategy_table("gait_planner_1", M=3, N=32)
-    assert strat.params["GOAL"] == 12
-    cfg = ExecutorSettings(mu_deg=MU, max_steps=400, N=32, frames=False, on_violation="resync")
-    ex, rec = _executor(strat, None, cfg)
+def _planner_run(name: str, N: int, honour: bool = True, worst: bool = False,  # type: ignore[no-untyped-def]
+                 **kw):
+    strat = strategy_table(name, M=3, N=N)
+    cfg = ExecutorSettings(mu_deg=MU, N=N, frames=False, **kw)
+    ex, rec = _executor(strat, None, cfg, monitor=_spec_monitor(strat), honour=honour,
+                        worst=worst)
     ex.run()
-    s = rec.summary()
-    assert s["error"] is None and not s["primitive_failures"], s
-    assert s["stop_reason"] == "goal t12 reached"
-    assert s["visited_sectors"] == list(range(13))
-    assert s["t_mismatches"] == 0
-    assert abs(s["net_rotation_deg"] - 135.0) < 11.25 / 2
-    assert s["resyncs"] == len(s["assumption_violations"])
-    assert {v["clause"] for v in s["assumption_violations"]} <= {"A5"}
-    assert not s["works"] or not s["assumption_violations"]
+    return strat, ex, rec
 
 
-def test_gait_planner_2_heads_for_t3_and_never_enters_t4():
-    """N = 32: the paper's t1, t3, t4 angles are sectors 4, 12, 16."""
-    strat = strategy_table("gait_planner_2", M=3, N=32)
-    assert (strat.params["T_A"], strat.params["T_B"], strat.params["T_BAN"]) == (4, 12, 16)
-    cfg = ExecutorSettings(mu_deg=MU, max_steps=250, N=32, alternations=1, frames=False,
-                           on_violation="resync")
-    ex, rec = _executor(strat, None, cfg)
-    ex.run()
+def _check_clean_planner_run(strat: StrategyTable, ex, rec: RunRecord) -> None:  # type: ignore[no-untyped-def]
+    """No assumption or guarantee broken (the harness's monitor and the strategy's own
+    successor table agree), the sector never mispredicted, every gait's A5 contract kept: the
+    torque step right after each flag reached the next sector without a limit (checked here
+    on the record, independently of the monitor)."""
     s = rec.summary()
     assert s["error"] is None and not s["primitive_failures"], s
-    assert 16 not in s["visited_sectors"] and 12 in s["visited_sectors"]
-    assert max(st.phi_deg for st in rec.steps) < 180.0 - 11.25 / 2
-    # after t3 the torque is reversed: the measured sector goes down again
+    assert not s["assumption_violations"] and not s["guarantee_violations"], s
+    assert s["resyncs"] == 0 and s["t_mismatches"] == 0 and not s["contract_misses"]
+    flags = [st for st in rec.steps if st.state.get("flag")]
+    assert flags, "no gait completed"
+    for st in flags:
+        if st.state.get("tau_r") or st.state.get("tau_l"):
+            assert not any(st.env_measured.values()), st.step
+            assert st.t_measured == (st.state["t"] + (1 if st.state["tau_r"] else -1)) % ex.cfg.N
+    # the contract was put to Grasp Select: some gait asked for a positive rotation
+    asked = [r for r in ex.prims.requests if r is not None]
+    assert asked and min(asked) > 0.0
+    # every limit the run met was answered with the strategy's gait
+    assert _check_answers(strat, rec, _limit_onsets(rec, strat.M)) == len(flags)
+
+
+def test_gait_planner_1_goes_from_t0_to_t3_without_assumption_violations():
+    """N = 64 sectors (5.6 deg), the goal at the paper's t3 angle (GOAL = 3N/8 = 24); a grasp
+    here turns the object 1-15 deg. With the A5 contract (the executor declares a finger
+    without room for the step after the gait limited, Grasp Select gets ``min_rotation``)
+    the run is clean with ``on_violation="stop"``."""
+    strat, ex, rec = _planner_run("gait_planner_1", 64, max_steps=400)
+    assert strat.params["GOAL"] == 24
+    _check_clean_planner_run(strat, ex, rec)
+    s = rec.summary()
+    assert s["works"] and s["stop_reason"] == "goal t24 reached"
+    assert s["visited_sectors"] == list(range(25))
+    assert abs(s["net_rotation_deg"] - 135.0) < 5.625 / 2
+
+
+def test_gait_planner_2_alternates_t1_t3_and_never_enters_t4():
+    """N = 64: the paper's t1, t3, t4 angles are sectors 8, 24, 32. Two alternations t1 ->
+    t3 -> t1 (ten: the slow test below), clean."""
+    strat, ex, rec = _planner_run("gait_planner_2", 64, max_steps=1500, alternations=2)
+    assert (strat.params["T_A"], strat.params["T_B"], strat.params["T_BAN"]) == (8, 24, 32)
+    _check_clean_planner_run(strat, ex, rec)
+    s = rec.summary()
+    assert s["works"] and s["alternations"] == 2 and s["stop_reason"] == "alternations done"
+    assert 32 not in s["visited_sectors"] and {8, 24} <= set(s["visited_sectors"])
     seq = [st.t_measured for st in rec.steps if st.t_measured is not None]
-    k = seq.index(12)
-    assert min(seq[k:]) < 12
+    # t1 -> t3 -> t1 twice, read off the measured sectors independently of the executor
+    turns = [t for t in seq if t in (8, 24)]
+    rounds = [t for n, t in enumerate(turns) if n == 0 or turns[n - 1] != t]
+    assert rounds[:5] == [8, 24, 8, 24, 8]
+    assert max(st.phi_deg for st in rec.steps) < 180.0 - 5.625 / 2
+
+
+@pytest.mark.slow
+def test_gait_planner_2_ten_alternations():
+    strat, ex, rec = _planner_run("gait_planner_2", 64, max_steps=8000, alternations=10)
+    _check_clean_planner_run(strat, ex, rec)
+    s = rec.summary()
+    assert s["works"] and s["alternations"] == 10
+    assert 32 not in s["visited_sectors"]
 
 
 def test_gait_planner_2_limit_right_after_a_gait_is_an_A5_violation():
     """The paper's Planner 2 failure: at N = 8 a sector (45 deg) is longer than a grasp's
-    free rotation here, so a limit comes right after a gait. The executor stops with the
-    monitor's A5 and returns the record."""
-    from gaitopt_verify.monitor import Monitor
-
-    from gaitopt.spec import load
-
-    strat = strategy_table("gait_planner_2", M=3, N=8)
-    cfg = ExecutorSettings(mu_deg=MU, max_steps=200, N=8, frames=False)
-    ex, rec = _executor(strat, None, cfg,
-                        monitor=Monitor(load("gait_planner_2", dict(strat.params))))
-    ex.run()
+    free rotation here, so without the A5 contract (the paper's executor and Grasp Select)
+    a limit comes right after a gait. The executor stops with the monitor's A5 and returns
+    the record."""
+    _, ex, rec = _planner_run("gait_planner_2", 8, honour=False, max_steps=200,
+                              a5_contract=False)
     assert rec.stop_reason == "assumption violation"
     assert [v["clause"] for v in rec.assumption_violations][:1] == ["A5"]
     assert not rec.works
+    assert all(r is None for r in ex.prims.requests)  # nothing was asked of Grasp Select
+
+
+def test_contract_misses_are_recorded_when_grasp_select_ignores_min_rotation():
+    """With the contract but an adversarial Grasp Select that ignores ``min_rotation`` (the
+    shortest-room target), the executor's check of the placed contact records the miss, and
+    the limit right after the gait follows: the monitor's A5."""
+    _, _, rec = _planner_run("gait_planner_1", 64, honour=False, worst=True, max_steps=300)
+    assert rec.contract_misses
+    miss = rec.contract_misses[0]
+    assert miss["room_deg"] < miss["required_deg"]
+    assert rec.stop_reason == "assumption violation"
+    assert [v["clause"] for v in rec.assumption_violations] == ["A5"]
+    assert rec.assumption_violations[0]["step"] > miss["step"]
+
+
+def test_a5_contract_at_n8_fails_as_a_primitive_failure_not_an_assumption_violation():
+    """The same run with a Grasp Select that honours ``min_rotation``: no target has the room
+    a 45 deg sector asks for, so Grasp Select says so (``short_rotation``) and the run stops
+    before the environment breaks A5."""
+    _, _, rec = _planner_run("gait_planner_2", 8, max_steps=200)
+    assert rec.stop_reason == "primitive failure"
+    assert "short_rotation" in rec.primitive_failures[0]["detail"]
+    assert not rec.assumption_violations
+    # what was asked: more than the longest rotation a grasp gives here (about 15 deg)
+    need = float(re.search(r"([0-9.]+) deg", rec.primitive_failures[0]["detail"]).group(1))
+    assert need > 15.0
 
 
 def test_limits_are_measured_on_contact_corrected_angles():

@@ -50,12 +50,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="Gait Controller: net rotation to reach (sign = direction); "
                              "default 360 (720 with --table2)")
     parser.add_argument("--M", type=int, default=3, help="fingers")
-    parser.add_argument("--N", type=int, default=8, help="sectors (planners)")
+    parser.add_argument("--N", type=int, default=None,
+                        help="sectors of phi (planners; default 256: the A5 contract after a "
+                             "gait needs sectors short against a grasp's rotation)")
     parser.add_argument("--alternations", type=int, default=10,
                         help="Gait Planner 2: t1 -> t3 -> t1 rounds to complete")
     parser.add_argument("--strategy", default=None, metavar="FILE",
                         help="strategy JSON to run instead of synthesizing the spec")
-    parser.add_argument("--max-steps", type=int, default=600)
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="strategy steps before stopping (default: 600 for the controller; "
+                             "planners add 6 per sector their goal needs crossed)")
     parser.add_argument("--on-violation", default="stop", choices=["stop", "resync"],
                         help="at an assumption violation: stop (default), or record it and "
                              "resync the strategy to the measured state")
@@ -111,7 +115,9 @@ def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
         f"  dropped: {'yes (' + str(s['drop_reason']) + ')' if s['dropped'] else 'no'}; max "
         f"centre drift {s['max_center_drift_m'] * 1000:.2f} mm (bound "
         f"{cfg['drift_bound_m'] * 1000:.0f} mm); max slip {s['max_slip_m'] * 1000:.2f} mm",
-        f"  assumption violations: {viol or 'none'}; t mismatches: {s['t_mismatches']}",
+        f"  assumption violations: {viol or 'none'}; t mismatches: {s['t_mismatches']}"
+        + (f"; A5 contract misses: {len(s['contract_misses'])}"
+           if s.get("contract_misses") else ""),
     ]
     if cfg["controller"] == "gait_planner_2":
         lines.append(f"  alternations t1 -> t3 -> t1: {s['alternations']}; sectors visited "

@@ -51,6 +51,23 @@ CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 #: capsule overlaps it by its radius and every lift path fails Finger Move's fcl check
 #: (Table II row 1, kinematic: 0 deg stops at 19.6 deg, 2 switches; 1.5 deg: 72 deg, 10)
 LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
+#: sectors of a planner run when ``RunConfig.N`` is None. The planners' assumption A5 is a
+#: contract the executor and Grasp Select must keep (:mod:`gaitopt.sim.executor`, *The A5
+#: contract*): after a gait the grasp must turn the object past the next sector boundary,
+#: up to ``(1 + SECTOR_OVERSHOOT) w + contract_slack`` = 1.9 deg at N = 256 (w = 1.4 deg),
+#: 3.5 at 128, 6.7 at 64, 52 at the paper's 8, against the 1-20 deg (median about 5) that a
+#: grasp of this hand turns Table II's ellipses (kinematic Gait Controller runs). Measured
+#: (``gaitopt run --plant kinematic --controller gait_planner_2 --alternations 10``, our
+#: primitives): row 1 stops at 94 deg with N = 64 (no target with 5.9 deg of room) and at 97
+#: deg with N = 128 (a Grasp Select dead end), and completes the 10 alternations with N = 256
+#: (212 grasp switches, no assumption violated); row 2 (mu = 40) completes them at 64 and 256.
+#: A multiple of 8 keeps the paper's sector angles exact (GOAL = 3N/8, T_A = N/8, ...).
+PLANNER_N = 256
+#: strategy steps of a Gait Controller run when ``RunConfig.max_steps`` is None
+CONTROLLER_MAX_STEPS = 600
+#: planners: ``CONTROLLER_MAX_STEPS + STEPS_PER_SECTOR * (sectors the goal needs crossed)``
+#: (measured: 2.6 steps per sector crossed, torque, hold and gait steps together)
+STEPS_PER_SECTOR = 6
 
 
 @dataclass
@@ -60,7 +77,9 @@ class RunConfig:
     ``controller``: one of :data:`CONTROLLERS`; ``a``, ``b``: ellipse semi-axes (body x, y);
     ``mu_deg``: friction angle; ``plant``: ``pybullet`` | ``kinematic``; ``primitives``:
     ``ours`` | ``paper``; ``rotation_deg``: the Gait Controller's goal (sign = direction);
-    ``M`` fingers, ``N`` sectors (planners); ``alternations``: Gait Planner 2's goal count;
+    ``M`` fingers, ``N`` sectors (planners; None: :data:`PLANNER_N`; the Gait Controller
+    does not use it); ``alternations``: Gait Planner 2's goal count; ``max_steps``: strategy
+    steps before the run stops (None: :func:`default_max_steps`);
     ``strategy_file``: a strategy JSON to use instead of synthesizing; ``jsonl``: write every
     step to this JSON-lines file as it happens; ``plant_settings``: overrides of
     :class:`~gaitopt.sim.plant.PlantConfig` fields; ``spec_params``: overrides of the spec
@@ -70,7 +89,10 @@ class RunConfig:
     plan reaches it (:class:`~gaitopt.sim.executor.ExecutorSettings`; None: the plant's
     default, :data:`LIMIT_EARLY_DEG`); ``grasp_select``: a ``GRASP_SELECT`` registry name
     replacing the primitive set's own Grasp Select (None: the set's own); ``hand``: a
-    :data:`gaitopt.core.hands.HANDS` name (the hand design for this object and friction).
+    :data:`gaitopt.core.hands.HANDS` name (the hand design for this object and friction);
+    ``a5_contract``: the planners' executor keeps assumption A5 true with the primitives
+    (:mod:`gaitopt.sim.executor`, *The A5 contract*); False reproduces the paper's executor,
+    which leaves it to chance.
     """
 
     controller: str = "gait_controller"
@@ -81,9 +103,9 @@ class RunConfig:
     primitives: str = "ours"
     rotation_deg: float = 360.0
     M: int = 3
-    N: int = 8
+    N: int | None = None
     alternations: int = 10
-    max_steps: int = 600
+    max_steps: int | None = None
     phi_dot: float = 0.8
     drift_bound_m: float = 0.005
     strategy_file: str | None = None
@@ -95,6 +117,7 @@ class RunConfig:
     limit_early_deg: float | None = None
     grasp_select: str | None = None
     hand: str = "default"
+    a5_contract: bool = True
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -131,8 +154,10 @@ class RunConfig:
                              source)
         if int(self.M) != self.M or self.M < 3:
             raise InputError("M", self.M, "must be an integer >= 3", source)
-        if int(self.N) != self.N or self.N < 3:
-            raise InputError("N", self.N, "must be an integer >= 3", source)
+        if self.N is not None and (not isinstance(self.N, (int, float)) or int(self.N) != self.N
+                                   or self.N < 3):
+            raise InputError("N", self.N, "must be an integer >= 3 (or None: the default)",
+                             source)
         if not (math.isfinite(self.phi_dot) and self.phi_dot > 0):
             raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
         if self.on_violation not in ("stop", "resync"):
@@ -141,9 +166,34 @@ class RunConfig:
                 math.isfinite(self.limit_early_deg) and 0 <= self.limit_early_deg < 90):
             raise InputError("limit_early_deg", self.limit_early_deg, "must be in [0, 90) deg",
                              source)
-        if self.max_steps < 1 or self.alternations < 1:
+        if (self.max_steps is not None and self.max_steps < 1) or self.alternations < 1:
             raise InputError("max_steps/alternations", (self.max_steps, self.alternations),
                              "must be >= 1", source)
+
+
+    def resolved(self) -> RunConfig:
+        """A copy with the defaults that depend on the controller filled in: ``N``
+        (:data:`PLANNER_N`) and ``max_steps`` (:func:`default_max_steps`)."""
+        N = int(self.N) if self.N is not None else PLANNER_N
+        steps = (int(self.max_steps) if self.max_steps is not None else
+                 default_max_steps(self.controller, N, int(self.alternations), self.spec_params,
+                                   int(self.M)))
+        return dataclasses.replace(self, N=N, max_steps=steps)
+
+
+def default_max_steps(controller: str, N: int, alternations: int,
+                      overrides: dict[str, int] | None = None, M: int = 3) -> int:
+    """Strategy steps a run may take: :data:`CONTROLLER_MAX_STEPS` for the Gait Controller;
+    for the planners that plus :data:`STEPS_PER_SECTOR` per sector the goal needs crossed
+    (Planner 1: ``GOAL``; Planner 2: ``T_A`` and ``2 * alternations * |T_B - T_A|``)."""
+    if controller == "gait_controller":
+        return CONTROLLER_MAX_STEPS
+    p = spec_params(controller, M, N, overrides)
+    if controller == "gait_planner_1":
+        sectors = min(p["GOAL"], N - p["GOAL"])
+    else:
+        sectors = min(p["T_A"], N - p["T_A"]) + 2 * alternations * abs(p["T_B"] - p["T_A"])
+    return CONTROLLER_MAX_STEPS + STEPS_PER_SECTOR * sectors
 
 
 # ---------------------------------------------------------------------------- strategies
@@ -248,12 +298,14 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
     :class:`InputError` before anything runs."""
     config.validate()
+    config = config.resolved()
     from gaitopt.sim.prims import make_primitives
 
     shape = Ellipse(config.a, config.b)
     hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
-    strategy = strategy_table(config.controller, int(config.M), int(config.N),
-                              config.strategy_file, config.spec_params)
+    N = int(config.N or PLANNER_N)
+    strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
+                              config.spec_params)
     mapping = load_mapping()
     prims = make_primitives(config.primitives, hand, shape, config.mu_deg, config.grasp_select)
     direction = 1 if config.rotation_deg > 0 else -1
@@ -280,16 +332,15 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
         settings = ExecutorSettings(
             direction=direction, rotation_goal_deg=abs(config.rotation_deg),
-            phi_dot=config.phi_dot, max_steps=int(config.max_steps),
+            phi_dot=config.phi_dot, max_steps=int(config.max_steps or CONTROLLER_MAX_STEPS),
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
-            mu_deg=config.mu_deg, N=int(config.N), frames=config.frames,
+            mu_deg=config.mu_deg, N=N, frames=config.frames,
             on_violation=config.on_violation,
-            limit_early_deg=early)
+            limit_early_deg=early, a5_contract=bool(config.a5_contract))
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
                       monitor=_monitor(config.controller, spec_params(
-                          config.controller, int(config.M), int(config.N),
-                          config.spec_params)),
+                          config.controller, int(config.M), N, config.spec_params)),
                       env_override=env_override, collision_tol=tol)
         ex.run()
     finally:

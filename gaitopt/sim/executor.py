@@ -40,6 +40,41 @@ put the object in ``t_{N-1}``. A Manipulate step of a planner aims ``SECTOR_OVER
 sector past the boundary it must cross and is repeated from the measured state until the
 measured sector changes (or a limit stops it).
 
+The A5 contract (planners). A5, ``G flag -> next(!l_some)`` ("limits cannot arise right
+after gaits"), is an *environment* assumption, and in the closed loop the environment is the
+plant driven by our own primitives: the strategy is only correct if the executor and the
+primitives make A5 true (assume-guarantee). The flag is raised in the node that ends a gait,
+and that node's step is a torque step (tau_r / tau_l); under GP1 it must take the object across
+the next sector boundary without a limit. So when a gait starts (a limit arises after a step
+without one, measured or scripted), the executor
+
+1. predicts the flag node the strategy will reach (:meth:`Executor._flag_direction`: the
+   strategy followed with the environment A1, A2 and A4 leave) and the direction ``d`` of
+   its torque (no torque there: nothing is required);
+2. computes the rotation that step needs from the current ``phi``,
+   ``r = (distance to the boundary of the current sector in direction d) + SECTOR_OVERSHOOT
+   * w + contract_slack_deg`` (:meth:`Executor.required_rotation`);
+3. declares limited, together with the limit that started the gait (so A4 holds), every
+   finger in contact whose own room in direction ``d`` (:meth:`Executor.free_rotation`, the
+   closed-form limit model Manipulate uses) is shorter than ``r``: the gait then lifts it too
+   (a finger rewind), since a finger that stays would meet its limit right after the gait;
+4. passes ``r`` as ``min_rotation`` (and ``d`` as the direction) to every Grasp Select of the
+   gait whose stay finger is not itself limited (:meth:`PrimitiveSet.grasp_select`): the
+   auxiliary finger's new contact must have that room too, or Grasp Select fails with
+   ``short_rotation`` (the run stops with a primitive failure, *before* the environment
+   breaks A5); after each placement the executor checks the placed contact's room and
+   records a miss (``RunRecord.contract_misses``) if it is short.
+
+Together: the grasp after the gait has at least ``r`` of room in the direction of the flag
+node's torque, so that torque step crosses the boundary without a limit and A5 holds. ``r``
+is at most ``(1 + SECTOR_OVERSHOOT) w`` plus the slack, so the contract is satisfiable only
+when sectors are short against the rotation a grasp gives: at N = 8 (45 deg sectors) it asks
+for up to 52 deg of a hand whose grasps turn Table II's ellipses 1-20 deg, which is the
+paper's Planner 2 failure; the run API's planners default to ``N = 256`` (1.4 deg,
+:data:`gaitopt.sim.api.PLANNER_N`). Also, a Manipulate step that meets a limit planned past
+the sector boundary stops ``EDGE_MARGIN`` of a sector before the boundary, so that a torque
+that meets a limit leaves the measured sector unchanged (GP2).
+
 Drops (pybullet): fewer than two fingertips touching, no force-closure pair among the touching
 fingertips (Proposition 1 on their measured contact points, ``gaitopt.core.fc``), or the object
 centre more than ``RunConfig.drift_bound_m`` (default 5 mm) from where it started.
@@ -47,6 +82,8 @@ centre more than ``RunConfig.drift_bound_m`` (default 5 mm) from where it starte
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -80,6 +117,9 @@ STALL_DEG = 0.05
 #: collision tolerance (m) for COLLISION_DETECT on *measured* pybullet states: the fingertip
 #: of a finger in contact sits on the boundary up to the contact solver's penetration
 MEASURED_COLLISION_TOL = 2e-4
+#: a planner's Manipulate that meets a limit past the sector boundary stops this fraction of a
+#: sector before the boundary
+EDGE_MARGIN = 0.05
 
 
 @dataclass
@@ -99,7 +139,15 @@ class ExecutorSettings:
     collide / approaches a singularity"; the run API uses 1.5 deg on both plants: in pybullet
     the last degrees before a nearly straight finger are the hardest to track, and at the exact
     link-collision limit the link capsule already overlaps the object, so no lift path passes
-    Finger Move's fcl check; :data:`gaitopt.sim.api.LIMIT_EARLY_DEG`).
+    Finger Move's fcl check; :data:`gaitopt.sim.api.LIMIT_EARLY_DEG`); ``a5_contract``: keep
+    the planners' A5 contract (module docstring; False: the paper's executor, which leaves
+    A5 to chance); ``contract_slack_deg``: room the contract asks past the post-gait torque
+    step's stop angle. Kinematic, Planner 2, 10 alternations at N = 256, paired runs: row 1
+    completes them with 0.25 and 0.75 deg (212, 217 grasp switches) and stops on a Grasp
+    Select dead end with 1.25 and 1.75 deg (more fingers rewound); row 5 stops on a Finger
+    Move lift with 0.25 and 0.75 deg (the finger after the gait is lifted less than the
+    early margin before its limit) and completes them with 1.25 deg. No setting broke an
+    assumption; 0.25 keeps rewinds fewest.
     """
 
     direction: int = 1
@@ -117,6 +165,8 @@ class ExecutorSettings:
     frames: bool = True
     on_violation: str = "stop"
     limit_early_deg: float = 0.0
+    a5_contract: bool = True
+    contract_slack_deg: float = 0.25
 
 
 class PrimitiveSet:
@@ -129,7 +179,22 @@ class PrimitiveSet:
         raise NotImplementedError
 
     def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
-                     direction: int) -> GraspChoice | GraspFailure:
+                     direction: int, min_rotation: float | None = None
+                     ) -> GraspChoice | GraspFailure:
+        """Where finger ``aux`` lands (off the object in ``hs``) to form a force-closure grasp
+        with ``stay``; ``release`` is the other grasping finger, lifted next; ``direction``
+        (+1 / -1) the sign of the rotation the grasp will be used for.
+
+        ``min_rotation`` (rad, >= 0; None: no requirement) is the primitive set's part of
+        the planners' A5 contract (module docstring, *The A5 contract*): the auxiliary finger's new
+        contact must allow at least this much object rotation in ``direction`` from the pose of
+        ``hs`` before the auxiliary finger's own next limit (WS_LIMIT / COLLISION_DETECT of the
+        body-fixed contact). The stay finger's room is not part of the requirement: when the
+        stay finger stays in the grasp the executor has already checked that it has the room
+        (else it declared it limited), and in a finger rewind the stay finger is released
+        too. An implementation that cannot meet it returns
+        ``GraspFailure("short_rotation", ...)``; one that ignores it keeps today's behaviour
+        (the executor checks the placed contact and records a miss)."""
         raise NotImplementedError
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
@@ -157,6 +222,10 @@ class _Run:
     direction: int = 1
     goal_index: int = 0
     last_t: int = 0
+    #: the A5 contract of the gait under way (planners): rotation (rad) the grasp after the
+    #: gait must allow, and its direction; None / 0 outside a gait
+    min_rotation: float | None = None
+    contract_direction: int = 0
 
 
 class Executor:
@@ -187,6 +256,16 @@ class Executor:
                              f"is for M = {strategy.M} fingers, the hand has {self.M}")
         mapping.check_strategy({"nodes": list(strategy.nodes.values())}, self.M,
                                strategy.source)
+        # a primitive set written before the ``min_rotation`` keyword is called without it
+        # (the executor still checks the placed contact: ``_check_placed``)
+        try:
+            params = inspect.signature(prims.grasp_select).parameters
+        except (TypeError, ValueError):
+            params = {}  # type: ignore[assignment]
+        self._gs_min_rotation = "min_rotation" in params or any(
+            p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+        #: the strategy node whose step just ran (what a scripted environment answers)
+        self.node: int | None = None
         self.center0 = np.zeros(2)
         self.phi0 = 0.0
         self._wall0 = 0.0
@@ -372,7 +451,7 @@ class Executor:
         choice = run.pending if run.pending is not None and run.pending.aux == aux else None
         if choice is None:
             stay, release = self._choose_roles(run, st, aux, env)
-            got = self.prims.grasp_select(hs, stay, aux, release, run.direction)
+            got = self._grasp_select(run, hs, stay, aux, release)
             if isinstance(got, GraspFailure):
                 self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
                 return None
@@ -390,6 +469,7 @@ class Executor:
             self._fail("finger_move", f"finger {aux} placed but no contact measured", step)
             return None
         run.pair = new_pair
+        self._check_placed(run, st, aux, step)
         self._frame(f"switch of grasp: finger {aux} on", st)
         return st
 
@@ -494,7 +574,11 @@ class Executor:
                 self._record_step(step, run, rule, st0, st, env, None, notes)
                 return self._dropped(st, drop)
             # 3. environment, 4. transition
+            prev_limit = any(bool(node_state.get(f"l{i}", False)) for i in range(self.M))
             env = self._env(step + 1, st, run)
+            if (cfg.a5_contract and self.strat.has_sectors and not prev_limit
+                    and any(env.values())):
+                env = self._contract(run, st, env, notes)  # a gait starts: its A5 contract
             succ = self.strat.successors(run.node, env)
             t_meas = self.sector(float(st.pose[2])) if self.strat.has_sectors else None
             if not succ:
@@ -590,6 +674,16 @@ class Executor:
                     np.any(res.limits))
                 if early:
                     res = _truncate(res, math.radians(cfg.limit_early_deg))
+                if (self.strat.has_sectors and stop_phi is not None and res.reason == "limit"
+                        and bool(np.any(res.limits))):
+                    # a limit planned past the sector boundary: stop short of the boundary
+                    # (GP2: a torque that meets a limit leaves t unchanged)
+                    w = 2.0 * math.pi / cfg.N
+                    edge = stop_phi - run.direction * SECTOR_OVERSHOOT * w
+                    past = (float(res.phi) - edge) * run.direction
+                    if past > -EDGE_MARGIN * w:
+                        res = _truncate(res, past + EDGE_MARGIN * w)
+                        early = True
                 st = self._execute(self._manip_segment(res, run.pair, st))
                 if early:
                     for f in run.pair:
@@ -628,6 +722,7 @@ class Executor:
                                f"({res.reason})", step)
                     return st, "stall"
             notes.append(f"manipulate {res.reason}")
+            run.min_rotation, run.contract_direction = None, 0
             on = [i for i in range(self.M) if st.p[i]]
             free = [i for i in on if not run.latched[i]]
             if on:
@@ -642,8 +737,7 @@ class Executor:
             if off and limited_on:
                 aux = off[0]
                 stay, release = self._choose_roles(run, st, aux, env)
-                got = self.prims.grasp_select(self.hand_state(st), stay, aux, release,
-                                              run.direction)
+                got = self._grasp_select(run, self.hand_state(st), stay, aux, release)
                 if isinstance(got, GraspFailure):
                     self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
                     return st, "primitive failure"
@@ -655,6 +749,153 @@ class Executor:
             st = self._execute(self._hold_segment(st.theta, cfg.hold_s, squeeze, "hold"))
             return st, None
         raise InputError("primitive", rule.primitive, "not executable", self.mapping.source)
+
+    # ------------------------------------------------------------------ the A5 contract
+    def _grasp_select(self, run: _Run, hs: HandState, stay: int, aux: int,
+                      release: int) -> GraspChoice | GraspFailure:
+        """The primitive set's Grasp Select, with the A5 requirement of the gait under way
+        (``min_rotation``, in the direction of the flag node's torque) when there is one.
+
+        A limited stay finger (the first placement of a finger rewind) is lifted later in the
+        same gait, so its own room must not veto the auxiliary finger's contact: the
+        requirement is then applied here, to the auxiliary finger alone, over the choice and
+        the alternatives Grasp Select ranked (``short_rotation`` if none has the room)."""
+        direction = run.contract_direction or run.direction
+        need = run.min_rotation
+        if need is None:
+            return self.prims.grasp_select(hs, stay, aux, release, direction)
+        if not run.latched[stay]:
+            if self._gs_min_rotation:
+                return self.prims.grasp_select(hs, stay, aux, release, direction,
+                                               min_rotation=need)
+            return self.prims.grasp_select(hs, stay, aux, release, direction)
+        got = self.prims.grasp_select(hs, stay, aux, release, direction)
+        if not isinstance(got, GraspChoice):
+            return got
+        cands = [(float(got.u), int(got.elbow)), *((float(u), int(e)) for u, e in
+                                                   got.alternatives)]
+        for n, (u, e) in enumerate(cands):
+            if self.contact_room(hs, aux, u, e, direction, need) < need:
+                continue
+            if n == 0:
+                return got
+            point = se2.transform(se2.g(*(float(v) for v in hs.pose)), self.shape.point(u))
+            th = self.hand.ik(point, aux, e)
+            if th is None:
+                continue
+            rest = tuple(c for k, c in enumerate(cands) if k != n)
+            return dataclasses.replace(got, u=u, elbow=e, point=point, theta_target=th,
+                                       alternatives=rest,
+                                       info={**got.info, "a5_contract": f"candidate {n}"})
+        return GraspFailure("short_rotation",
+                            f"none of the {len(cands)} candidates of finger {aux} (stay finger "
+                            f"{stay} limited, a finger rewind) allows "
+                            f"{math.degrees(need):.2f} deg of rotation (A5 contract, executor)",
+                            stay, aux)
+
+    def _flag_direction(self, node: int, env: dict[str, bool]) -> int:
+        """Direction (+1 / -1) of the torque the strategy applies in the flag node that ends
+        the gait starting with the move from ``node`` on ``env``, following the strategy with
+        the environment the assumptions leave (A1, A2, A4: a finger stays limited while it
+        stays on, a lifted one is cleared, no new limit); 0 if that node applies no torque or
+        no flag node comes within the gait."""
+        cur, e = node, dict(env)
+        for _ in range(4 * self.M + 4):
+            succ = self.strat.successors(cur, e)
+            if not succ:
+                return 0
+            cur = succ[0]
+            sv = self.strat.state(cur)
+            if sv.get("flag"):
+                return 1 if sv.get("tau_r") else (-1 if sv.get("tau_l") else 0)
+            if sv.get("tau_r") or sv.get("tau_l"):
+                return 0  # a torque before any flag: not a gait
+            e = {f"l{i}": bool(sv[f"l{i}"]) and bool(sv[f"p{i}"]) for i in range(self.M)}
+        return 0
+
+    def required_rotation(self, phi: float, direction: int) -> float:
+        """Rotation (rad) the torque step after a gait needs from ``phi`` (rad) in
+        ``direction``: to the boundary of the current sector, past it by the planners'
+        overshoot, plus ``contract_slack_deg`` (not ``limit_early_deg``: that step ends at
+        its stop angle, not at a limit; the step after it meets the limit at once and stops
+        there, at least the slack before it)."""
+        w = 2.0 * math.pi / self.cfg.N
+        k = math.floor((phi - self.phi0) / w + 0.5)
+        edge = self.phi0 + (k + 0.5 * direction) * w
+        return abs(edge - phi) + SECTOR_OVERSHOOT * w + math.radians(
+            self.cfg.contract_slack_deg)
+
+    def free_rotation(self, hs: HandState, finger: int, direction: int,
+                      horizon: float) -> float:
+        """Object rotation (rad, capped at ``horizon``) in ``direction`` from ``hs`` until
+        ``finger`` (in contact) reaches WS_LIMIT or COLLISION_DETECT with its contact fixed on
+        the body (:meth:`contact_room` of its measured contact)."""
+        u = float(hs.u[finger]) if hs.u is not None else math.nan
+        if not math.isfinite(u):
+            g_op = se2.g_inv(se2.g(*(float(v) for v in hs.pose)))
+            u = float(self.shape.param_of(se2.transform(g_op, self.hand.fk(hs.theta[finger],
+                                                                              finger))))
+        elbow = 1 if hs.theta[finger][1] >= 0 else -1
+        return self.contact_room(hs, finger, u, elbow, direction, horizon)
+
+    def contact_room(self, hs: HandState, finger: int, u: float, elbow: int, direction: int,
+                     horizon: float) -> float:
+        """Object rotation (rad, capped at ``horizon``) in ``direction`` from the pose of
+        ``hs`` until ``finger`` holding body point ``x(u)`` (``u`` rad) on branch ``elbow``
+        is limited (:func:`gaitopt.primitives.limits.rotation_until_limit`, the closed-form
+        limit model Manipulate uses; 0 if it is limited or cannot reach there now)."""
+        from gaitopt.primitives.limits import rotation_until_limit
+
+        a, b = getattr(self.shape, "a", None), getattr(self.shape, "b", None)
+        if a is None or b is None:
+            raise InputError("shape", type(self.shape).__name__,
+                             "the planners' A5 contract needs an ellipse (a, b)", "Executor")
+        r = rotation_until_limit(self.hand, finger, elbow, u, float(hs.phi), direction,
+                                 float(a), float(b), np.asarray(hs.pose[:2], dtype=float),
+                                 horizon=float(horizon))
+        return float(np.asarray(r).ravel()[0])
+
+    def _contract(self, run: _Run, st: PlantState, env: dict[str, bool],
+                  notes: list[str]) -> dict[str, bool]:
+        """A limit arose in a planner (``env``, measured or scripted, after a step without
+        one): set up the A5 contract of the gait it starts (module docstring). The grasp
+        after the gait must turn the object :meth:`required_rotation` in the direction of the
+        flag node's torque (:meth:`_flag_direction`); a finger in contact that is not limited
+        but lacks that room is declared limited now, with the first limit (so A4 holds; it
+        is lifted in the same gait, a finger rewind), and the requirement goes to Grasp
+        Select as ``min_rotation``. Returns the environment with those limits added."""
+        hs = self.hand_state(st)
+        env = dict(env)
+        need, d = 0.0, 0
+        for _ in range(self.M):
+            d = self._flag_direction(run.node, env)
+            if d == 0:
+                return env  # no torque right after the gait: A5 asks nothing of the grasp
+            need = self.required_rotation(float(st.pose[2]), d)
+            short = [f for f in range(self.M) if st.p[f] and not env[f"l{f}"]
+                     and self.free_rotation(hs, f, d, need) < need]
+            if not short or sum(env.values()) + len(short) >= self.M:
+                break  # (all M limited at once would break A3: leave it to the monitor)
+            for f in short:
+                env[f"l{f}"] = True
+                run.latched[f] = True
+                notes.append(f"finger {f} declared limited: less than "
+                             f"{math.degrees(need):.2f} deg of room after the gait (A5)")
+        run.min_rotation, run.contract_direction = need, d
+        return env
+
+    def _check_placed(self, run: _Run, st: PlantState, aux: int, step: int) -> None:
+        """After placing ``aux`` in a planner's gait: does its contact have the room the A5
+        contract asks for? A miss is recorded (the coming torque step will likely meet a limit
+        right after the gait, which the monitor reports as A5)."""
+        if run.min_rotation is None or not run.contract_direction:
+            return
+        room = self.free_rotation(self.hand_state(st), aux, run.contract_direction,
+                                  run.min_rotation)
+        if room < run.min_rotation - 1e-9:
+            self.rec.contract_misses.append({
+                "step": step, "finger": aux, "required_deg": math.degrees(run.min_rotation),
+                "room_deg": math.degrees(room), "time": st.time})
 
     def _stop_phi(self, run: _Run, st: PlantState, start_t: int) -> float | None:
         cfg = self.cfg
@@ -674,6 +915,7 @@ class Executor:
     def _env(self, step: int, st: PlantState, run: _Run) -> dict[str, bool]:
         lim = self.limits(st, run)
         env = {f"l{i}": bool(lim[i]) for i in range(self.M)}
+        self.node = run.node if run.node >= 0 else None
         if self.env_override is not None:
             env = dict(self.env_override(step, env, st))
             for i in range(self.M):

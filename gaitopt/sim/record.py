@@ -93,6 +93,7 @@ class RunRecord:
     guarantee_violations: list[dict[str, Any]] = field(default_factory=list)
     t_mismatches: list[dict[str, Any]] = field(default_factory=list)
     primitive_failures: list[dict[str, Any]] = field(default_factory=list)
+    contract_misses: list[dict[str, Any]] = field(default_factory=list)
     phi0: float = 0.0
     phi: float = 0.0
     grasp_switches: int = 0
@@ -155,6 +156,7 @@ class RunRecord:
             "guarantee_violations": self.guarantee_violations,
             "t_mismatches": len(self.t_mismatches),
             "primitive_failures": self.primitive_failures,
+            "contract_misses": self.contract_misses,
             "steps": len(self.steps),
             "alternations": self.alternations,
             "resyncs": self.resyncs,

@@ -12,10 +12,12 @@ pytestmark = pytest.mark.slow
 
 
 def test_planner2_limit_after_a_gait_is_A5_on_the_kinematic_plant():
+    """The paper's executor (no A5 contract, ``a5_contract=False``) at N = 8: a limit right
+    after a gait, which the monitor names A5."""
     from gaitopt.sim.api import RunConfig, run
 
     rec = run(RunConfig(controller="gait_planner_2", plant="kinematic", N=8, frames=False,
-                        max_steps=200))
+                        max_steps=200, a5_contract=False))
     s = rec.summary()
     first = s["assumption_violations"][0]
     assert first["clause"] == "A5" and "env_safety clause A5" in first["message"]
