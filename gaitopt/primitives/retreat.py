@@ -37,8 +37,9 @@ Why this is safe (the argument, for the planar capsule model):
 
 fcl reports only "overlapping" (a non-positive distance) for intersecting shapes, with no depth,
 so the monotonicity inside the overlap is measured with the core's exact signed distance
-(:func:`gaitopt.core.hand.segment_min_signed_distance`, Eberly closest point + golden section
-along each link); fcl independently checks the retreat knot and the finger-finger clearances.
+(:func:`gaitopt.core.hand.segment_min_signed_distance`: Eberly closest point at the few
+candidate points where a link's minimum can be); fcl independently checks the retreat knot and
+the finger-finger clearances.
 
 Units: metres and radians; palm frame ``P``; the object at ``pose = (x, y, phi)``.
 """
