@@ -347,3 +347,22 @@ def test_object_impedance_manipulate_after_a_grasp_switch_keeps_the_object_row1(
     assert not rec.dropped, rec.drop_reason
     switch = next(k for k, s in enumerate(rec.steps) if any("lifted" in n for n in s.notes))
     assert rec.steps[-1].phi_deg - rec.steps[switch].phi_deg > 2.0
+
+
+def test_palm_damping_only_slows_the_object_it_cannot_hold_it():
+    """The palm's viscous friction (``OBJECT_DAMPING``) is no grip: with every finger turned
+    away, a constant 0.05 N push (a twentieth of the squeeze) moves the object further than
+    the executor's drift bound (5 mm) within 0.2 s."""
+    hand = _pinch_hand()
+    theta = np.tile(np.array([math.pi, 0.5]), (3, 1))
+    plant = make_plant("pybullet")
+    try:
+        st0 = plant.reset(hand_geometry(hand), SHAPE, PlantConfig(), theta, np.zeros(3))
+        assert not st0.p.any()
+        plant.step_hooks.append(  # type: ignore[attr-defined]
+            lambda pl, k: pl.apply_object_force(np.array([0.0, 0.05])))
+        st = plant.execute(_hold(theta, 0.2, []))
+        assert not st.p.any()
+        assert float(np.hypot(*(st.pose[:2] - st0.pose[:2]))) > 5e-3
+    finally:
+        plant.close()

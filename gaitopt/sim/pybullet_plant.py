@@ -17,8 +17,9 @@ Model (built in code with ``createMultiBody``; no files are written):
   ``min(a, b)^2 / max(a, b)`` (checked).
 * **Gravity is off.** The problem is planar with the palm plane horizontal: gravity along -z
   would be carried by the planar joints and do no work, so leaving it out changes nothing but
-  the solver's work. A light viscous palm friction (``OBJECT_DAMPING``) stops the object from
-  coasting when nothing holds it.
+  the solver's work. A light viscous palm friction (``OBJECT_DAMPING`` on x and y,
+  ``OBJECT_YAW_DAMPING`` on the yaw) slows the object when nothing holds it; it is no grip (a
+  constant 0.05 N push moves a free object beyond the drift bound, tested).
 * **Friction**: Bullet combines the friction coefficients of two bodies by multiplication, so
   fingertips and object both get ``sqrt(tan(mu))`` and every finger-object contact has the
   Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Rolling and spinning
@@ -74,6 +75,19 @@ Model (built in code with ``createMultiBody``; no files are written):
   (``grasp_force``: 8/8 dropped at Bullet's default ERP); it makes ``joint_pd`` worse (8/8).
   Single runs are chaotic: a 1e-12 change of a contact normal flips the outcome, so compare
   controllers over perturbed batches, not single runs.
+
+  Findings (session 3, batches of 5-6 runs, rows 1 and 2.1, 45 deg, squeeze perturbed by
+  k 1e-7 N): the drop happens in the *first Manipulate on the new pair*, not while the object
+  coasts: the new pair holds it still (0.8 N each) through the settle, the hold and the lift;
+  within 40-70 ms of the Manipulate start a contact kick (one tip's normal force to 0 for a
+  step) starts a yaw oscillation that grows to 4-7 rad/s (demanded 0.8) and throws the object.
+  Slower Manipulate (``phi_dot`` 0.2), longer settle and hold (0.2 s: worse, drops during
+  the holds themselves), ``joint_force_limit`` 0.5 (unchanged outcomes: the torques do not
+  saturate), ``GF_STIFF_DEG`` 0 (unchanged) and ``GF_OBJECT_BANDWIDTH`` 20 (the object lags the
+  plan: Manipulate fails at once) do not help. ``OBJECT_DAMPING`` 0.3 N s/m (row 1: 0/6
+  dropped; the runs then stop at the next placement, "placed but no contact measured") and
+  ``track_bandwidth`` 100 (row 2.1: 1/6 dropped, stops at Grasp Select) turn drops into
+  primitive failures after one or two switches; none reached 5 switches.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
 
@@ -166,8 +180,10 @@ FREE_FORCE_LIMIT = 0.02
 #: refer grasping tips to the body points they held at the segment start (True) or to where
 #: they are now (False: only the object's pose error is corrected)
 HOLD_BODY_POINTS = False
-#: viscous palm friction on the object's planar joints (N s/m and N m s/rad)
+#: viscous palm friction on the object's planar translation joints (N s/m)
 OBJECT_DAMPING = 0.002
+#: viscous palm friction on the object's yaw joint (N m s/rad)
+OBJECT_YAW_DAMPING = 0.002
 #: grasp_force: bandwidth (rad/s) of the object pose loop on the shaped reference
 GF_OBJECT_BANDWIDTH = 60.0
 #: grasp_force: bandwidth (rad/s) of the reference filter (bounds the plan's acceleration)
@@ -206,6 +222,11 @@ FRICTION_USE = 0.9
 LANDING_GAP_M = CONTACT_DIST_M
 #: object_impedance: least normal force of a grasping contact, as a fraction of squeeze_N
 MIN_NORMAL_FRACTION = 0.2
+
+
+def _object_damping() -> np.ndarray:
+    """The palm's viscous friction on the object's (x, y, yaw) joints (N s/m, N s/m, N m s/rad)."""
+    return np.array([OBJECT_DAMPING, OBJECT_DAMPING, OBJECT_YAW_DAMPING])
 
 
 def _quat_z(yaw: float) -> list[float]:
@@ -362,8 +383,8 @@ class PybulletPlant:
                           spinningFriction=0.0, frictionAnchor=FRICTION_ANCHOR)
         for link in (0, 1):
             bc.changeDynamics(self._obj, link, localInertiaDiagonal=[tiny * 1e-4] * 3)
-        for link in range(3):
-            bc.changeDynamics(self._obj, link, jointDamping=OBJECT_DAMPING)
+        for link, c in enumerate(_object_damping()):
+            bc.changeDynamics(self._obj, link, jointDamping=float(c))
         bc.setJointMotorControlArray(self._obj, [0, 1, 2], pb.VELOCITY_CONTROL,
                                      targetVelocities=[0.0] * 3, forces=[0.0] * 3)
 
@@ -718,7 +739,7 @@ class PybulletPlant:
         m_o = np.array([self._cfg.object_mass, self._cfg.object_mass, izz])
         w = OBJECT_BANDWIDTH
         e = pose_d - pose
-        wrench = m_o * (w * w * e + 2.0 * w * (pose_rate - vel)) + OBJECT_DAMPING * pose_rate
+        wrench = m_o * (w * w * e + 2.0 * w * (pose_rate - vel)) + _object_damping() * pose_rate
         wf = float(self._cfg.track_bandwidth) * FINGER_DAMPING_SCALE
         # the contact point is on the tip's end cap, rho inward of its centre (the mesh is
         # offset by the cap radius plus Bullet's margin): forces act there, not at the centre
@@ -780,7 +801,7 @@ class PybulletPlant:
         g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
         w = GF_OBJECT_BANDWIDTH
         wrench = self._m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
-        wrench = wrench + OBJECT_DAMPING * v_r
+        wrench = wrench + _object_damping() * v_r
         mu = float(np.tan(np.radians(self._cfg.mu_deg)))
         sq = float(self._cfg.squeeze_N)
         # Bullet puts the contact on the tip sphere's surface, r from its centre (the mesh's
