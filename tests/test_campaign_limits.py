@@ -169,3 +169,50 @@ def test_dask_cpu_limit_and_stop_after_match_local(tmp_path: Path,
     rest = run_campaign(sh, tmp_path / "p.db", workers=2, progress=False)
     assert rest.n_missing == 0
     assert rest.rows == run_campaign(sh, tmp_path / "c.db", workers=2, progress=False).rows
+
+
+@pytest.mark.parametrize("max_runs", [2.5, "3", 0, True])
+def test_max_runs_must_be_a_positive_integer(tmp_path: Path, max_runs: object) -> None:
+    # 2.5 / "3" used to reach todo[:max_runs] (TypeError after the store was opened)
+    from gaitopt.errors import InputError
+
+    with pytest.raises(InputError) as ei:
+        run_campaign(parse_campaign(LIMITED), tmp_path / "r.db", max_runs=max_runs,
+                     progress=False)
+    assert ei.value.param == "--max-runs"
+    assert not (tmp_path / "r.db").exists()
+
+
+def test_cpu_budget_disarms_when_the_limit_fires_while_leaving(monkeypatch) -> None:
+    # SIGPROF arriving as the run returns (simulated: the handler runs at the disarming
+    # setitimer call) must neither leave the timer armed nor leave the raising handler
+    # installed: it would then fire in the worker's protocol code and kill the worker
+    import signal
+
+    from gaitopt.campaign import worker as W
+
+    real = signal.setitimer
+    before = signal.getsignal(signal.SIGPROF)
+    budget = W._CpuBudget(50.0)
+    fired = []
+
+    def late_signal(which: int, seconds: float, interval: float = 0.0):  # type: ignore[no-untyped-def]
+        if seconds == 0.0 and not fired:
+            fired.append(True)
+            signal.getsignal(signal.SIGPROF)(signal.SIGPROF, None)
+        return real(which, seconds, interval)
+
+    monkeypatch.setattr(W.signal, "setitimer", late_signal)
+    try:
+        with budget:
+            pass
+    except W.CpuLimitExceeded:
+        pass  # the run was over its budget: failing it is fine, the cleanup is what matters
+    finally:
+        armed = signal.getitimer(signal.ITIMER_PROF)
+        handler = signal.getsignal(signal.SIGPROF)
+        real(signal.ITIMER_PROF, 0.0, 0.0)
+        signal.signal(signal.SIGPROF, before)
+    assert fired
+    assert armed == (0.0, 0.0)
+    assert handler == before

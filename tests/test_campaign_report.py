@@ -249,3 +249,18 @@ def test_summary_json_carries_the_headline_and_regions(db: Path, tmp_path: Path)
     n_fail = sum(not fx.deterministic(dict(r.params))["works"]
                  for r in expand(parse_campaign(MAP)) if r.params["primitives"] == "ours")
     assert sum(got["reasons"]["ours"].values()) == n_fail
+
+
+def test_reason_labels_name_setup_errors_from_any_source() -> None:
+    # RunConfig.from_dict's source is "run config" (a space), Finger Move's "FingerMove(ours)":
+    # both used to fall through to the raw text instead of the "setup (...)" label
+    from gaitopt.campaign.report import reason_label
+
+    base = {"status": "failed", "works": False}
+    r = {**base, "reason": "InputError: run config: hand='nope': unknown hand; valid: default, "
+         "table2"}
+    assert reason_label(r) == "setup (run config): unknown hand; valid"
+    f = {**base, "reason": "InputError: FingerMove(ours): finger=7: must be < 3"}
+    assert reason_label(f) == "setup (FingerMove(ours)): must be < #"
+    n = {**base, "reason": "InputError: mu_deg=95: friction angle must be in (0, 90) degrees"}
+    assert reason_label(n) == "setup (run config): friction angle must be in (#, #) degrees"

@@ -108,3 +108,14 @@ def test_refine_must_be_positive():
     with pytest.raises(InputError) as ei:
         find_fc_grasp(default_hand(E), E, 30.0, refine=0)
     assert ei.value.param == "refine"
+
+
+@pytest.mark.parametrize("refine", [2.5, "4", None])
+def test_refine_must_be_an_integer(refine):
+    # 2.5 used to be truncated to 2 silently, "4" / None raised from int()
+    from gaitopt.errors import InputError
+
+    E = Ellipse(0.07, 0.077)
+    with pytest.raises(InputError) as ei:
+        find_fc_grasp(default_hand(E), E, 30.0, refine=refine)
+    assert ei.value.param == "refine"

@@ -80,3 +80,16 @@ def test_table2_makes_mu_25_circle_gaitable_where_default_stalls():
     t = P.best_gait(make_hand("table2", E, 3, 25.0), E, 25.0, n_u=120, n_phi=240)
     assert not d["complete"] and d["rotation"] < math.radians(25.0)
     assert t["complete"] and t["switches"] >= 20
+
+
+@pytest.mark.parametrize("kw, param", [({"mu_deg": float("nan")}, "mu_deg"),
+                                       ({"mu_deg": 95.0}, "mu_deg"),
+                                       ({"M": "three"}, "M"),
+                                       ({"M": 2.5}, "M")])
+def test_make_hand_rejects_bad_friction_and_finger_count(kw, param):
+    # table2 decides the base radius from mu_deg: a NaN friction angle must not pick a design
+    from gaitopt.errors import InputError
+
+    with pytest.raises(InputError) as ei:
+        make_hand("table2", Ellipse(0.08, 0.08), **kw)
+    assert ei.value.param == param

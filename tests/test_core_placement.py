@@ -283,3 +283,22 @@ def test_bad_window_model_inputs():
         P.best_gait(default_hand(Ellipse(0.08, 0.08)), Ellipse(0.08, 0.08), 25.0,
                     start_fingers=(1, 1))
     assert ei.value.param == "start_fingers"
+
+
+@pytest.mark.parametrize("n_switch", [0, 1, -5, 2.5])
+def test_window_gait_rejects_too_few_switches(n_switch):
+    # with fewer than 2 switches there is no "last half" to measure growth on: the search
+    # answered sustained=False for any windows (a gait that is sustained at 60 switches)
+    w = [[(-20.0, 20.0), (-20.0, 20.0)]] * 3
+    assert P.window_gait([90.0, 210.0, 330.0], w, 25.0, n_switch=60)["sustained"]
+    with pytest.raises(InputError) as ei:
+        P.window_gait([90.0, 210.0, 330.0], w, 25.0, n_switch=n_switch)
+    assert ei.value.param == "n_switch"
+
+
+@pytest.mark.parametrize("n", ["many", None, 100.5])
+def test_contact_arcs_rejects_bad_sample_count(n):
+    E = Ellipse(0.08, 0.08)
+    with pytest.raises(InputError) as ei:
+        P.contact_arcs(default_hand(E), 0, E, n=n)
+    assert ei.value.param == "n"

@@ -63,5 +63,8 @@ def test_bench_gait_json_split_adds_up(capsys):
         r = out["plants"]["kinematic"]["primitives"][prim]
         assert set(r["split"]) == {"manipulate_s", "grasp_select_s", "finger_move_s", "plant_s",
                                    "executor_s"}
-        assert abs(sum(r["split"].values()) - r["wall_seconds"]) < 1e-6
-        assert all(v >= 0 for k, v in r["split"].items() if k != "executor_s")
+        # executor_s is defined as the remainder (wall minus the timed buckets), so the sum is
+        # wall by construction; what can fail is the remainder going negative, i.e. a bucket
+        # timed twice (nested proxied calls) or time counted outside the run
+        assert all(v >= 0 for v in r["split"].values()), r["split"]
+        assert r["split"]["executor_s"] <= r["wall_seconds"]

@@ -264,7 +264,8 @@ _reason = failure_reason  # the name the first version of this module used
 
 _NUMBER = re.compile(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?")
 #: "InputError: SOURCE: PARAM=VALUE: PROBLEM" as gaitopt.errors.InputError formats itself
-_INPUT_ERROR = re.compile(r"InputError: (?:(\w+): )?\w+=.*?: (.*)")
+#: (the source is anything up to ": " without ":" or "=": "run config", "FingerMove(ours)")
+_INPUT_ERROR = re.compile(r"InputError: (?:([^:=]+?): )?\w+=.*?: (.*)")
 
 
 def reason_label(row: dict[str, Any]) -> str:

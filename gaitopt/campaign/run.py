@@ -85,8 +85,9 @@ def run_campaign(
         raise InputError("--timeout", timeout_s, "must be > 0 seconds")
     if cpu_limit_s is not None and not cpu_limit_s > 0:
         raise InputError("--cpu-limit", cpu_limit_s, "must be > 0 seconds")
-    if max_runs is not None and max_runs < 1:
-        raise InputError("--max-runs", max_runs, "must be >= 1")
+    if max_runs is not None and (isinstance(max_runs, bool) or not isinstance(max_runs, int)
+                                 or max_runs < 1):
+        raise InputError("--max-runs", max_runs, "must be an integer >= 1")
     if stop_after_s is not None and not stop_after_s > 0:
         raise InputError("--stop-after", stop_after_s, "must be > 0 seconds")
     deadline = None if stop_after_s is None else time.monotonic() + stop_after_s

@@ -120,7 +120,14 @@ class _CpuBudget:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._active:
+        if not self._active:
+            return
+        # a SIGPROF arriving here (the run is over its budget as it returns) raises from this
+        # method: disarm and restore in ``finally`` so that neither the timer nor the raising
+        # handler outlives the run (it would fire in the protocol code and kill the worker)
+        try:
+            signal.setitimer(signal.ITIMER_PROF, 0.0, 0.0)
+        finally:
             signal.setitimer(signal.ITIMER_PROF, 0.0, 0.0)
             signal.signal(signal.SIGPROF, self._old)
 

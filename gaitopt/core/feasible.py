@@ -11,6 +11,7 @@ grasp, and the test that the default hand serves every Table II object.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -98,7 +99,7 @@ def find_fc_grasp(
     check_mu_deg(mu_deg, "find_fc_grasp")
     if int(n_u) < 4:
         raise InputError("n_u", n_u, "must be >= 4", "find_fc_grasp")
-    if int(refine) < 1:
+    if isinstance(refine, bool) or not isinstance(refine, numbers.Integral) or refine < 1:
         raise InputError("refine", refine, "must be an integer >= 1", "find_fc_grasp")
     step = 2.0 * np.pi / int(n_u)
     us = np.arange(int(n_u)) * step

@@ -39,10 +39,12 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
 
 from gaitopt.core.hand import Hand, default_hand
 from gaitopt.core.shapes import ConvexShape, Ellipse
+from gaitopt.errors import InputError
 from gaitopt.registry import Registry
 
 HandFactory = Callable[[ConvexShape, int, float], Hand]
@@ -81,5 +83,13 @@ def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
 
 def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,
               source: str = "hand") -> Hand:
-    """The hand ``name`` for ``shape`` with ``M`` fingers at friction angle ``mu_deg`` (deg)."""
-    return HANDS.get(name, source)(shape, int(M), float(mu_deg))
+    """The hand ``name`` for ``shape`` with ``M`` fingers at friction angle ``mu_deg`` (deg).
+    Raises :class:`~gaitopt.errors.InputError` (naming ``source``) for an unknown name, an
+    ``M`` that is not an integer >= 1 or a friction angle outside (0, 90) deg (``table2``
+    picks its base radius from it)."""
+    from gaitopt.core.fc import check_mu_deg
+
+    factory = HANDS.get(name, source)
+    if isinstance(M, bool) or not isinstance(M, numbers.Integral) or int(M) < 1:
+        raise InputError("M", M, "must be an integer >= 1", source)
+    return factory(shape, int(M), check_mu_deg(mu_deg, source))

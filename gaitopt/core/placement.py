@@ -83,6 +83,7 @@ Low friction (issue 6; ``sims/studies/low_friction.py`` prints the figures):
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from itertools import combinations
 from typing import Any
@@ -706,7 +707,7 @@ def contact_arcs(
     ii = int(i)
     if not 0 <= ii < hand.M:
         raise InputError("i", i, f"finger index must be in 0..{hand.M - 1}", "contact_arcs")
-    if int(n) != n or n < 16:
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 16:
         raise InputError("n", n, "must be an integer >= 16", "contact_arcs")
     c = np.asarray(center, dtype=float)
     u = np.arange(int(n)) * (2.0 * math.pi / int(n))
@@ -808,6 +809,9 @@ def window_gait(
     dlt = float(delta_deg)
     if not (math.isfinite(dlt) and dlt > 0.0):
         raise InputError("delta_deg", delta_deg, "must be > 0", "window_gait")
+    # "sustained" is measured as the growth over the last half of the switches: it needs two
+    if isinstance(n_switch, bool) or not isinstance(n_switch, numbers.Integral) or n_switch < 2:
+        raise InputError("n_switch", n_switch, "must be an integer >= 2", "window_gait")
     s = 180.0 - 2.0 * m
     # options per finger: (branch, grid position) -> (y, hi)
     opts: list[list[tuple[int, float, float]]] = []

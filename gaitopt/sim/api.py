@@ -166,9 +166,29 @@ class RunConfig:
                 math.isfinite(self.limit_early_deg) and 0 <= self.limit_early_deg < 90):
             raise InputError("limit_early_deg", self.limit_early_deg, "must be in [0, 90) deg",
                              source)
-        if (self.max_steps is not None and self.max_steps < 1) or self.alternations < 1:
+        if self.max_steps is not None and not (
+                isinstance(self.max_steps, int) and not isinstance(self.max_steps, bool)
+                and self.max_steps >= 1):
+            raise InputError("max_steps", self.max_steps,
+                             "must be an integer >= 1 (or None: the default)", source)
+        if self.alternations < 1:
             raise InputError("max_steps/alternations", (self.max_steps, self.alternations),
                              "must be >= 1", source)
+        # names of pluggable pieces and the contract switch: checked here, with this source,
+        # not later inside run() (where the source would be lost)
+        from gaitopt.core.hands import HANDS
+        from gaitopt.primitives import GRASP_SELECT
+
+        if not isinstance(self.hand, str) or self.hand not in HANDS:
+            raise InputError("hand", self.hand, f"unknown hand; valid: {', '.join(HANDS)}",
+                             source)
+        if self.grasp_select is not None and (not isinstance(self.grasp_select, str)
+                                              or self.grasp_select not in GRASP_SELECT):
+            raise InputError("grasp_select", self.grasp_select,
+                             f"unknown grasp select; valid: {', '.join(GRASP_SELECT)} "
+                             "(or None: the primitive set's own)", source)
+        if not isinstance(self.a5_contract, bool):
+            raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
 
 
     def resolved(self) -> RunConfig:
