@@ -145,3 +145,26 @@ def test_limit_early_deg_is_validated():
     with pytest.raises(InputError, match="limit_early_deg"):
         RunConfig(limit_early_deg=-1.0).validate()
     RunConfig(limit_early_deg=0.0).validate()
+
+
+def test_viable_kernel_models_the_runs_early_limit_and_options():
+    shape = Ellipse(0.065, 0.065 * 1.25)
+    hand = default_hand(shape, 3)
+    dflt = P.make_primitives("ours", hand, shape, 35.0)
+    run0 = P.make_primitives("ours", hand, shape, 35.0, limit_early_deg=0.0,
+                             viable_options=P.VIABLE_FINE)
+    from gaitopt.sim.api import LIMIT_EARLY_DEG
+
+    s_d, s_0 = dflt._selector(1.0), run0._selector(1.0)
+    assert s_d.early == pytest.approx(math.radians(max(LIMIT_EARLY_DEG.values())))
+    assert s_0.early == 0.0
+    assert (s_0.n_u, s_0.N, s_0.db.N) == (360, 360, 360)
+    assert (s_d.n_u, s_d.N) == (180, 180)
+    # a small early declaration picks the fine grid unless options are given
+    auto = P.make_primitives("ours", hand, shape, 35.0, limit_early_deg=0.5)._selector(1.0)
+    assert (auto.n_u, auto.N, auto.early) == (360, 360, pytest.approx(math.radians(0.5)))
+    plain = P.make_primitives("ours", hand, shape, 35.0, limit_early_deg=0.0,
+                              viable_options={})._selector(1.0)
+    assert (plain.n_u, plain.N, plain.early) == (180, 180, 0.0)
+    with pytest.raises(InputError, match="limit_early_deg"):
+        P.make_primitives("ours", hand, shape, 35.0, limit_early_deg=-1.0)

@@ -101,7 +101,8 @@ def executor_stop(R: Array | float, early: float, resample: float) -> Array:
     """Rotation (rad, >= 0) the executor actually turns for a planned rotation ``R`` (rad) to a
     limit: the trajectory re-sampled every ``resample`` rad at most (``n = ceil(R/resample)``
     equal steps ``h``) and cut ``early`` rad before its end (the last sample with at most
-    ``R - early`` done is kept). Fewer than 2 steps: ``max(R - early, 0)``. Any shape."""
+    ``R - early`` done is kept). Fewer than 2 steps: ``max(R - early, 0)``. ``early`` 0: the
+    executor does not truncate, the stop is ``R`` exactly. Any shape."""
     RR = np.asarray(R, float)
     n = np.ceil(RR / resample)
     h = RR / np.maximum(n, 1.0)
@@ -112,6 +113,10 @@ def executor_stop(R: Array | float, early: float, resample: float) -> Array:
     k = np.where((k + 1) * h <= lim, k + 1, k)
     k = np.where(k * h > lim, k - 1, k)
     fine = np.maximum(k, 0.0) * h
+    if early <= 0.0:
+        # no early declaration: the executor keeps the whole plan (no truncation); the sample
+        # arithmetic above can lose the last step to one ulp (k h > R by rounding)
+        return np.asarray(np.maximum(RR, 0.0))
     return np.asarray(np.where(n >= 2, fine, np.maximum(RR - early, 0.0)))
 
 

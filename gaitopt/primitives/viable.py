@@ -21,6 +21,15 @@ cannot see is checked exactly at the real switch by the inner selector: finger-f
 clearance of the placement (against the stay and the release finger at their measured angles),
 reachability on the chosen branch, FC by Proposition 1.
 
+Kernel contacts the LP's grid misses. The snap looks for kernel contacts one selector grid step
+(1 deg) past either end of a piece (a piece ends at its last allowed grid point; Table II 5.2
+had a one-point piece 1.2e-6 rad short of the only viable contact). When the LP has no piece
+holding a viable contact at all (at the end of a database range every grid sample can fall in
+the kernel cell below the last viable contact: Table II 2.3, fine non-robust kernel), the
+selector picks directly among the kernel contacts (FC at its ``mu_deg``, placeable with the
+other fingers, reachable, viable successor) the one with the largest expected rotation until
+the next limit over the scenarios (``info["viability"] == "viable_direct"``).
+
 Friction margins. The kernel is built with the targets of the true friction angle
 (``kernel_mu_deg``); the executor's cascade (``gaitopt.sim.prims.FC_MARGINS``) calls this
 selector at each fraction in ``mode="viable"`` first, so a viable target at the safer 0.7 mu is
@@ -46,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitopt.core import se2
 from gaitopt.core.fc import check_mu_deg, is_force_closure
 from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import Ellipse
@@ -167,11 +177,15 @@ class ViableGraspSelect:
 
         def snapper(judge: Judge) -> Snap:
             def snap(u_star: float, e: int, lo: float, hi: float) -> float | None:
-                # the kernel's contacts in the piece (just inside their database interval)
-                # (the grid's pieces start a hair above their range's end; the snapped
-                # contact is re-checked exactly: placement here, FC by the caller)
-                ks = np.arange(math.ceil((lo - _LO_TOL) / du),
-                               math.floor((hi - _INSIDE) / du) + 1)
+                # the kernel's contacts in the piece (just inside their database interval),
+                # widened by one step of the selector's grid on both sides: a piece ends at
+                # its last allowed grid point, and the kernel contact next to it can lie a
+                # hair outside (a one-point piece at 180 - 1.2e-6 rad held no contact at all,
+                # Table II 5.2). Every contact is re-checked exactly: placement and the
+                # judge here, FC by the caller.
+                tol = _LO_TOL + self.inner.grid_step
+                ks = np.arange(math.ceil((lo - tol) / du),
+                               math.floor((hi + tol - _INSIDE) / du) + 1)
                 uk = (ks * du + _INSIDE) % TWO_PI
                 if uk.size == 0:
                     return None
@@ -205,8 +219,15 @@ class ViableGraspSelect:
             if isinstance(got, GraspFailure) and (
                     got.reason == "not_allowed" or (got.reason == "none_reachable"
                                                     and "re-check" in got.detail)):
-                got = GraspFailure("not_viable", f"no target of stay finger {stay} leads to a "
-                                   f"viable switch state ({got.detail})", stay, aux)
+                # the LP's pieces hold no viable contact; the kernel's own contacts may (at
+                # the end of a target range the selector's grid samples fall in the kernel
+                # cell below the last viable contact)
+                direct = self._direct(state, stay, aux, release, direction, min_rotation, viable)
+                got = direct if direct is not None else GraspFailure(
+                    "not_viable", f"no target of stay finger {stay} leads to a viable switch "
+                    f"state ({got.detail})", stay, aux)
+                if direct is not None:
+                    kind = "viable_direct"
             if mode == "viable" or isinstance(got, GraspChoice) or got.reason != "not_viable":
                 return self._finish(got, state, stay, aux, release, direction, kind, k)
         kind = "fallback"
@@ -228,6 +249,55 @@ class ViableGraspSelect:
             got = self.inner._select(state, stay, aux, direction, min_rotation, longest,
                                      snapper(longest))
         return self._finish(got, state, stay, aux, release, direction, kind, k)
+
+    def _direct(self, state: HandState, stay: int, aux: int, release: int, direction: int,
+                min_rotation: float | None, judge: Judge) -> GraspChoice | None:
+        """The best kernel contact (grid ``u_k`` + a hair, both elbows) that is FC with the
+        stay contact (Proposition 1 at this selector's ``mu_deg``), placeable with the other
+        fingers at their measured angles, reachable by IK, and accepted by ``judge``
+        (viable successor, ``min_advance``), ranked by the expected rotation until the next
+        limit over the scenarios (the LP's objective on a finite set); None if there is
+        none. Used only when the LP's pieces hold no viable contact."""
+        k = self.kernel(direction)
+        u_s = contact_u(self.shape, self.hand, state, stay)
+        uk = np.concatenate([k.us, k.us]) + _INSIDE
+        ek = np.repeat([1.0, -1.0], k.n_u)
+        fc = np.asarray(is_force_closure(u_s, uk, self.shape, self.mu_deg), dtype=bool)
+        if not fc.any():
+            return None
+        uk, ek = uk[fc], ek[fc]
+        ok, _ = placement_feasible(self.hand, self.shape, state, aux, ek, uk, [stay, release],
+                                   self.clearance)
+        if not ok.any():
+            return None
+        uk, ek = uk[ok], ek[ok]
+        e_s = elbow_of(state.theta[stay])
+        R_stay = self.inner.rotations(state, stay, e_s, np.array([u_s]), direction)[:, 0]
+        R_aux = self.inner.rotations(state, aux, ek, uk, direction)
+        good = np.asarray(judge(uk, ek, R_aux[0], float(R_stay[0])), dtype=bool)
+        if min_rotation is not None:
+            good &= np.minimum(R_aux[0], R_stay[0]) >= min_rotation
+        if not good.any():
+            return None
+        val = np.where(good, np.minimum(R_aux, R_stay[:, None]).mean(axis=0), -np.inf)
+        x, y, phi = (float(v) for v in state.pose)
+        for i in np.argsort(-val, kind="stable"):
+            if not np.isfinite(val[i]):
+                break
+            e = int(ek[i])
+            point = se2.transform(se2.g(x, y, phi), self.shape.point(float(uk[i])))
+            th = self.hand.ik(point, aux, e)
+            if th is None:
+                continue
+            alts = tuple((float(uk[j]), int(ek[j])) for j in np.argsort(-val, kind="stable")
+                         if j != i and np.isfinite(val[j]))[:5]
+            return GraspChoice(aux=aux, stay=stay, release=release, u=float(uk[i]),
+                               point=point, elbow=e, theta_target=th,
+                               predicted_rotation=float(val[i]), alternatives=alts,
+                               info={"u_stay": u_s, "R_stay_nominal": float(R_stay[0]),
+                                     "predicted_nominal": float(min(R_aux[0, i], R_stay[0])),
+                                     "direct_candidates": int(good.sum())})
+        return None
 
     def _finish(self, got: GraspChoice | GraspFailure, state: HandState, stay: int, aux: int,
                 release: int, direction: int, kind: str,

@@ -51,6 +51,13 @@ CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 #: capsule overlaps it by its radius and every lift path fails Finger Move's fcl check
 #: (Table II row 1, kinematic: 0 deg stops at 19.6 deg, 2 switches; 1.5 deg: 72 deg, 10)
 LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
+#: with ``RunConfig.limit_early_deg`` None and the ``ours_viable`` selector: when the viability
+#: kernel at the plant's default is empty (the model admits no sustained gait), these smaller
+#: declarations are tried in order, the first with a non-empty kernel is used (Table II's 5.2,
+#: a = .065, b = 1.25a, mu = 35: empty at 1.5 deg, 32,205 viable states at 0.5, 720 deg in the
+#: kinematic plant). Not the default everywhere: at 0.5 or 0 deg row 1.1 stops at ~484 deg (a
+#: lift from that near-limit state finds no clear retreat), while at 1.5 deg it does 720.
+LIMIT_EARLY_FALLBACK_DEG = (0.5, 0.0)
 #: sectors of a planner run when ``RunConfig.N`` is None. The planners' assumption A5 is a
 #: contract the executor and Grasp Select must keep (:mod:`gaitopt.sim.executor`, *The A5
 #: contract*): after a gait the grasp must turn the object past the next sector boundary,
@@ -63,8 +70,11 @@ LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
 #: (212 grasp switches, no assumption violated); row 2 (mu = 40) completes them at 64 and 256.
 #: A multiple of 8 keeps the paper's sector angles exact (GOAL = 3N/8, T_A = N/8, ...).
 PLANNER_N = 256
-#: strategy steps of a Gait Controller run when ``RunConfig.max_steps`` is None
+#: strategy steps of a Gait Controller run when ``RunConfig.max_steps`` is None: at least
+#: this, and ``CONTROLLER_STEPS_PER_DEG`` per degree of the goal (720 deg at Table II's 5.2
+#: took 637 steps, 173 grasp switches)
 CONTROLLER_MAX_STEPS = 600
+CONTROLLER_STEPS_PER_DEG = 1.5
 #: planners: ``CONTROLLER_MAX_STEPS + STEPS_PER_SECTOR * (sectors the goal needs crossed)``
 #: (measured: 2.6 steps per sector crossed, torque, hold and gait steps together)
 STEPS_PER_SECTOR = 6
@@ -197,17 +207,20 @@ class RunConfig:
         N = int(self.N) if self.N is not None else PLANNER_N
         steps = (int(self.max_steps) if self.max_steps is not None else
                  default_max_steps(self.controller, N, int(self.alternations), self.spec_params,
-                                   int(self.M)))
+                                   int(self.M), float(self.rotation_deg)))
         return dataclasses.replace(self, N=N, max_steps=steps)
 
 
 def default_max_steps(controller: str, N: int, alternations: int,
-                      overrides: dict[str, int] | None = None, M: int = 3) -> int:
-    """Strategy steps a run may take: :data:`CONTROLLER_MAX_STEPS` for the Gait Controller;
+                      overrides: dict[str, int] | None = None, M: int = 3,
+                      rotation_deg: float = 360.0) -> int:
+    """Strategy steps a run may take: for the Gait Controller :data:`CONTROLLER_MAX_STEPS` or
+    :data:`CONTROLLER_STEPS_PER_DEG` per degree of ``rotation_deg``, whichever is more;
     for the planners that plus :data:`STEPS_PER_SECTOR` per sector the goal needs crossed
     (Planner 1: ``GOAL``; Planner 2: ``T_A`` and ``2 * alternations * |T_B - T_A|``)."""
     if controller == "gait_controller":
-        return CONTROLLER_MAX_STEPS
+        return max(CONTROLLER_MAX_STEPS,
+                   math.ceil(CONTROLLER_STEPS_PER_DEG * abs(float(rotation_deg))))
     p = spec_params(controller, M, N, overrides)
     if controller == "gait_planner_1":
         sectors = min(p["GOAL"], N - p["GOAL"])
@@ -327,12 +340,23 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
                               config.spec_params)
     mapping = load_mapping()
-    prims = make_primitives(config.primitives, hand, shape, config.mu_deg, config.grasp_select)
     direction = 1 if config.rotation_deg > 0 else -1
+    # the early limit declaration: the run's own, or the plant's default unless the viability
+    # kernel says the model admits no sustained gait with it (LIMIT_EARLY_FALLBACK_DEG)
+    if config.limit_early_deg is not None:
+        earlies: tuple[float, ...] = (float(config.limit_early_deg),)
+    else:
+        d = LIMIT_EARLY_DEG[config.plant]
+        earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
+    for early in earlies:
+        # the viability kernel models the executor's own early declaration
+        prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
+                                config.grasp_select, limit_early_deg=early)
+        viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
+        if viable is None or viable > 0:
+            break
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
-    early = (LIMIT_EARLY_DEG[config.plant] if config.limit_early_deg is None
-             else float(config.limit_early_deg))
     check = getattr(prims, "has_margin_target", None)
     theta0 = initial_configuration(
         hand, shape, config.mu_deg, on, direction,
@@ -347,7 +371,8 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
                              "RunConfig")
     pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
     plant = make_plant(config.plant, "--plant")
-    record = RunRecord(config=config.to_dict(), jsonl_path=config.jsonl)
+    record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early},
+                       jsonl_path=config.jsonl)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
         settings = ExecutorSettings(

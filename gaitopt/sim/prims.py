@@ -63,6 +63,17 @@ FC_MARGINS = (0.7, 0.85, 1.0)
 OURS_DEFAULT_GRASP_SELECT = "ours_viable"
 #: failures after which the cascade tries the next friction fraction
 _NEXT_FRACTION = ("no_fc_target", "none_reachable", "not_viable", "short_rotation")
+#: process-wide default options of the ``ours_viable`` selector (kernel grid ``n_u``/``n_phi``,
+#: database ``N``, ``robust``, ``min_advance`` rad), under the ``viable_options`` of
+#: :func:`make_primitives`; empty: the selector's own defaults (2 deg contacts, 1 deg angles)
+VIABLE_OPTIONS: dict[str, Any] = {}
+#: ``viable_options`` that make Table II 5.2 (a = .065, b = 1.25a, mu = 35) work in the
+#: kinematic plant with ``limit_early_deg = 0``: 1 deg contacts and database intervals (the
+#: 2 deg kernel at 1 deg angles is empty there: 0 viable states; 38 028 with these)
+VIABLE_FINE: dict[str, Any] = {"n_u": 360, "N": 360}
+#: ``viable_options`` None with a ``limit_early_deg`` below this (deg): :data:`VIABLE_FINE`
+#: (5.2 at 0.5 deg: 2 deg contacts at 0.5 deg angles 0 viable states, VIABLE_FINE 32 205)
+FINE_BELOW_DEG = 1.0
 
 PRIMITIVE_SETS: Registry[Any] = Registry("primitive set")
 
@@ -71,8 +82,20 @@ class LibraryPrimitives(PrimitiveSet):
     """Manipulate + the named Grasp Select and Finger Move of :mod:`gaitopt.primitives`."""
 
     def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float,
-                 grasp_select: str | None = None) -> None:
+                 grasp_select: str | None = None, limit_early_deg: float | None = None,
+                 viable_options: dict[str, Any] | None = None) -> None:
         self.name = name
+        if limit_early_deg is not None and not (math.isfinite(limit_early_deg)
+                                                and 0 <= limit_early_deg < 90):
+            raise InputError("limit_early_deg", limit_early_deg, "must be in [0, 90) deg",
+                             "make_primitives")
+        #: the executor's early limit declaration (deg) the viability kernel models (None:
+        #: the largest of ``gaitopt.sim.api.LIMIT_EARLY_DEG``, the plants' defaults)
+        self.limit_early_deg = limit_early_deg
+        if viable_options is None and limit_early_deg is not None and (
+                limit_early_deg < FINE_BELOW_DEG):
+            viable_options = VIABLE_FINE
+        self.viable_options = {**VIABLE_OPTIONS, **(viable_options or {})}
         #: the GRASP_SELECT registry name actually used (``grasp_select`` or the set's own)
         self.grasp_select_name = grasp_select or (
             OURS_DEFAULT_GRASP_SELECT if name == "ours" else name)
@@ -104,11 +127,14 @@ class LibraryPrimitives(PrimitiveSet):
                 kw["next_mu_deg"] = [f * self.mu_deg for f in FC_MARGINS if f >= fraction]
             if self.viable:
                 # one kernel at the true mu for every fraction; the executor's early limit
-                from gaitopt.sim.api import LIMIT_EARLY_DEG
+                early = self.limit_early_deg
+                if early is None:
+                    from gaitopt.sim.api import LIMIT_EARLY_DEG
 
-                kw.update(kernel_mu_deg=self.mu_deg,
-                          limit_early=math.radians(max(LIMIT_EARLY_DEG.values())),
+                    early = max(LIMIT_EARLY_DEG.values())
+                kw.update(kernel_mu_deg=self.mu_deg, limit_early=math.radians(early),
                           resample=math.radians(RESAMPLE_DEG))
+                kw.update(self.viable_options)
             self._gs_by_margin[fraction] = self._gs_factory(self.hand, self.shape,
                                                             fraction * self.mu_deg, **kw)
         return self._gs_by_margin[fraction]
@@ -198,6 +224,15 @@ class LibraryPrimitives(PrimitiveSet):
                                    "fallback")
         return got
 
+    def kernel_viable_states(self, direction: int) -> int | None:
+        """Viable switch states of the ``ours_viable`` kernel for the demanded ``direction``
+        (+1 / -1), at the true ``mu`` and this set's ``limit_early_deg`` (builds it if needed);
+        None for selectors without a kernel. 0 means the model admits no sustained gait with
+        this early limit declaration (:func:`gaitopt.sim.api.run` then tries a smaller one)."""
+        if not self.viable:
+            return None
+        return int(self._gs.kernel(1 if direction > 0 else -1).stats["viable"])
+
     def has_margin_target(self, hs: HandState, stay: int, aux: int, direction: int) -> bool:
         """Whether Grasp Select finds a target for ``aux`` with the full friction margin
         (``FC_MARGINS[0] * mu``): the start grasp's first-switch lookahead
@@ -238,10 +273,16 @@ class LibraryPrimitives(PrimitiveSet):
 
 
 def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
-                    grasp_select: str | None = None) -> PrimitiveSet:
+                    grasp_select: str | None = None, limit_early_deg: float | None = None,
+                    viable_options: dict[str, Any] | None = None) -> PrimitiveSet:
     """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
     ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
-    (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them."""
+    (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them.
+    ``limit_early_deg`` (deg): the executor's early limit declaration, which the
+    ``ours_viable`` kernel models (pass the run's own; None: the plants' largest default);
+    ``viable_options``: options of ``ours_viable`` over :data:`VIABLE_OPTIONS` (None:
+    :data:`VIABLE_FINE` when ``limit_early_deg < FINE_BELOW_DEG``, else none; ``{}``: none)."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
-    return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select)
+    return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
+                             viable_options)

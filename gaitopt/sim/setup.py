@@ -17,8 +17,9 @@ the turning object sweeps), where Finger Move parks a lifted finger.
 Optionally (the run API does it) the choice looks one grasp switch ahead: the best-scored
 candidates are tried in order and the first whose predicted first switch admits a Grasp Select
 target *with a friction margin* is taken (a start grasp whose first switch can only reach grasps
-at the friction-cone edge drops the object in pybullet). On Table II row 1 with the default hand
-no candidate passes (24 FC candidates, none), and the best score is kept.
+at the friction-cone edge drops the object in pybullet). When no candidate of a friction fraction
+passes, the next fraction's are tried (Table II's 5.2 has viable first switches only from
+start grasps at the true mu); when none passes at all, the first fraction's best score is kept.
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     whose predicted first switch it accepts is taken (the prediction: the object turned until
     the first finger's limit, less ``early`` rad, fingers on the closed-form body-fixed
     contacts, the auxiliary finger parked; ``stay`` the finger not limited). If it accepts
-    none, the best score is taken as without it."""
+    none at one friction fraction, the next fraction's candidates are tried; if none at all,
+    the best score of the first fraction with FC pairs is taken as without it."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -91,22 +93,27 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths),
                       np.concatenate(els)))
     (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
+    r_first = np.minimum(ri[:, None], rj[None, :])
+    r_second = np.maximum(ri[:, None], rj[None, :])
+    park = {i: park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
+            for i in range(hand.M) if i not in on}
+    p = np.array([i in on for i in range(hand.M)])
+    fallback: tuple[int, int] | None = None
+    chosen: tuple[int, int] | None = None
+    # the first fraction with FC pairs gives the fallback (its best score); with first_switch,
+    # a fraction whose candidates the lookahead all reject hands over to the next one (at
+    # Table II's 5.2 only start grasps at the true mu have a viable first switch)
     for margin in FC_MARGINS:
         fc = np.asarray(is_force_closure(ui[:, None], uj[None, :], shape, margin * mu_deg),
                         dtype=bool)
-        if np.any(fc):
+        if not np.any(fc):
+            continue
+        score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)
+        if fallback is None:
+            kf, mf = np.unravel_index(int(np.argmax(score)), score.shape)
+            fallback = (int(kf), int(mf))
+        if first_switch is None:
             break
-    r_first = np.minimum(ri[:, None], rj[None, :])
-    r_second = np.maximum(ri[:, None], rj[None, :])
-    score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)
-    if not np.any(fc):
-        raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
-                         f"fingers {on} have no reachable force-closure grasp at the start",
-                         "initial_configuration")
-    park = {i: park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
-            for i in range(hand.M) if i not in on}
-    k, m_ = np.unravel_index(int(np.argmax(score)), score.shape)
-    if first_switch is not None:
         order = np.argsort(-score, axis=None, kind="stable")[:LOOKAHEAD]
         for flat in order:
             kk, mm = np.unravel_index(int(flat), score.shape)
@@ -122,12 +129,17 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                 th1[i] = t
             if not np.all(np.isfinite(th1)):
                 continue
-            p = np.array([i in on for i in range(hand.M)])
             hs = HandState(th1, p, (float(center[0]), float(center[1]), phi1))
-            aux = min(park)
-            if first_switch(hs, on[1 - first], aux):
-                k, m_ = kk, mm
+            if first_switch(hs, on[1 - first], min(park)):
+                chosen = (int(kk), int(mm))
                 break
+        if chosen is not None:
+            break
+    if fallback is None:
+        raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
+                         f"fingers {on} have no reachable force-closure grasp at the start",
+                         "initial_configuration")
+    k, m_ = chosen if chosen is not None else fallback
     theta[on[0]], theta[on[1]] = thi[k], thj[m_]
     for i, t in park.items():
         theta[i] = t
