@@ -26,9 +26,11 @@ def test_handstate_validates_and_freezes():
 
 
 def test_registries_pick_by_name_and_list_valid_names():
-    assert GRASP_SELECT.names() == ["ours", "ours_lookahead", "paper"]
+    assert GRASP_SELECT.names() == ["ours", "ours_lookahead", "ours_myopic", "ours_viable",
+                                    "paper"]
     assert FINGER_MOVE.names() == ["ours", "paper"]
-    with pytest.raises(UnknownNameError, match="valid: ours, ours_lookahead, paper"):
+    with pytest.raises(UnknownNameError,
+                       match="valid: ours, ours_lookahead, ours_myopic, ours_viable, paper"):
         GRASP_SELECT.get("best")
     with pytest.raises(UnknownNameError, match="finger move"):
         FINGER_MOVE.get("rrt")

@@ -93,3 +93,8 @@ def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,
     if isinstance(M, bool) or not isinstance(M, numbers.Integral) or int(M) < 1:
         raise InputError("M", M, "must be an integer >= 1", source)
     return factory(shape, int(M), check_mu_deg(mu_deg, source))
+
+
+@HANDS.register("_h23_scratch")
+def _h23_scratch(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
+    return default_hand(shape, M=M, R=0.097, theta_preset=math.radians(3.0))

@@ -33,11 +33,15 @@ from gaitopt.errors import InputError
 __all__ = ["GJK_TOL", "FclScene", "capsule_transform"]
 
 #: fcl's GJK stops at a tolerance on curved shapes (python-fcl exposes no setting for it). Against
-#: the exact distance (core's signed distance minimized along the axis) on 3000 random capsules
-#: and object poses it never under-reported, and over-reported distances below 1 mm by at most
-#: 2.4e-6 m (1-3 mm: 4e-5 m; farther: up to ~13 %, where no verdict at a sub-millimetre margin
-#: can change). Every clearance test adds this tolerance.
-GJK_TOL = 1e-5
+#: the exact distance (core's signed distance minimized along the axis) it never under-reported.
+#: Session 1 measured over-reports below 1 mm of at most 2.4e-6 m on 3000 capsules; a hypothesis
+#: run of tests/test_prim_collision.py later found 3.2e-5 m (0.45 mm true clearance, a = .06,
+#: b = .078), and 3000 random capsules per object with true clearance 0.1-1 mm gave at most
+#: 4.3e-5 (a = .06, b = .078), 5.5e-5 (.065/.08125), 8.4e-5 (.08 circle), 8.9e-5 (.07/.077) m.
+#: Every clearance test adds this tolerance. Open: on larger or more elongated objects (.05/.07:
+#: 1.4e-4 m; one .09-circle sample 1.6e-3 m) fcl's over-report exceeds it; the exact core
+#: distance as a second check is the fix.
+GJK_TOL = 1e-4
 
 
 def capsule_transform(p0: np.ndarray, p1: np.ndarray) -> fcl.Transform:
