@@ -2,13 +2,14 @@
 does what its docstring says (independent checks: brute-force window, exhaustive search)."""
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 
 from gaitopt.core import placement as P
 from gaitopt.core.hand import base_radius_window, default_hand
-from gaitopt.core.hands import HANDS, make_hand, table2_radius
+from gaitopt.core.hands import HANDS, make_hand, table2_design, table2_radius
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import UnknownNameError
 
@@ -61,14 +62,16 @@ def test_table2_circle_radius_is_past_the_collision_threshold():
             assert not h.collision_detect(th, 0, E)
             assert h.link_clearance(th, 0, E, exclude_tip=5e-4).min() > 0.0
     # the branch windows are symmetric and wide enough for mu = 25 (x >= 60 - 2 mu = 10 deg)
-    arcs = P.contact_arcs(h, 0, E, n=3600)
+    # contact_arcs is keyed by elbow (+1/-1) although annotated dict[str, Any]
+    arcs: Any = P.contact_arcs(h, 0, E, n=3600)
     for elbow in (1, -1):
         lo, hi = np.degrees(arcs[elbow]["window"])
         assert lo < -12.5 and hi > 12.5
         assert min(-lo, hi) > P.circle_gait_threshold_deg(25.0) + 2.5
     # 1 mm closer, the window of each branch is cut to one side of the base direction
     closer = P.hand_from_params(E, [math.pi / 2], [R - 0.0015])
-    lo, hi = np.degrees(P.contact_arcs(closer, 0, E, n=3600)[1]["window"])
+    arcs_c: Any = P.contact_arcs(closer, 0, E, n=3600)
+    lo, hi = np.degrees(arcs_c[1]["window"])
     assert lo > -8.0
 
 
@@ -93,3 +96,66 @@ def test_make_hand_rejects_bad_friction_and_finger_count(kw, param):
     with pytest.raises(InputError) as ei:
         make_hand("table2", Ellipse(0.08, 0.08), **kw)
     assert ei.value.param == param
+
+
+def _cell_shape(a, k):
+    return Ellipse(a, k * a)
+
+
+@pytest.mark.parametrize("mu,a,k", [c for c in CELLS if c != (30.0, 0.07, 1.1)
+                                    and not (c[2] == 1.0 and c[0] < 30.0)])
+def test_table2_is_the_default_hand_for_the_other_cells(mu, a, k):
+    # the cells that gait with the default hand keep it exactly (bases, limits, radius)
+    E = _cell_shape(a, k)
+    h, d = make_hand("table2", E, 3, mu), default_hand(E)
+    np.testing.assert_array_equal(h.bases, d.bases)
+    assert (h.theta_preset, h.theta2_max, h.link_radius) == (d.theta_preset, d.theta2_max,
+                                                             d.link_radius)
+
+
+def test_table2_design_for_cell_2_3_only_below_its_friction():
+    E = _cell_shape(0.07, 1.1)
+    assert table2_design(E, 30.0) == (0.097, math.radians(3.0))
+    assert table2_design(E, 25.0) == (0.097, math.radians(3.0))
+    # rows 2.1 and 2.2 (same ellipse, mu 40 and 35) keep the default hand
+    assert table2_design(E, 35.0) is None and table2_design(E, 40.0) is None
+    assert table2_design(Ellipse(0.07, 0.08), 30.0) is None
+
+
+def test_table2_kernel_for_cell_2_3_is_non_empty_where_the_default_is_empty():
+    # the design criterion, on the grid the selector uses at early 0 (VIABLE_FINE: 1 deg
+    # contacts and database intervals): the failing case (default hand) first
+    from gaitopt.primitives.viability import viability_kernel
+    from gaitopt.sim.prims import VIABLE_FINE
+
+    E = _cell_shape(0.07, 1.1)
+    kw = {"early": 0.0, "n_u": VIABLE_FINE["n_u"], "n_db": VIABLE_FINE["N"]}
+    d = viability_kernel(default_hand(E), E, 30.0, +1, **kw)
+    t = viability_kernel(make_hand("table2", E, 3, 30.0), E, 30.0, +1, **kw)
+    assert d.stats["viable"] == 0
+    assert t.stats["viable"] > 10_000
+
+
+@pytest.mark.slow
+def test_table2_cell_2_3_kinematic_closed_loop_turns_720_deg():
+    # what run() sees: the default hand's kernel is empty at every early limit it tries,
+    # the table2 hand's is not at 0 deg; then the closed loop completes the turn
+    from gaitopt.sim.api import LIMIT_EARLY_DEG, LIMIT_EARLY_FALLBACK_DEG, RunConfig, run
+    from gaitopt.sim.prims import make_primitives
+
+    E = _cell_shape(0.07, 1.1)
+    d0 = LIMIT_EARLY_DEG["kinematic"]
+    earlies = (d0, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d0))
+    assert 0.0 in earlies
+
+    def viable(hand, early):
+        prims: Any = make_primitives("ours", hand, E, 30.0, limit_early_deg=early)
+        return prims.kernel_viable_states(1)
+
+    for e in earlies:
+        assert viable(default_hand(E), e) == 0
+    assert viable(make_hand("table2", E, 3, 30.0), 0.0) > 0
+    r = run(RunConfig(plant="kinematic", a=0.07, b=0.077, mu_deg=30, rotation_deg=720,
+                      hand="table2", frames=False)).summary()
+    assert r["works"] and r["net_rotation_deg"] >= 720.0 - 1e-6
+    assert not r["primitive_failures"] and not r["guarantee_violations"]

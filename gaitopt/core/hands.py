@@ -7,9 +7,9 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
 
 * ``default``: :func:`~gaitopt.core.hand.default_hand` (bases evenly spaced on the circle of
   radius R in the middle of the admissible window, independent of ``mu_deg``).
-* ``table2``: the paper's fingers (len1 = .02 m, len2 = .01 m, M = 3, theta_preset = 15 deg,
-  fold-back limit 170 deg, link radius 2 mm), bases evenly spaced, the base radius chosen per
-  object and friction. For a circle at ``mu_deg < 30`` the base radius is
+* ``table2``: the paper's fingers (len1 = .02 m, len2 = .01 m, M = 3, theta_preset = 15 deg
+  except for Table II 2.3, fold-back limit 170 deg, link radius 2 mm), bases evenly spaced,
+  the base radius chosen per object and friction. For a circle at ``mu_deg < 30`` the base radius is
   :func:`~gaitopt.core.placement.clear_base_radius` + 1 mm (a = .08: R = 101.6 mm, 21.6 mm
   from the surface, against 96.0 mm for ``default``); otherwise the default placement.
   Why: on a circle a periodic rotation-only gait needs each finger's per-elbow contact window
@@ -31,9 +31,26 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
   exceeds 13.95 deg, and no spacing or per-finger radius helps: the study's section 3); the
   hand is returned anyway (the widest window), and the study ``sims/studies/low_friction.py``
   prints the evidence. The Table II ellipses are gaited by the default placement in the
-  exhaustive search (the study), so they keep it; with our primitives' landing rule
-  (capsules clear) the mu = 30, a = .07, b = 1.1a cell stalls there (36 deg, and at most
-  108 deg for any radius of the evenly spaced family): open.
+  exhaustive search (the study), so they keep it, except the mu = 30, a = .07, b = 1.1a cell
+  (Table II 2.3; :data:`TABLE2_ELLIPSE_DESIGNS`): there bases evenly spaced at R = 97.0 mm
+  (window [80.0, 99.1] mm, default 89.5 mm) with theta_preset = 3 deg, for that ellipse at
+  ``mu_deg <= 30``. Why: with the default hand the viability kernel
+  (:func:`~gaitopt.primitives.viability.viability_kernel`, direction +1) is empty at every
+  early limit declaration the run tries (1.5, 0.5, 0 deg; also with the 1 deg grid
+  ``n_u = n_db = 360``), and the kinematic closed loop stops at 1 deg (``none_reachable`` at
+  the first switch). The design was chosen by the kernel (scratch scan, about 40 (R,
+  theta_preset) pairs of the evenly spaced family, R 80-99 mm, theta_preset 3-15 deg;
+  ``psi0`` does not matter, the kernel covers every object angle): none is viable on the 2 deg
+  grid (``n_u = 180``, ``n_db = 180`` or 256; early 1.5, 0.5 and 0, a few pairs early 0
+  only), nor are
+  uneven spacings (+-10..30 deg at R = 97 mm, early 0); the link radius (1 or 2 mm) and a turn
+  of the base frames do not change it. On the 1 deg grid at early 0 (the grid the selector
+  itself uses below 1 deg, ``gaitopt.sim.prims.VIABLE_FINE``) R = 96.5-97.5 mm is viable for
+  theta_preset 3-6 deg (19 700-35 500 viable states; 33 336 at the chosen design, 0 at
+  early 0.5 deg; 0 at R = 96.0 mm; at theta_preset 15 deg only R = 97.0 mm). In the kinematic
+  closed loop the design turns the 2.3 object 720 deg (83 switches, early 0 deg picked by the
+  run). The band is narrow and found on the model's grids, not a margin: a design for this
+  cell, not a rule.
 """
 
 from __future__ import annotations
@@ -42,7 +59,7 @@ import math
 import numbers
 from collections.abc import Callable
 
-from gaitopt.core.hand import Hand, default_hand
+from gaitopt.core.hand import DEFAULT_THETA_PRESET, Hand, default_hand
 from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.errors import InputError
 from gaitopt.registry import Registry
@@ -55,6 +72,12 @@ HANDS: Registry[HandFactory] = Registry("hand")
 TABLE2_RADIUS_MARGIN = 0.001
 #: below this friction angle (deg) the ``table2`` hand moves a circle's bases out
 TABLE2_MU_SWITCH = 30.0
+#: ``table2`` designs for ellipses the default placement cannot gait with our primitives:
+#: ``(a, b) (m) -> (mu_max (deg), R (m), theta_preset (rad))``, used at ``mu_deg <= mu_max``
+#: (module docstring: Table II 2.3)
+TABLE2_ELLIPSE_DESIGNS: dict[tuple[float, float], tuple[float, float, float]] = {
+    (0.07, 0.077): (30.0, 0.097, math.radians(3.0)),
+}
 
 
 @HANDS.register("default")
@@ -62,9 +85,26 @@ def _default(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
     return default_hand(shape, M=M)
 
 
+def table2_design(shape: ConvexShape, mu_deg: float) -> tuple[float, float] | None:
+    """``(R, theta_preset)`` (m, rad) of the ``table2`` hand for ``shape`` at friction angle
+    ``mu_deg`` (deg), or None where it is :func:`~gaitopt.core.hand.default_hand`."""
+    if isinstance(shape, Ellipse):
+        for (a, b), (mu_max, R, tp) in TABLE2_ELLIPSE_DESIGNS.items():
+            if (math.isclose(shape.a, a, rel_tol=1e-9) and math.isclose(shape.b, b, rel_tol=1e-9)
+                    and float(mu_deg) <= mu_max):
+                return R, tp
+    R_c = _circle_radius(shape, mu_deg)
+    return None if R_c is None else (R_c, DEFAULT_THETA_PRESET)
+
+
 def table2_radius(shape: ConvexShape, mu_deg: float) -> float | None:
     """The base radius (m) the ``table2`` hand uses for ``shape`` at friction angle ``mu_deg``
-    (deg), or None where it keeps :func:`~gaitopt.core.hand.default_hand`'s radius."""
+    (deg), or None where it is :func:`~gaitopt.core.hand.default_hand`."""
+    d = table2_design(shape, mu_deg)
+    return None if d is None else d[0]
+
+
+def _circle_radius(shape: ConvexShape, mu_deg: float) -> float | None:
     from gaitopt.core.placement import clear_base_radius
 
     if not isinstance(shape, Ellipse) or not math.isclose(shape.a, shape.b, rel_tol=1e-9):
@@ -77,8 +117,10 @@ def table2_radius(shape: ConvexShape, mu_deg: float) -> float | None:
 
 @HANDS.register("table2")
 def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
-    R = table2_radius(shape, mu_deg)
-    return default_hand(shape, M=M) if R is None else default_hand(shape, M=M, R=R)
+    d = table2_design(shape, mu_deg)
+    if d is None:
+        return default_hand(shape, M=M)
+    return default_hand(shape, M=M, R=d[0], theta_preset=d[1])
 
 
 def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,
@@ -94,7 +136,3 @@ def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,
         raise InputError("M", M, "must be an integer >= 1", source)
     return factory(shape, int(M), check_mu_deg(mu_deg, source))
 
-
-@HANDS.register("_h23_scratch")
-def _h23_scratch(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
-    return default_hand(shape, M=M, R=0.097, theta_preset=math.radians(3.0))
