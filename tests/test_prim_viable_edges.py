@@ -95,3 +95,20 @@ def test_direct_pick_when_the_lp_grid_misses_the_kernel_contact() -> None:
     got = _check_viable_choice(sel, hs, 0, 2, 30.0)
     assert got.info["viability"] == "viable_direct"
     assert abs(math.degrees(got.u) - 305.0) < 1e-3
+
+
+def test_kernel_without_any_choice_is_empty_not_a_crash():
+    """A 9 cm circle at mu = 15 has no switch with a force-closure choice: the kernel has no
+    edges. The build used to raise ValueError ("need at least one array to concatenate") from
+    deep inside (6 runs of the pybullet robustness map); now the kernel is simply empty."""
+    import math
+
+    from gaitopt.core.hand import default_hand
+    from gaitopt.core.shapes import Ellipse
+    from gaitopt.primitives.viability import viability_kernel
+
+    shape = Ellipse(0.09, 0.09)
+    k = viability_kernel(default_hand(shape), shape, 15.0, 1, early=math.radians(1.5))
+    assert k.stats["edges"] == 0
+    assert k.stats["viable"] == 0
+    assert k.stats["states"] > 0

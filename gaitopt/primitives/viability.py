@@ -263,6 +263,11 @@ class ViabilityKernel:
                     out.append(np.where(aux_lim, self.index(r_same, rows[ii], ipn),
                                         self.index(r_swap, cols[jj], ipn)))
                 advs.append(st)
+        if not srcs:
+            # no switch has a choice (e.g. no FC target anywhere at this friction): no edges,
+            # so the kernel is empty and every state keeps only its own rotation
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, np.zeros((2, 0), dtype=np.int64), np.zeros(0)
         src = np.concatenate(srcs)
         dst = np.concatenate(dsts)
         dst2 = np.concatenate(dsts2)
