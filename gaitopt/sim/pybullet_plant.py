@@ -157,6 +157,7 @@ from gaitopt.sim.grasp_control import (  # noqa: E402
     ellipse_closest,
     pair_forces,
     shape_reference,
+    squeeze_interval,
 )
 from gaitopt.sim.plant import (  # noqa: E402
     PLANTS,
@@ -675,18 +676,7 @@ class PybulletPlant:
             rows += [(k, n[k], f_min), (k, mu_e * n[k] + t, 0.0), (k, mu_e * n[k] - t, 0.0)]
 
         def interval(alpha: float) -> tuple[float, float]:
-            lo, hi = -np.inf, np.inf
-            for k, a, b in rows:
-                coef = float(a @ z[k])
-                rhs = b - alpha * float(a @ f_w[k])
-                if abs(coef) < 1e-12:
-                    if rhs > 1e-12:
-                        return np.inf, -np.inf
-                elif coef > 0:
-                    lo = max(lo, rhs / coef)
-                else:
-                    hi = min(hi, rhs / coef)
-            return lo, hi
+            return squeeze_interval(rows, z, f_w, alpha)
 
         lo, hi = interval(1.0)
         alpha = 1.0
