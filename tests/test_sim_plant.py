@@ -159,15 +159,7 @@ def test_rotation_by_tracking_a_planned_trajectory():
     plant, hand, theta, st = _pybullet(mu_deg=40.0)
     try:
         plant.execute(_hold(theta, 0.1, [(0, 1)]))
-        phis = np.radians(np.linspace(0.0, 10.0, 41))
-        traj = np.repeat(theta[None], phis.size, axis=0)
-        for k, ph in enumerate(phis):
-            for i, xb in ((0, [A, 0.0]), (1, [-A, 0.0])):
-                p = g(0.0, 0.0, ph) @ np.array([*xb, 1.0])
-                traj[k, i] = hand.ik(p[:2], i, elbow=1)
-        pose = np.column_stack([np.zeros(phis.size), np.zeros(phis.size), phis])
-        st = plant.execute(Segment(np.linspace(0.0, 0.5, phis.size), traj, squeeze=[(0, 1)],
-                                   pose=pose))
+        st = _ten_degree_turn(plant, hand, theta)
         assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=0.5)
         assert float(np.hypot(*st.pose[:2])) < 5e-4
         assert st.p[:2].all()
@@ -245,7 +237,8 @@ def test_manipulate_after_a_grasp_switch_keeps_the_object_row1():
 
 # ---------------------------------------------------------------- opt-in grasp control
 def _ten_degree_turn(plant, hand, theta):
-    """The 10 deg body-fixed-contact turn of test_rotation_by_tracking_a_planned_trajectory."""
+    """A 10 deg turn of the object on body-fixed contacts of fingers 0 and 1 (the tips at
+    ``(+-A, 0)`` in the body frame), squeezing, with the planned object pose."""
     phis = np.radians(np.linspace(0.0, 10.0, 41))
     traj = np.repeat(theta[None], phis.size, axis=0)
     for k, ph in enumerate(phis):
