@@ -137,3 +137,86 @@ def test_verify_path_skipping_agrees_with_the_dense_check():
             assert abs(a.min_fingers - b.min_fingers) <= GJK_TOL or a.min_fingers == b.min_fingers
             n_bad += not b.ok
     assert n_bad >= 4  # failing paths were part of the comparison
+
+
+# ------------------------------------------------------------- the exact second check (#5)
+
+def _random_segments(rng, shape, n):
+    """Segments (n, 2, 2) in the body frame starting up to 8 mm outside ``shape`` (some
+    inside), up to 2 cm long in any direction."""
+    ang = rng.uniform(0.0, 2 * np.pi, n)
+    r0 = shape.radius(ang) + rng.uniform(-0.003, 0.008, n)
+    p0 = r0[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    dirn = rng.uniform(0.0, 2 * np.pi, n)
+    p1 = p0 + rng.uniform(0.0, 0.02, n)[:, None] * np.stack([np.cos(dirn), np.sin(dirn)], 1)
+    return np.stack([p0, p1], axis=1)
+
+
+@given(st.floats(0.05, 0.09), st.floats(1.0, 1.4), st.integers(0, 2**32 - 1))
+def test_clearance_lower_bound_never_exceeds_the_exact_distance(a, ba, seed):
+    from gaitopt.primitives.collision import clearance_lower_bound
+
+    shape = Ellipse(a, ba * a)
+    seg = _random_segments(np.random.default_rng(seed), shape, 200)
+    lb = clearance_lower_bound(shape, seg)
+    exact = segment_min_signed_distance(shape, seg)
+    out = np.isfinite(lb)
+    assert np.all(lb[out] <= exact[out] + 1e-12)
+    assert np.all(exact[out] > 0.0)  # a finite bound only for segments that stay outside
+    # and it is tight within the aspect ratio: (rho - 1) b against a distance <= (rho - 1) a
+    assert np.all(lb[out] >= exact[out] / max(ba, 1.0 / ba) - 1e-12)
+
+
+@given(st.floats(0.05, 0.09), st.floats(0.7, 1.4), st.integers(0, 2**32 - 1),
+       st.floats(0.0, 2e-3))
+def test_certify_clearance_is_the_exact_comparison(a, ba, seed, need):
+    from gaitopt.primitives.collision import certify_clearance
+
+    shape = Ellipse(a, ba * a)
+    rng = np.random.default_rng(seed)
+    seg = _random_segments(rng, shape, 200)
+    exact = segment_min_signed_distance(shape, seg) - 0.002
+    needs = need + rng.uniform(-1e-4, 1e-4, 200)
+    ok, lower = certify_clearance(shape, seg, 0.002, needs)
+    assert np.array_equal(ok, exact >= needs)
+    assert np.all(lower <= exact + 1e-12)
+    assert np.allclose(lower[~ok], exact[~ok], rtol=0.0, atol=1e-12)  # rejected: exact value
+
+
+class _NotAnEllipse:
+    """A shape that is not an :class:`Ellipse` instance (the generic path of the exact check)."""
+
+    def __init__(self, a, b):
+        self._e = Ellipse(a, b)
+
+    def signed_distance(self, p):
+        return self._e.signed_distance(p)
+
+
+def test_certify_clearance_generic_shape_is_conservative():
+    from gaitopt.primitives.collision import GENERIC_TOL, certify_clearance
+
+    shape = Ellipse(0.065, 0.08125)
+    seg = _random_segments(np.random.default_rng(5), shape, 300)
+    exact = segment_min_signed_distance(shape, seg) - 0.002
+    ok, lower = certify_clearance(_NotAnEllipse(0.065, 0.08125), seg, 0.002, 5e-4)
+    assert np.all(exact[ok] >= 5e-4)  # never clear when the exact clearance is short
+    assert np.all(np.abs(lower - exact) < 1e-8)  # golden section: ~1e-9 m
+    assert np.array_equal(ok, lower >= 5e-4 + GENERIC_TOL)
+
+
+def test_certify_clearance_rejects_bad_input():
+    import pytest
+
+    from gaitopt.errors import InputError
+    from gaitopt.primitives.collision import certify_clearance
+
+    seg = np.array([[[0.1, 0.0], [0.1, 0.01]]])
+    assert certify_clearance(SHAPE, seg, 0.002, 5e-4)[0].tolist() == [True]
+    for bad in (np.zeros((3, 2)), np.zeros((1, 3, 2)), np.full((1, 2, 2), np.nan)):
+        with pytest.raises(InputError):
+            certify_clearance(SHAPE, bad, 0.002, 5e-4)
+    with pytest.raises(InputError):
+        certify_clearance(SHAPE, seg, -0.002, 5e-4)
+    with pytest.raises(InputError):
+        certify_clearance(SHAPE, seg, 0.002, np.nan)

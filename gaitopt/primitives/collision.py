@@ -18,7 +18,23 @@ The check is a dense sampling of the joint path: consecutive knots are subdivide
 point of any link moves more than ``step`` (default a quarter of the link radius) between two
 checked configurations, so a penetration deeper than ``step`` cannot slip between samples.
 
-All coordinates are in the palm frame ``P``, metres.
+fcl's GJK over-reports capsule-ellipsoid distances (never under-reports), mostly by less than
+:data:`GJK_TOL` but not always (see there), so a link-object verdict never rests on fcl alone:
+:func:`certify_clearance` is the exact second check. It decides "capsule clears the object by
+``need``" from the capsule's axis segment in the body frame, in two stages:
+
+* a closed-form screen (:func:`clearance_lower_bound`): ``Omega`` minimized along the segment
+  (:func:`gaitopt.primitives.limits.seg_omega_min`, a quadratic in the segment parameter) puts
+  the segment outside the scaled ellipse ``rho E``, ``rho = sqrt(1 + Omega_min)``, and
+  ``E + disc((rho - 1) min(a, b))`` lies inside ``rho E`` (support functions:
+  ``h_E + delta <= rho h_E`` iff ``delta <= (rho - 1) min h_E``), so the segment is at least
+  ``(rho - 1) min(a, b)`` from ``E``. Links this certifies cost a few array operations;
+* the exact distance for the rest: :func:`gaitopt.core.hand.segment_min_signed_distance`
+  (exact to rounding for an :class:`~gaitopt.core.shapes.Ellipse`; for other convex shapes
+  sampling and golden section to ~1e-9 m, checked with :data:`GENERIC_TOL` added).
+
+:class:`FclScene` works in the palm frame ``P``; :func:`certify_clearance` and
+:func:`clearance_lower_bound` take segments in the object's body frame ``O``; metres throughout.
 """
 
 from __future__ import annotations
@@ -27,10 +43,17 @@ from collections.abc import Sequence
 
 import fcl
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from gaitopt.core.hand import segment_min_signed_distance
+from gaitopt.core.shapes import ConvexShape, Ellipse
 from gaitopt.errors import InputError
+from gaitopt.primitives.limits import seg_omega_min
 
-__all__ = ["GJK_TOL", "FclScene", "capsule_transform"]
+__all__ = ["GENERIC_TOL", "GJK_TOL", "SCREEN_SLACK", "FclScene", "capsule_transform",
+           "certify_clearance", "clearance_lower_bound"]
+
+Array = NDArray[np.float64]
 
 #: fcl's GJK stops at a tolerance on curved shapes (python-fcl exposes no setting for it). Against
 #: the exact distance (core's signed distance minimized along the axis) it never under-reported.
@@ -38,10 +61,84 @@ __all__ = ["GJK_TOL", "FclScene", "capsule_transform"]
 #: run of tests/test_prim_collision.py later found 3.2e-5 m (0.45 mm true clearance, a = .06,
 #: b = .078), and 3000 random capsules per object with true clearance 0.1-1 mm gave at most
 #: 4.3e-5 (a = .06, b = .078), 5.5e-5 (.065/.08125), 8.4e-5 (.08 circle), 8.9e-5 (.07/.077) m.
-#: Every clearance test adds this tolerance. Open: on larger or more elongated objects (.05/.07:
-#: 1.4e-4 m; one .09-circle sample 1.6e-3 m) fcl's over-report exceeds it; the exact core
-#: distance as a second check is the fix.
+#: Every fcl clearance test adds this tolerance. It is not a bound: on larger or more elongated
+#: objects fcl's over-report exceeds it (.05/.07: 1.4e-4 m; one .09-circle sample 1.6e-3 m; a
+#: seeded search on the default hand of a .05/.07 ellipse found 1.08 mm reported for 0.28 mm,
+#: tests/test_prim_verify_exact.py; random capsules gave 15.1 mm for 3.2 mm on the .07/.077
+#: Table II object and 9.0 mm for 6.9 mm on .064/.081). GJK's misses are sporadic and local (the
+#: 0.28 mm case is ~3e-5 rad wide in the link angle), so no fcl threshold is safe: the
+#: link-object verdicts of :mod:`gaitopt.primitives.verify` also require
+#: :func:`certify_clearance` at every sample.
 GJK_TOL = 1e-4
+
+#: Accuracy (m) added to the required clearance when the exact distance comes from sampling and
+#: golden-section search (shapes other than :class:`~gaitopt.core.shapes.Ellipse`; ~1e-9 m).
+GENERIC_TOL = 1e-8
+
+#: Rounding slack (m) of the closed-form screen: it certifies a link only with this much to spare
+#: (its terms are O(1e-1) m, rounded at ~1e-17 m), otherwise the exact distance decides.
+SCREEN_SLACK = 1e-9
+
+
+def _segments(seg: ArrayLike, source: str) -> Array:
+    s = np.asarray(seg, dtype=float)
+    if s.ndim < 2 or s.shape[-2:] != (2, 2):
+        raise InputError("seg", s.shape, "must have shape (..., 2, 2): [start, end] x [x, y]",
+                         source)
+    if not np.all(np.isfinite(s)):
+        raise InputError("seg", "non-finite", "segment coordinates must be finite", source)
+    return s
+
+
+def clearance_lower_bound(shape: Ellipse, seg: ArrayLike) -> Array:
+    """Closed-form lower bound (m) on the distance from each segment to the ellipse ``shape``.
+
+    ``seg`` (..., 2, 2): ``[start, end]`` points in the body frame ``O`` (m). Returns (...): m,
+    ``(sqrt(1 + Omega_min) - 1) min(a, b)`` where the segment stays outside (``Omega_min > 0``,
+    see the module docstring), ``-inf`` where it touches or enters the ellipse (no bound). Exact
+    for a segment ending on the minor axis' tangent line, up to ``a/b`` times too small on the
+    major axis.
+    """
+    s = _segments(seg, "clearance_lower_bound")
+    p0, d = s[..., 0, :], s[..., 1, :] - s[..., 0, :]
+    om = seg_omega_min(p0, d, shape.a, shape.b, 1.0)
+    rho = np.sqrt(1.0 + np.maximum(om, 0.0))
+    return np.asarray(np.where(om > 0.0, (rho - 1.0) * min(shape.a, shape.b), -np.inf))
+
+
+def certify_clearance(shape: ConvexShape, seg: ArrayLike, radius: float,
+                      need: ArrayLike) -> tuple[NDArray[np.bool_], Array]:
+    """Exact test that capsules clear the object ``shape`` by ``need``.
+
+    ``seg`` (K, 2, 2): the capsules' axis segments ``[start, end]`` in the body frame ``O`` (m);
+    ``radius`` (m) their radius; ``need`` (m, scalar or (K,)) the required clearance (capsule
+    surface to object boundary). Returns ``(ok (K,) bool, lower (K,) m)``: ``ok`` is true iff
+    the exact clearance (axis-segment minimum signed distance minus ``radius``) is at least
+    ``need`` (for non-ellipse shapes at least ``need + GENERIC_TOL``); ``lower`` is a lower
+    bound on it, the exact value wherever the screen could not certify the capsule. A capsule
+    overlapping the object has a negative clearance (its penetration depth, negated).
+    """
+    s = _segments(seg, "certify_clearance").reshape(-1, 2, 2)
+    r = float(radius)
+    if not (np.isfinite(r) and r >= 0.0):
+        raise InputError("radius", radius, "must be a non-negative length in metres",
+                         "certify_clearance")
+    nd = np.broadcast_to(np.asarray(need, dtype=float), (len(s),))
+    if not np.all(np.isfinite(nd)):
+        raise InputError("need", need, "must be finite (m)", "certify_clearance")
+    lower = np.full(len(s), -np.inf)
+    todo = np.ones(len(s), dtype=bool)
+    if isinstance(shape, Ellipse):
+        lower = clearance_lower_bound(shape, s) - r
+        todo = lower < nd + SCREEN_SLACK
+        slack = 0.0
+    else:
+        slack = GENERIC_TOL
+    if np.any(todo):
+        # one batched call: the exact distance costs ~0.6 ms per call, ~5 us per segment
+        lower[todo] = segment_min_signed_distance(shape, s[todo]) - r
+    ok = np.where(todo, lower >= nd + slack, True)
+    return ok, lower
 
 
 def capsule_transform(p0: np.ndarray, p1: np.ndarray) -> fcl.Transform:

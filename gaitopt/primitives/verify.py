@@ -22,6 +22,17 @@ the tip travels between the contact and a point ``d_app`` outside it:
 Everywhere else every capsule must clear the object by ``margin``, and on the whole path the
 finger must clear the other fingers by ``margin`` (fcl distances are compared with ``margin +
 GJK_TOL``, see :data:`gaitopt.primitives.collision.GJK_TOL`).
+
+Exact second check. fcl's GJK sometimes over-reports a capsule-object distance by far more than
+``GJK_TOL`` (1.08 mm for 0.28 mm, see ``GJK_TOL``), so every link-object test that fcl passes
+must also pass :func:`gaitopt.primitives.collision.certify_clearance` (exact segment-ellipse
+distance behind a closed-form screen) at the same sample: capsules clear by ``margin``, the
+shortened link 2 of the place approach by ``0`` (the retreat samples of a lift are decided by
+the exact retreat rule already). It is evaluated for all samples in one batch, before the fcl
+loop, so no sample is skipped. Hence a path is accepted only if the *exact* clearance of every
+checked configuration is at least the margin; fcl stays the independent check that
+the exact geometry and the frames agree (and the finger-finger check, where fcl's
+capsule-capsule distance is exact to ~1e-6 m). The reported minima remain fcl's.
 """
 
 from __future__ import annotations
@@ -36,7 +47,7 @@ import numpy as np
 from gaitopt.core import se2
 from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import Ellipse
-from gaitopt.primitives.collision import GJK_TOL, FclScene
+from gaitopt.primitives.collision import GJK_TOL, FclScene, certify_clearance
 from gaitopt.primitives.retreat import link_clearances, retreat_rule
 
 __all__ = ["PathCheck", "densify", "verify_path", "verify_path_dense"]
@@ -46,7 +57,8 @@ __all__ = ["PathCheck", "densify", "verify_path", "verify_path_dense"]
 class PathCheck:
     """Result of :func:`verify_path`: ``ok``; ``min_object`` / ``min_fingers`` smallest fcl
     distances (m; the excluded tip region not counted); ``samples`` checked configurations;
-    ``first_bad`` index of the first failing sample (-1 if none)."""
+    ``first_bad`` index of the first failing sample (-1 if none), by fcl or by the exact check
+    (so ``ok`` may be false with ``min_object`` above the margin: fcl over-reported)."""
 
     ok: bool
     min_object: float
@@ -70,6 +82,34 @@ def densify(path: np.ndarray, hand: Hand, step: float) -> tuple[np.ndarray, np.n
         out.append(th[k] + s * d)
         segs.append(np.full(n, k))
     return np.vstack(out), np.concatenate(segs)
+
+
+def _exact_object_ok(hand: Hand, shape: Ellipse, finger: int, theta: np.ndarray,
+                    pose: np.ndarray, margin: float, approach: np.ndarray,
+                    skip: np.ndarray, tip_exclusion: float) -> np.ndarray:
+    """The exact second check of the link-object tests at the samples ``theta`` (N, 2) rad of
+    ``finger``, the object at ``pose`` (x, y, phi) (m, rad): (N,) bool, true where every tested
+    capsule's exact clearance passes. Samples with ``approach`` (N,) bool test link 1 against
+    ``margin`` (m) and link 2 shortened by ``tip_exclusion`` (m) at the tip against 0 (as the
+    place approach's fcl test); ``skip`` (N,) bool samples test nothing (true); all others test
+    both links against ``margin``."""
+    th = np.asarray(theta, float).reshape(-1, 2)
+    n = len(th)
+    base = np.broadcast_to(hand.bases[finger, :2, 2], (n, 2))
+    e = hand.elbow(th, finger).reshape(-1, 2)
+    f = hand.fk(th, finger).reshape(-1, 2)
+    # link 2 shortened at the tip where the tip contact is excluded
+    cut = np.where(approach, 1.0 - tip_exclusion / hand.len2, 1.0)[:, None]
+    segs = np.stack([np.stack([base, e], 1), np.stack([e, e + cut * (f - e)], 1)], 1)
+    need = np.stack([np.full(n, float(margin)), np.where(approach, 0.0, float(margin))], 1)
+    test = ~np.asarray(skip, bool)
+    ok = np.ones((n, 2), dtype=bool)
+    if np.any(test):
+        g_op = se2.g_inv(se2.g(*(float(v) for v in pose)))
+        body = se2.transform(g_op, segs[test].reshape(-1, 2)).reshape(-1, 2, 2)
+        ok_t, _ = certify_clearance(shape, body, hand.link_radius, need[test].reshape(-1))
+        ok[test] = ok_t.reshape(-1, 2)
+    return np.asarray(ok.all(axis=1))
 
 
 def verify_path_dense(
@@ -117,6 +157,12 @@ def verify_path_dense(
         retreat_bad = retreat_rule(c, margin)
         if retreat_bad == n_r:  # only the knot short of margin: the full check below says so
             retreat_bad = -1
+    # the exact second check of every link-object test below (fcl may over-report)
+    idx = np.arange(len(th))
+    in_retreat = (seg == approach) & (kind == "lift") & (idx < len(th) - 1)
+    in_retreat &= np.concatenate([seg[1:] == approach, [False]])
+    exact_ok = _exact_object_ok(hand, shape, finger, th, np.asarray(pose, float), margin,
+                               (seg == approach) & (kind == "place"), in_retreat, ex)
     for n in range(len(th)):
         caps = hand.capsules(th[n], finger)
         in_approach = seg[n] == approach
@@ -139,11 +185,11 @@ def verify_path_dense(
             d2, f2 = scene.clearance(l2[None])
             tip_b = se2.transform(g_op, caps[1, 1])
             ok = (d1 >= need and d2 >= GJK_TOL and float(shape.omega(tip_b)) >= -1e-9
-                  and min(f1, f2) >= need)
+                  and min(f1, f2) >= need and bool(exact_ok[n]))
             d_obj, d_fin = min(d1, d2), min(f1, f2)
         else:
             d_obj, d_fin = scene.clearance(caps)
-            ok = d_obj >= need and d_fin >= need
+            ok = d_obj >= need and d_fin >= need and bool(exact_ok[n])
         min_obj = min(min_obj, d_obj)
         min_fin = min(min_fin, d_fin)
         if not ok and first_bad < 0:
@@ -153,8 +199,11 @@ def verify_path_dense(
     return PathCheck(first_bad < 0, min_obj, min_fin, len(th), first_bad)
 
 
-#: fcl over-reports distances by at most ``GJK_TOL`` below 1 mm, 4e-5 m at 1-3 mm and up to ~13 %
-#: farther (:data:`gaitopt.primitives.collision.GJK_TOL`); the skipping bound assumes 20 %
+#: fcl usually over-reports distances by less than ``GJK_TOL`` below 1 mm, 4e-5 m at 1-3 mm and
+#: ~13 % farther; the skipping bound assumes 20 %. These are typical values, not bounds (GJK's
+#: sporadic misses reach 1.08 mm for 0.28 mm, 9.0 mm for 6.9 mm, see
+#: :data:`gaitopt.primitives.collision.GJK_TOL`): the skipping only decides which fcl queries are
+#: made, the link-object verdict's safety rests on the exact check, which skips no sample
 FCL_OVER_REPORT = 0.2
 
 
@@ -226,7 +275,8 @@ def verify_path(
     (minima only decrease). The samples that are measured are placed exactly as the dense check
     places them (same arithmetic; fcl's GJK answer can move by ~1e-6 m under 1e-18 m input
     changes), and the samples of the approach segment (the place approach, the lift retreat)
-    are checked exactly as in the dense version."""
+    are checked exactly as in the dense version. The exact second check (module docstring) is
+    the dense version's, at every sample; a sample it rejects is never skipped."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
     need = margin + GJK_TOL
@@ -271,6 +321,12 @@ def verify_path(
     elif kind == "place":
         special[seg == approach] = True
     spec_idx = np.nonzero(special)[0].tolist()
+    # the exact second check, for all samples at once (the same as the dense version's); the
+    # samples it rejects are visited whatever fcl's skipping says
+    retreat = special if kind == "lift" else np.zeros(N, dtype=bool)
+    exact_ok = _exact_object_ok(hand, shape, finger, th, np.asarray(pose, float), margin,
+                               special & (kind == "place"), retreat, ex)
+    bad_idx = np.nonzero(~exact_ok)[0].tolist()
 
     def measure(n: int, ch: int) -> float:
         """fcl distance of channel ``ch`` at sample ``n``; schedules when it is next due."""
@@ -294,13 +350,17 @@ def verify_path(
     while n < N:
         if not special[n]:
             due = [ch for ch in range(n_ch) if nxt[ch] <= n]
-            if not due:  # every channel provably clear here: jump to the next due sample
+            if not due and exact_ok[n]:
+                # every channel provably clear here: jump to the next due, special or
+                # exactly-rejected sample
                 k = bisect.bisect_left(spec_idx, n)
-                n = min(min(nxt), spec_idx[k] if k < len(spec_idx) else N)
+                j = bisect.bisect_left(bad_idx, n)
+                n = min(min(nxt), spec_idx[k] if k < len(spec_idx) else N,
+                        bad_idx[j] if j < len(bad_idx) else N)
                 continue
             d_obj = min((measure(n, ch) for ch in due if ch % n_tg == 0), default=math.inf)
             d_fin = min((measure(n, ch) for ch in due if ch % n_tg), default=math.inf)
-            ok = d_obj >= need and d_fin >= need
+            ok = d_obj >= need and d_fin >= need and bool(exact_ok[n])
         elif kind == "lift":
             # leaving a (possibly limited) contact: the retreat rule, the hand's
             # COLLISION_DETECT and the other fingers (the retreat knot is checked in full)
@@ -317,7 +377,7 @@ def verify_path(
             d2, f2 = scene.clearance(l2[None])
             tip_b = se2.transform(g_op, cp[1, 1])
             ok = (d1 >= need and d2 >= GJK_TOL and float(shape.omega(tip_b)) >= -1e-9
-                  and min(f1, f2) >= need)
+                  and min(f1, f2) >= need and bool(exact_ok[n]))
             d_obj, d_fin = min(d1, d2), min(f1, f2)
         min_obj = min(min_obj, d_obj)
         min_fin = min(min_fin, d_fin)
