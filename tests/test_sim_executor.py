@@ -559,3 +559,123 @@ def test_limits_are_measured_on_contact_corrected_angles():
         run_ = _Run(node=0, pair=(0, 1), latched=np.zeros(3, dtype=bool))
         assert not ex.limits(s2, run_)[i]
     assert fired  # the raw test fires for at least one finger: the case is exercised
+
+
+# ---------------------------------------------------------------------------- a stay finger lets go
+
+
+class _SlippingPlant:
+    """The kinematic plant, except that at the settle after the first placement the stay
+    finger (the first of the settle's squeeze pair ``(stay, aux)``) is parked, off the object:
+    what a physical plant does when the stay finger lets go while the auxiliary finger lands
+    (issue 6: pybullet, ``track_bandwidth=100``, row 2.1). ``log``: ``(kind, squeeze, p at
+    the start, moved fingers)`` of every segment."""
+
+    def __init__(self, inner, hand, shape):  # type: ignore[no-untyped-def]
+        self.inner, self.hand, self.shape = inner, hand, shape
+        self.name = inner.name
+        self.lost: int | None = None
+        self.log: list[tuple[str, list[tuple[int, int]], list[bool], list[int]]] = []
+        self._placed = False
+
+    def state(self):  # type: ignore[no-untyped-def]
+        return self.inner.state()
+
+    def execute(self, seg):  # type: ignore[no-untyped-def]
+        import dataclasses
+
+        st = self.inner.state()
+        moved = [i for i in range(st.theta.shape[0])
+                 if np.max(np.abs(seg.theta[:, i] - st.theta[i])) > 1e-12]
+        self.log.append((seg.kind, list(seg.squeeze), st.p.tolist(), moved))
+        if seg.kind == "finger_move_place":
+            self._placed = True
+        elif seg.kind == "settle" and self._placed and self.lost is None:
+            stay = seg.squeeze[0][0]
+            park = park_configuration(self.hand, self.shape, stay, tuple(st.pose[:2]))
+            theta = seg.theta.copy()
+            theta[:, stay] = park
+            seg = dataclasses.replace(seg, theta=theta)
+            self.lost = stay
+        return self.inner.execute(seg)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def _slipping_executor(prims=None):  # type: ignore[no-untyped-def]
+    strat = strategy_table("gait_controller", M=3)
+    env = _scripted_env({2: [0]})
+    ex, rec = _executor(strat, env)
+    ex.plant = _SlippingPlant(ex.plant, ex.hand, SHAPE)
+    if prims is not None:
+        ex.prims = prims
+    return ex, rec
+
+
+def test_a_stay_finger_that_lets_go_is_placed_again_without_being_squeezed():
+    """The stay finger lets go while the auxiliary finger lands: the executor says so, the
+    grasp is the two fingers that still touch, and the lost finger (its node still has it on)
+    is placed again with the grasp squeezing the object, not itself (a squeezed finger is
+    force-controlled in pybullet and would not follow its placement path)."""
+    ex, rec = _slipping_executor()
+    ex.run()
+    lost = ex.plant.lost
+    assert lost is not None
+    for kind, squeeze, p, moved in ex.plant.log:
+        squeezed = {f for pair in squeeze for f in pair}
+        if kind.startswith("finger_move"):
+            assert not squeezed & set(moved), (kind, squeeze, moved)
+        # every squeezed finger touches when the segment starts
+        assert all(p[f] for f in squeezed), (kind, squeeze, p)
+    notes = [n for s in rec.steps for n in s.notes]
+    assert any(n.startswith(f"stay finger {lost} lost contact") for n in notes), notes
+    assert f"placed {lost}" in notes  # placed again
+    assert rec.error is None and not rec.primitive_failures, (rec.error, rec.primitive_failures)
+
+
+class _FailingLift(ScriptedPrimitives):
+    """Scripted primitives whose Finger Move cannot lift any finger."""
+
+    def lift(self, hs, finger):  # type: ignore[no-untyped-def]
+        from gaitopt.primitives.state import MoveFailure
+
+        return MoveFailure("collides", f"scripted: finger {finger} cannot be lifted", finger)
+
+
+def test_a_failure_in_the_contact_phase_records_its_step():
+    """A step that places a finger and then fails to lift another is in the record, with the
+    placement: the record must not end with the step before (issue 6: the run looked as if a
+    lifted finger had become the stay finger)."""
+    hand = default_hand(SHAPE)
+    ex, rec = _slipping_executor(_FailingLift(hand, SHAPE, MU))
+    ex.run()
+    assert rec.stop_reason == "primitive failure"
+    fail = rec.primitive_failures[-1]
+    assert fail["primitive"] == "finger_move" and "lift finger" in fail["detail"]
+    last = rec.steps[-1]
+    assert last.step == fail["step"]
+    assert f"placed {ex.plant.lost}" in last.notes  # the re-placement before the lift
+    json.dumps(rec.to_dict())
+
+
+def test_a_finger_the_node_lifts_is_never_the_stay_finger():
+    """Placing a finger in a node that also lifts one (only after a finger let go on its own:
+    the strategy places or lifts in a step): the finger lifted right after the placement is
+    the release, whatever the look-ahead of :meth:`Executor._predict_release` says."""
+    from gaitopt.sim.executor import _Run
+
+    strat = strategy_table("gait_controller", M=3)
+    ex, _ = _executor(strat, None)
+    st = ex.plant.state()
+    st.p = np.array([True, False, True])  # 1 (the aux) off, 0 and 2 on
+    nodes = [n for n in sorted(strat.nodes)
+             if [bool(strat.state(n)[f"p{i}"]) for i in range(3)] == [False, True, True]]
+    assert nodes
+    for env in ({"l0": False, "l1": False, "l2": False},
+                {"l0": True, "l1": False, "l2": False},
+                {"l0": False, "l1": False, "l2": True}):
+        for n in nodes:
+            run_ = _Run(node=n, pair=(0, 2), latched=np.zeros(3, dtype=bool))
+            stay, release = ex._choose_roles(run_, st, 1, env)
+            assert (stay, release) == (2, 0), (n, env, stay, release)

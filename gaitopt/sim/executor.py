@@ -6,7 +6,11 @@ system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``))
 1. **Contacts.** The fingers the node has on (``p_i``) but the plant does not are *placed*
    (Finger Move to the target Grasp Select chose; Grasp Select runs first if no target is
    pending), then the fingers the plant has on but the node has off are *lifted* (Finger Move,
-   lift and park). Placing before lifting keeps a minimal grasp at every instant.
+   lift and park). Placing before lifting keeps a minimal grasp at every instant. If the
+   stay finger lets go while the auxiliary finger lands (a physical plant), the grasp is the
+   fingers that still touch and the lost finger, still on in the node, is placed again
+   (:meth:`Executor._place`). A failed contact change stops the run; its step is recorded
+   with the changes made before the failure.
 2. **Primitive.** The mapping function (Table I, :mod:`gaitopt.sim.mapping`) names the
    primitive of the node: ``manipulate`` rotates the object with the grasping pair (direction
    ``+`` for ``tau_r`` / the controller's positive rotation, ``-`` for ``tau_l``) until a limit
@@ -124,12 +128,14 @@ EDGE_MARGIN = 0.05
 
 @dataclass
 class ExecutorSettings:
-    """Executor knobs (units: rad/s, s, deg, m).
+    """Executor knobs (units: rad/s, s, deg, m); :meth:`validate` checks them (the
+    :class:`Executor` calls it).
 
     ``direction``: +1 / -1 rotation of the Gait Controller; ``rotation_goal_deg``: the
     controller stops when the net rotation reaches it; ``phi_dot``: demanded rotation rate;
     ``joint_speed``: Finger Move joint speed; ``settle_s``: hold after a placement;
-    ``max_steps``: strategy steps; ``max_manipulate_deg``: cap on one Manipulate call (None: until
+    ``hold_s``: length of a ``hold`` (or mapped ``finger_move``) step; ``max_steps``: strategy
+    steps; ``max_manipulate_deg``: cap on one Manipulate call (None: until
     a limit); ``alternations``: Gait Planner 2 stops after this many t1 -> t3 -> t1 rounds;
     ``drift_bound_m``: drop threshold on the object centre; ``mu_deg``: friction angle for the
     FC check of drops; ``N``: sectors (planners); ``on_violation``: ``"stop"`` the run at an
@@ -167,6 +173,63 @@ class ExecutorSettings:
     limit_early_deg: float = 0.0
     a5_contract: bool = True
     contract_slack_deg: float = 0.25
+
+    def validate(self, source: str = "ExecutorSettings") -> None:
+        """Check every field; a bad one raises :class:`InputError` naming the field, its value
+        and ``source``. Numbers must be real (not bool) and finite; durations, rates, counts
+        and the drift bound positive; angles as documented on the fields."""
+        if not (_is_int(self.direction) and self.direction in (1, -1)):
+            raise InputError("direction", self.direction, "must be +1 or -1", source)
+        for name in ("rotation_goal_deg", "phi_dot", "joint_speed", "settle_s", "hold_s",
+                     "drift_bound_m"):
+            # (a zero-length hold or settle would be a segment whose times do not increase)
+            _check_real(self, name, source, lo=0.0, lo_open=True)
+        for name in ("max_steps", "alternations"):
+            v = getattr(self, name)
+            if not (_is_int(v) and v >= 1):
+                raise InputError(name, v, "must be an integer >= 1", source)
+        if self.max_manipulate_deg is not None:
+            _check_real(self, "max_manipulate_deg", source, lo=0.0, lo_open=True,
+                        extra=" (or None: until a limit)")
+        _check_real(self, "mu_deg", source, lo=0.0, lo_open=True, hi=90.0,
+                    what="friction angle (deg)")
+        if not (_is_int(self.N) and self.N >= 3):
+            raise InputError("N", self.N, "must be an integer >= 3 (sectors)", source)
+        for name in ("frames", "a5_contract"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise InputError(name, v, "must be true or false", source)
+        if self.on_violation not in ON_VIOLATION:
+            raise InputError("on_violation", self.on_violation,
+                             f"valid: {', '.join(ON_VIOLATION)}", source)
+        _check_real(self, "limit_early_deg", source, lo=0.0, hi=90.0)
+        _check_real(self, "contract_slack_deg", source, lo=0.0, hi=90.0)
+
+
+#: what the executor does at an assumption violation (:attr:`ExecutorSettings.on_violation`)
+ON_VIOLATION = ("stop", "resync")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _check_real(obj: Any, name: str, source: str, lo: float, hi: float | None = None,
+                lo_open: bool = False, what: str = "", extra: str = "") -> None:
+    """``getattr(obj, name)`` must be a finite real (not bool) in ``[lo, hi)`` (``(lo, hi)``
+    with ``lo_open``; no upper bound when ``hi`` is None), else :class:`InputError`."""
+    v = getattr(obj, name)
+    ok = (isinstance(v, (int, float, np.integer, np.floating))
+          and not isinstance(v, (bool, np.bool_)) and math.isfinite(float(v)))
+    if ok:
+        x = float(v)
+        ok = (x > lo if lo_open else x >= lo) and (hi is None or x < hi)
+    if not ok:
+        left = "(" if lo_open else "["
+        rng = f"{left}{lo:g}, {hi:g})" if hi is not None else f"{'>' if lo_open else '>='} {lo:g}"
+        kind = f"a {what}" if what else "a finite number"
+        where = f"in {rng}" if hi is not None else rng
+        raise InputError(name, v, f"must be {kind} {where}{extra}", source)
 
 
 class PrimitiveSet:
@@ -243,6 +306,7 @@ class Executor:
                  record: RunRecord, monitor: Any = None,
                  env_override: EnvOverride | None = None,
                  collision_tol: float = 1e-6) -> None:
+        settings.validate("ExecutorSettings")
         self.hand, self.shape = hand, shape
         self.strat, self.mapping = strategy, mapping
         self.plant, self.prims, self.cfg = plant, prims, settings
@@ -269,6 +333,17 @@ class Executor:
         self.center0 = np.zeros(2)
         self.phi0 = 0.0
         self._wall0 = 0.0
+        # Measurements are cached by content: a finger's contact correction and geometric
+        # limit are pure functions of its joint angles and the object pose, and the loop
+        # measures the same state several times (limits after Manipulate, the environment,
+        # the next step's placement, lift and Manipulate) and, across a Finger Move, the
+        # fingers that did not move; each measurement costs a closest point, an IK and a
+        # collision check per finger. ``_hs_cache``: state key (:func:`_state_key`) ->
+        # HandState (immutable, returned as is); ``_finger_cache``: (finger, theta_i, pose)
+        # bytes -> [corrected theta_i (2,) rad, u_i rad, geometric limit or None (not yet
+        # computed)]
+        self._hs_cache: dict[tuple[Any, ...], HandState] = {}
+        self._finger_cache: dict[tuple[Any, ...], list[Any]] = {}
 
     # ------------------------------------------------------------------ measurement
     def hand_state(self, st: PlantState) -> HandState:
@@ -278,26 +353,47 @@ class Executor:
         while a simulated one sits a few micrometres off it (contact solver penetration):
         its joint angles are corrected to put the tip on the closest boundary point (same
         elbow branch; the correction is of the order of the penetration), and its contact
-        parameter ``u`` is passed along.
+        parameter ``u`` is passed along. Cached by state content (theta, p, pose).
         """
-        theta = np.array(st.theta, dtype=float)
-        u = np.full(self.M, np.nan)
-        g_op = se2.g_inv(se2.g(float(st.pose[0]), float(st.pose[1]), float(st.pose[2])))
-        g_po = se2.g(float(st.pose[0]), float(st.pose[1]), float(st.pose[2]))
-        for i in range(self.M):
-            if not st.p[i]:
-                continue
-            tip_b = se2.transform(g_op, self.hand.fk(theta[i], i))
-            cp, ui = self.shape.closest_point(tip_b)
-            u[i] = float(ui)
-            if float(np.linalg.norm(tip_b - cp)) > 1e-9:
-                elbow = 1 if theta[i][1] >= 0 else -1
-                fixed = self.hand.ik(se2.transform(g_po, cp), i, elbow)
-                if fixed is not None:
-                    # keep theta_1 on the measured branch (ik wraps it to (-pi, pi])
-                    fixed[0] = theta[i][0] + math.remainder(fixed[0] - theta[i][0], 2 * math.pi)
-                    theta[i] = fixed
-        return HandState(theta=theta, p=st.p, pose=st.pose, u=np.where(st.p, u, np.nan))
+        key = _state_key(st)
+        hs = self._hs_cache.get(key)
+        if hs is None:
+            theta = np.array(st.theta, dtype=float)
+            u = np.full(self.M, np.nan)
+            for i in range(self.M):
+                if st.p[i]:
+                    m = self._finger_measure(st, i)
+                    theta[i], u[i] = m[0], m[1]
+            hs = HandState(theta=theta, p=st.p, pose=st.pose, u=np.where(st.p, u, np.nan))
+            _remember(self._hs_cache, key, hs, _CACHE_SIZE)
+        return hs
+
+    def _finger_measure(self, st: PlantState, i: int) -> list[Any]:
+        """The cache entry of finger ``i`` (in contact in ``st``): ``[theta_i (2,) rad
+        contact-corrected, u_i rad, geometric limit (bool, or None until
+        :meth:`limits` needs it)]``."""
+        theta_i = np.array(st.theta[i], dtype=float)
+        pose = np.asarray(st.pose, dtype=float)
+        key = (i, theta_i.tobytes(), pose.tobytes())
+        m = self._finger_cache.get(key)
+        if m is not None:
+            return m
+        g_op = se2.g_inv(se2.g(float(pose[0]), float(pose[1]), float(pose[2])))
+        g_po = se2.g(float(pose[0]), float(pose[1]), float(pose[2]))
+        tip_b = se2.transform(g_op, self.hand.fk(theta_i, i))
+        cp, ui = self.shape.closest_point(tip_b)
+        fixed_i = theta_i.copy()
+        if float(np.linalg.norm(tip_b - cp)) > 1e-9:
+            elbow = 1 if theta_i[1] >= 0 else -1
+            fixed = self.hand.ik(se2.transform(g_po, cp), i, elbow)
+            if fixed is not None:
+                # keep theta_1 on the measured branch (ik wraps it to (-pi, pi])
+                fixed[0] = theta_i[0] + math.remainder(fixed[0] - theta_i[0], 2 * math.pi)
+                fixed_i = np.array(fixed, dtype=float)
+        fixed_i.setflags(write=False)
+        m = [fixed_i, float(ui), None]
+        _remember(self._finger_cache, key, m, _CACHE_SIZE * self.M)
+        return m
 
     def sector(self, phi: float) -> int:
         """Measured sector of ``phi`` (rad) (module docstring)."""
@@ -307,23 +403,27 @@ class Executor:
     def limits(self, st: PlantState, run: _Run) -> np.ndarray:
         """Measured ``l_i`` (M,) (module docstring, step 3)."""
         out = np.zeros(self.M, dtype=bool)
-        # COLLISION_DETECT / WS_LIMIT on the contact-corrected angles (tips on the boundary, as
-        # the primitives see them): a simulated tip pressed a fraction of a millimetre into the
-        # object would otherwise put the link points just behind it "inside" at once
-        theta_c = self.hand_state(st).theta if np.any(st.p) else st.theta
         for i in range(self.M):
             if not st.p[i]:
                 run.latched[i] = False
                 continue
-            th = np.asarray(theta_c[i], dtype=float)
-            lim = bool(self.hand.ws_limit(th)) or bool(
-                self.hand.collision_detect(th, i, self.shape, st.pose, tol=self.collision_tol))
-            if (run.planned_limits is not None and run.planned_theta is not None
-                    and run.planned_limits[i]
-                    and float(np.max(np.abs(th - run.planned_theta[i]))) <= LIMIT_REACHED_RAD):
-                lim = True
-            if run.latched[i]:
-                lim = True
+            m = self._finger_measure(st, i)
+            th = m[0]
+            # a latched limit or a reached planned one stays declared whatever the geometry
+            # says, so the (costly) geometric check is only made when it decides
+            lim = bool(run.latched[i]) or bool(
+                run.planned_limits is not None and run.planned_theta is not None
+                and run.planned_limits[i]
+                and float(np.max(np.abs(th - run.planned_theta[i]))) <= LIMIT_REACHED_RAD)
+            if not lim:
+                if m[2] is None:
+                    # COLLISION_DETECT / WS_LIMIT on the contact-corrected angles (tips on the
+                    # boundary, as the primitives see them): a simulated tip pressed a
+                    # fraction of a millimetre into the object would otherwise put the link
+                    # points just behind it "inside" at once
+                    m[2] = bool(self.hand.ws_limit(th)) or bool(self.hand.collision_detect(
+                        th, i, self.shape, st.pose, tol=self.collision_tol))
+                lim = bool(m[2])
             out[i] = lim
             run.latched[i] = lim
         return out
@@ -421,15 +521,24 @@ class Executor:
     def _choose_roles(self, run: _Run, st: PlantState, aux: int,
                       env: dict[str, bool]) -> tuple[int, int]:
         """(stay, release) for placing ``aux``: release is the finger the strategy lifts next,
-        stay the other finger of the current grasp (not limited if possible)."""
+        stay the other finger of the current grasp (not limited if possible).
+
+        A touching finger that the current node already has off is lifted in this very step,
+        right after the placement, so it is the release (never the stay). (A strategy step
+        places or lifts, not both; this arises when a finger lost contact on its own and is
+        placed again in a node that lifts another. :meth:`_predict_release` looks past the
+        current node and would miss it.)"""
         on = [i for i in range(self.M) if st.p[i] and i != aux]
         if len(on) < 2:
             raise GaitoptError(f"placing finger {aux}: only {len(on)} other finger(s) touching")
-        release = self._predict_release(run, env)
+        node_state = self.strat.state(run.node) if run.node >= 0 else {}
+        lifting = [i for i in on if not node_state.get(f"p{i}", True)]
+        release = lifting[0] if lifting else self._predict_release(run, env)
         if release is None or release not in on:
             limited = [i for i in on if env.get(f"l{i}", False)]
             release = max(limited) if limited else on[-1]
         others = [i for i in on if i != release]
+        others = [i for i in others if i not in lifting] or others
         free = [i for i in others if not env.get(f"l{i}", False)]
         stay = (free or others)[0]
         return stay, release
@@ -446,7 +555,13 @@ class Executor:
 
     # ------------------------------------------------------------------ contact changes
     def _place(self, run: _Run, st: PlantState, aux: int, env: dict[str, bool],
-               step: int) -> PlantState | None:
+               step: int, notes: list[str]) -> PlantState | None:
+        """Place ``aux`` (Grasp Select's pending choice, or a new one) and settle; the new
+        grasp is (stay, aux). If the stay finger let go meanwhile (a physical plant), the grasp
+        is what still touches and a note says so: the loop then re-places the lost finger,
+        and that placement must not squeeze it as if it held the object (a squeezed finger
+        is force-controlled and does not follow its path). Returns the measured state, or
+        None after recording a primitive failure."""
         hs = self.hand_state(st)
         choice = run.pending if run.pending is not None and run.pending.aux == aux else None
         if choice is None:
@@ -468,7 +583,13 @@ class Executor:
         if not st.p[aux]:
             self._fail("finger_move", f"finger {aux} placed but no contact measured", step)
             return None
-        run.pair = new_pair
+        if st.p[choice.stay]:
+            run.pair = new_pair
+        else:
+            rest = [i for i in range(self.M) if st.p[i] and i != aux]
+            run.pair = (rest[0], aux) if rest else None
+            notes.append(f"stay finger {choice.stay} lost contact while finger {aux} was "
+                         "placed")
         self._check_placed(run, st, aux, step)
         self._frame(f"switch of grasp: finger {aux} on", st)
         return st
@@ -539,10 +660,13 @@ class Executor:
             notes: list[str] = []
             # 1. contacts: place, then lift
             want = self._on(node_state)
+            # (a failure here records the step too, with the contact changes made before it:
+            # without them the record would show the state of the step before)
             for k in want:
                 if not st.p[k]:
-                    got = self._place(run, st, k, env, step)
+                    got = self._place(run, st, k, env, step, notes)
                     if got is None:
+                        self._record_step(step, run, rule, st0, st, env, None, notes)
                         self.rec.stop_reason = "primitive failure"
                         return self._end(st)
                     st = got
@@ -551,6 +675,7 @@ class Executor:
                 if st.p[k] and k not in want:
                     got = self._lift(run, st, k, step)
                     if got is None:
+                        self._record_step(step, run, rule, st0, st, env, None, notes)
                         self.rec.stop_reason = "primitive failure"
                         return self._end(st)
                     st = got
@@ -725,7 +850,7 @@ class Executor:
             run.min_rotation, run.contract_direction = None, 0
             on = [i for i in range(self.M) if st.p[i]]
             free = [i for i in on if not run.latched[i]]
-            if on:
+            if on and cfg.frames:  # (the targets are only drawn, never used)
                 stay = (free or on)[0]  # Figure 4b: the targets of the finger that stays
                 self._frame("end of Manipulate", st,
                             self.prims.targets(self.hand_state(st), stay))
@@ -988,6 +1113,26 @@ class Executor:
         self.rec.phi = float(st.pose[2])
         self.rec.sim_seconds = st.time
         self._frame("final configuration", st)
+
+
+#: measured states the executor's caches remember (the loop revisits only the last few)
+_CACHE_SIZE = 8
+
+
+def _state_key(st: PlantState) -> tuple[Any, ...]:
+    """Content key of what a measurement depends on: ``theta`` (M, 2), ``p`` (M,), ``pose``
+    (3,) (shape, dtype and bytes: equal keys mean bitwise-equal arrays)."""
+    return tuple((a.shape, a.dtype.str, a.tobytes())
+                 for a in (np.asarray(st.theta), np.asarray(st.p), np.asarray(st.pose)))
+
+
+def _remember(cache: dict[tuple[Any, ...], Any], key: tuple[Any, ...], value: Any,
+              size: int) -> None:
+    """Insert into a cache of at most ``size`` entries, dropping the oldest (dicts keep
+    insertion order)."""
+    if len(cache) >= size:
+        del cache[next(iter(cache))]
+    cache[key] = value
 
 
 def _truncate(res: ManipulateResult, margin: float) -> ManipulateResult:
