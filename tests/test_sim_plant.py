@@ -100,13 +100,17 @@ def test_squeeze_sets_normal_force():
 
 @pytest.mark.parametrize("mu_deg", [30.0, 45.0])
 def test_force_above_the_friction_limit_pulls_the_object_out(mu_deg):
-    """An external force along the contact tangents (y) above 2 tan(mu) F_squeeze cannot be
-    resisted by friction: the object slides through the grasp (tens of mm in 0.3 s), while a
-    tenth of it is held (below 2 mm). Bullet's static friction creeps a little under load, so
-    the holding side is checked with a margin, not at the exact limit."""
+    """An external force along the contact tangents (y) above 2 tan(mu) F_max cannot be
+    resisted by friction (F_max: the largest internal force the grasp controller may raise
+    the squeeze to, ``GF_MAX_SQUEEZE`` times ``squeeze_N``): the object slides through the
+    grasp (tens of mm in 0.3 s), while a tenth of 2 tan(mu) squeeze_N is held (below 2 mm).
+    Bullet's static friction creeps a little under load, so the holding side is checked
+    with a margin, not at the exact limit."""
+    from gaitopt.sim.pybullet_plant import GF_MAX_SQUEEZE
+
     limit = 2.0 * math.tan(math.radians(mu_deg)) * 1.0
     moved = {}
-    for frac in (0.1, 1.5):
+    for frac in (0.1, 1.5 * GF_MAX_SQUEEZE):
         plant, _, theta, _ = _pybullet(mu_deg, squeeze_N=1.0, joint_force_limit=1.0)
         try:
             st0 = plant.execute(_hold(theta, 0.1, [(0, 1)]))
@@ -118,7 +122,7 @@ def test_force_above_the_friction_limit_pulls_the_object_out(mu_deg):
         finally:
             plant.close()
     assert moved[0.1] < 2e-3, moved
-    assert moved[1.5] > 2e-2, moved
+    assert moved[1.5 * GF_MAX_SQUEEZE] > 2e-2, moved
 
 
 def test_squeezed_grasp_holds_object_still_against_small_disturbance():
@@ -325,12 +329,12 @@ def test_object_impedance_tracks_a_planned_rotation():
         plant.close()
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 6): with grasp_control='object_impedance' "
-                   "the post-switch Manipulate on row 1 turns the object ~18 deg past the "
-                   "switch, then drops it (centre drift ~26 mm): finger 2's force sits at its "
-                   "cone edge, the commanded wrench is not realized and the object spins up; "
-                   "strict, so the fix shows up here")
 def test_object_impedance_manipulate_after_a_grasp_switch_keeps_the_object_row1(monkeypatch):
+    """Session 2's strict xfail: with ``object_impedance`` the post-switch Manipulate on row 1
+    dropped the object (finger 2's force at its cone edge). With the session-3 defaults (plan
+    margin 5 deg, Bullet's default ERP, 0.5 mm tips) the switch lands inside the cone and the
+    object turns on past the switch without a drop (one deterministic run: single pybullet
+    runs are chaotic, so this pins this configuration, not the controller in general)."""
     from gaitopt.sim import pybullet_plant as pp
     from gaitopt.sim.api import RunConfig, run
 

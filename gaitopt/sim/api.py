@@ -58,6 +58,12 @@ LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
 #: kinematic plant). Not the default everywhere: at 0.5 or 0 deg row 1.1 stops at ~484 deg (a
 #: lift from that near-limit state finds no clear retreat), while at 1.5 deg it does 720.
 LIMIT_EARLY_FALLBACK_DEG = (0.5, 0.0)
+#: default ``plan_margin_deg`` per plant (see :class:`RunConfig`): the kinematic plant realizes
+#: any force-closure grasp exactly, pybullet needs the squeeze line inside the cone by a few
+#: degrees (Bullet's normals are ~2.5 deg off, the object impedance adds its wrench): on Table
+#: II row 1 in pybullet every drop of the 12-run batches with plan margin 0 happened on a grasp
+#: 1-3 deg inside the cone edge; with 5 deg none did
+PLAN_MARGIN_DEG = {"kinematic": 0.0, "pybullet": 5.0}
 #: sectors of a planner run when ``RunConfig.N`` is None. The planners' assumption A5 is a
 #: contract the executor and Grasp Select must keep (:mod:`gaitopt.sim.executor`, *The A5
 #: contract*): after a gait the grasp must turn the object past the next sector boundary,
@@ -102,7 +108,11 @@ class RunConfig:
     :data:`gaitopt.core.hands.HANDS` name (the hand design for this object and friction);
     ``a5_contract``: the planners' executor keeps assumption A5 true with the primitives
     (:mod:`gaitopt.sim.executor`, *The A5 contract*); False reproduces the paper's executor,
-    which leaves it to chance.
+    which leaves it to chance. ``plan_margin_deg``: our primitives plan with the friction
+    angle ``mu_deg - plan_margin_deg`` and fall back to ``mu_deg`` only where Grasp Select
+    finds nothing with the margin (:class:`~gaitopt.sim.prims.MarginPrimitives`; None: the
+    plant's default, :data:`PLAN_MARGIN_DEG`; the paper's primitives always plan at
+    ``mu_deg``, as printed).
     """
 
     controller: str = "gait_controller"
@@ -126,6 +136,7 @@ class RunConfig:
     on_violation: str = "stop"
     limit_early_deg: float | None = None
     grasp_select: str | None = None
+    plan_margin_deg: float | None = None
     hand: str = "default"
     a5_contract: bool = True
 
@@ -197,6 +208,13 @@ class RunConfig:
             raise InputError("grasp_select", self.grasp_select,
                              f"unknown grasp select; valid: {', '.join(GRASP_SELECT)} "
                              "(or None: the primitive set's own)", source)
+        if self.plan_margin_deg is not None and not (
+                isinstance(self.plan_margin_deg, (int, float))
+                and math.isfinite(self.plan_margin_deg)
+                and 0 <= self.plan_margin_deg < self.mu_deg):
+            raise InputError("plan_margin_deg", self.plan_margin_deg,
+                             f"must be in [0, mu_deg = {self.mu_deg}) deg (or None: the "
+                             "plant's default)", source)
         if not isinstance(self.a5_contract, bool):
             raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
 
@@ -348,10 +366,15 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     else:
         d = LIMIT_EARLY_DEG[config.plant]
         earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
+    margin = (0.0 if config.primitives == "paper" else
+              float(PLAN_MARGIN_DEG[config.plant] if config.plan_margin_deg is None
+                    else config.plan_margin_deg))
+    margin = min(margin, 0.5 * config.mu_deg)
     for early in earlies:
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
-                                config.grasp_select, limit_early_deg=early)
+                                config.grasp_select, limit_early_deg=early,
+                                plan_margin_deg=margin)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
@@ -371,7 +394,8 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
                              "RunConfig")
     pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
     plant = make_plant(config.plant, "--plant")
-    record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early},
+    record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
+                               "plan_margin_used_deg": margin},
                        jsonl_path=config.jsonl)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))

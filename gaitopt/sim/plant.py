@@ -188,13 +188,13 @@ class PlantConfig:
     (N); ``joint_force_limit`` max joint torque (N m); ``track_bandwidth`` the grasping
     fingers' tracking bandwidth (rad/s; gains ``kp = I w^2``, ``kd = 2 I w``);
     ``solver_iterations`` for pybullet's constraint solver;
-    ``link_radius`` the capsule radius of the simulated links (m; ``None``: the hand's
-    ``link_radius``, at most that); ``grasp_control`` the pybullet plant's controller of the
-    squeezing fingers, a :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name (default
-    ``grasp_force``; the kinematic plant has no forces and ignores it). The fingertip is the
-    round end of link 2, so it rolls on the object as the finger turns relative to it (the
-    paper's model is a point contact): the record's slip (fingertip displacement along the
-    object) includes that rolling.
+    ``link_radius`` the capsule radius of the simulated links (m; ``None``: the pybullet plant's
+    ``SIM_LINK_RADIUS``, 0.5 mm; never more than the hand's ``link_radius``); ``grasp_control``
+    the pybullet plant's controller of the squeezing fingers, a
+    :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name (default ``grasp_force``; the
+    kinematic plant has no forces and ignores it). The fingertip is the round end of link 2, so
+    it rolls on the object as the finger turns relative to it (the paper's model is a point
+    contact): the record's slip (fingertip displacement along the object) includes that rolling.
     """
 
     mu_deg: float = 45.0

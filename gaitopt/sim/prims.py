@@ -272,17 +272,95 @@ class LibraryPrimitives(PrimitiveSet):
         return np.vstack(pts) if pts else np.zeros((0, 2))
 
 
+#: Grasp Select failures after which :class:`MarginPrimitives` asks its true-mu set
+_FALLBACK_REASONS = frozenset({"none_reachable", "no_fc_target", "not_viable", "short_rotation"})
+
+
+class MarginPrimitives(PrimitiveSet):
+    """A primitive set that plans with a friction angle ``mu - margin`` and falls back to the
+    true ``mu`` only for a Grasp Select that finds nothing with the margin.
+
+    Why: the pybullet plant realizes contact forces only approximately (Bullet's contact
+    normals are up to ~2.5 deg off the smooth normal, contact points jump, the object impedance
+    adds a wrench on top of the squeeze), so a grasp whose squeeze line is within a few degrees
+    of the friction-cone edge slips at the first Manipulate (the drop study, issue 6). Planning
+    the whole set, viability kernel included, at ``mu - margin`` keeps every grasp that the
+    margin allows at least ``margin`` inside the cone; the fallback keeps the run going where
+    the model says only an edge grasp exists. ``primary`` (the margin set) does everything
+    else: Manipulate, Finger Move, the start grasp check and the kernel count. The fallback set
+    is built (and its kernel with it) only when first needed. ``fallbacks`` counts its uses.
+    """
+
+    def __init__(self, primary: LibraryPrimitives, make_fallback: Any, margin_deg: float) -> None:
+        self.primary = primary
+        self._make_fallback = make_fallback
+        self._fallback: LibraryPrimitives | None = None
+        self.margin_deg = float(margin_deg)
+        self.name = primary.name
+        self.fallbacks = 0
+
+    @property
+    def fallback(self) -> LibraryPrimitives:
+        if self._fallback is None:
+            self._fallback = self._make_fallback()
+        return self._fallback
+
+    def __getattr__(self, key: str) -> Any:
+        # everything but Grasp Select is the primary set's (called only for missing names)
+        if key == "primary":
+            raise AttributeError(key)
+        return getattr(self.primary, key)
+
+    def manipulate(self, hs: HandState, pair: tuple[int, int], direction: int,
+                   stop_phi: float | None, phi_dot: float) -> ManipulateResult:
+        return self.primary.manipulate(hs, pair, direction, stop_phi, phi_dot)
+
+    def grasp_select(self, hs: HandState, stay: int, aux: int, release: int,
+                     direction: int, min_rotation: float | None = None
+                     ) -> GraspChoice | GraspFailure:
+        """The margin set's choice; when it fails for lack of a target
+        (:data:`_FALLBACK_REASONS`), the true-mu set's (its failure if both fail)."""
+        got = self.primary.grasp_select(hs, stay, aux, release, direction, min_rotation)
+        if isinstance(got, GraspFailure) and got.reason in _FALLBACK_REASONS:
+            alt = self.fallback.grasp_select(hs, stay, aux, release, direction, min_rotation)
+            if isinstance(alt, GraspChoice):
+                self.fallbacks += 1
+                return alt
+        return got
+
+    def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
+        return self.primary.place(hs, choice)
+
+    def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
+        return self.primary.lift(hs, finger)
+
+    def targets(self, hs: HandState, stay: int) -> np.ndarray:
+        return self.primary.targets(hs, stay)
+
+
 def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
                     grasp_select: str | None = None, limit_early_deg: float | None = None,
-                    viable_options: dict[str, Any] | None = None) -> PrimitiveSet:
+                    viable_options: dict[str, Any] | None = None,
+                    plan_margin_deg: float = 0.0) -> PrimitiveSet:
     """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
     ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
     (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them.
     ``limit_early_deg`` (deg): the executor's early limit declaration, which the
     ``ours_viable`` kernel models (pass the run's own; None: the plants' largest default);
     ``viable_options``: options of ``ours_viable`` over :data:`VIABLE_OPTIONS` (None:
-    :data:`VIABLE_FINE` when ``limit_early_deg < FINE_BELOW_DEG``, else none; ``{}``: none)."""
+    :data:`VIABLE_FINE` when ``limit_early_deg < FINE_BELOW_DEG``, else none; ``{}``: none).
+    ``plan_margin_deg`` (deg, >= 0, below ``mu_deg``): plan at ``mu_deg - plan_margin_deg``
+    with a fallback to ``mu_deg`` (:class:`MarginPrimitives`); 0: plan at ``mu_deg``."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
-    return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
-                             viable_options)
+    m = float(plan_margin_deg)
+    if not (math.isfinite(m) and 0.0 <= m < float(mu_deg)):
+        raise InputError("plan_margin_deg", plan_margin_deg,
+                         f"must be in [0, mu_deg = {mu_deg}) deg", "make_primitives")
+    if m == 0.0:
+        return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
+                                 viable_options)
+    primary = LibraryPrimitives(name, hand, shape, float(mu_deg) - m, grasp_select,
+                                limit_early_deg, viable_options)
+    return MarginPrimitives(primary, lambda: LibraryPrimitives(
+        name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options), m)

@@ -42,7 +42,10 @@ Model (built in code with ``createMultiBody``; no files are written):
     centre) by ``J_c^T f``. Each finger's contact velocity relative to the object is damped
     with its operational-space mass (capped at ``GF_MASS_CAP``): zero while the tip sticks
     and rolls, so the damping never drags the object, it only stops sliding and bouncing.
-    The fingers' joint trajectories are not tracked: the tips follow the object. A placed
+    The fingers' joint trajectories are not tracked: the tips follow the object. While the
+    object turns, its centre reference is its reset position (``GF_HOLD_HOME``: the paper's
+    model keeps the centre fixed), and a Manipulate ends with a hold that brings centre and
+    yaw to the plan's end (:meth:`PybulletPlant._recentre`). A placed
     tip that does not touch yet closes in at ``GF_APPROACH_SPEED`` (a velocity servo; a
     force alone would also push it sideways along the finger's anisotropic mobility). A
     grasping finger that starts a segment nearly straight (``|theta_2| < GF_STIFF_DEG``)
@@ -88,6 +91,27 @@ Model (built in code with ``createMultiBody``; no files are written):
   dropped; the runs then stop at the next placement, "placed but no contact measured") and
   ``track_bandwidth`` 100 (row 2.1: 1/6 dropped, stops at Grasp Select) turn drops into
   primitive failures after one or two switches; none reached 5 switches.
+  Findings (session 4; batches of 3-4 runs at 90 deg with the squeeze perturbed by k 1e-7 N;
+  scripts and numbers in the issue 6 note):
+
+  - *Realized forces stray from the commanded ones.* In a 0.2 s hold of row 1's start grasp
+    (squeeze lines 4.2 and 30.7 deg off the normals), Bullet's force at finger 0 sat at the
+    cone edge (45 deg) for the first 64 ms and settled at 39.5 deg with ``CONTACT_ERP`` 0.02,
+    at 2.5 deg with Bullet's default ERP: the low ERP let tips sink up to 1.7 mm into the
+    object. Default now.
+  - *Rolling tips move the contacts off the plan.* A 2 mm tip rolls ~1.5 mm along the object
+    per Manipulate (radius times the turn of link 2 against the object); Grasp Select then
+    plans from a state the kernel did not predict. ``SIM_LINK_RADIUS`` 0.5 mm (default now):
+    row 1's start settle drifts 0.15 mm instead of 2.9 mm.
+  - *Drift carried from segment to segment.* The object reference now keeps the centre where
+    it started (``GF_HOLD_HOME``) and a Manipulate ends with :meth:`_recentre`: the largest
+    drift over row 1's first three switches fell from 3.5 mm to 0.24 mm.
+  - *Edge grasps still slip.* With a plan margin of 5 deg and no fallback, 8 of 8 runs kept
+    the object (no drop) but stopped at Grasp Select after 0-2 switches (``none_reachable``:
+    the margin-feasible set is thin, and 0.1 mm and 0.3 deg off the kernel's prediction empty
+    it). With the fallback to the true mu (:class:`gaitopt.sim.prims.MarginPrimitives`, the
+    default) runs go on to 1-4 switches and 15-54 deg, then drop: the pybullet closed loop
+    still does not hold a gait (issue 6 open).
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
 
@@ -187,13 +211,30 @@ OBJECT_DAMPING = 0.002
 OBJECT_YAW_DAMPING = 0.002
 #: grasp_force: bandwidth (rad/s) of the object pose loop on the shaped reference
 GF_OBJECT_BANDWIDTH = 60.0
+#: grasp_force: the object reference keeps the centre at its reset position (True) or at the
+#: plan's (False: the measured centre at each segment start, so drift accumulates)
+GF_HOLD_HOME = True
+#: grasp_force: longest hold (s) after a Manipulate that brings the centre back home, and the
+#: distance (m) from home at which it ends (:meth:`PybulletPlant._recentre`; 0: none)
+GF_RECENTRE_S = 0.15
+GF_RECENTRE_TOL_M = 2e-4
+GF_RECENTRE_TOL_RAD = math.radians(0.05)
 #: grasp_force: bandwidth (rad/s) of the reference filter (bounds the plan's acceleration)
 GF_REFERENCE_BANDWIDTH = 30.0
-#: Bullet's contact (and friction) ERP: the fraction of a penetration recovered per step. Low,
-#: because Bullet's convex-hull contact depth jumps by ~0.08 mm when a manifold point is
-#: replaced (GJK noise): at the default ERP that jump kicks the tip off at ~40 mm/s and
-#: starts a slip (module docstring, Findings). None: Bullet's default.
-CONTACT_ERP: float | None = 0.02
+#: Bullet's contact (and friction) ERP: the fraction of a penetration recovered per step
+#: (None: Bullet's default, 0.2). Session 2 ran 0.02 to damp the contact kicks of a replaced
+#: manifold point, but then tips sink up to 1.7 mm into the object and the contact forces
+#: Bullet realizes stray from the commanded ones: in a 0.2 s hold of row 1's start grasp the
+#: realized force sat 39.5 deg off the normal at 0.02 (commanded 4.2) and 2.5 deg at the
+#: default (module docstring, Findings, session 3)
+CONTACT_ERP: float | None = None
+#: radius (m) of the simulated link capsules and so of the fingertip sphere when
+#: ``PlantConfig.link_radius`` is None (at most the hand's ``link_radius``, which the planners
+#: keep clear). The paper's contact is a point; a round tip rolls on the object by its radius
+#: times the turn of link 2 against the object, ~1.5 mm per Manipulate at 2 mm, which moves
+#: the contacts off the plan (Grasp Select then plans from a state the kernel did not
+#: predict). 0.5 mm cuts that by 4
+SIM_LINK_RADIUS = 5e-4
 #: Bullet's contact breaking threshold (m) and friction anchors of the tip-object contacts
 CONTACT_BREAKING_M = 0.002
 FRICTION_ANCHOR = 1
@@ -278,6 +319,8 @@ class PybulletPlant:
         #: the pairs squeezed by the last segment (grasp_force blends from them at a switch)
         self._active_pairs: list[tuple[int, int]] = []
         self._m_o = np.ones(3)
+        #: the object centre the grasp holds (m, (2,) in ``P``): its position at reset
+        self._home_xy = np.zeros(2)
         #: grasp_force: each finger's last contact parameter u (warm start of the closest
         #: point on the ellipse)
         self._u_cache: dict[int, float] = {}
@@ -322,11 +365,12 @@ class PybulletPlant:
         if CONTACT_ERP is not None:
             bc.setPhysicsEngineParameter(contactERP=CONTACT_ERP, frictionERP=CONTACT_ERP)
         mu_c = float(np.tan(np.radians(config.mu_deg)))
-        self._radius = (geometry.radius if config.link_radius is None
+        self._radius = (min(SIM_LINK_RADIUS, geometry.radius) if config.link_radius is None
                         else min(float(config.link_radius), geometry.radius))
         self._build_object(shape, config, self._radius, mu_c)
         self._build_fingers(geometry, mu_c)
         self._set_pose(pose0)
+        self._home_xy = pose0[:2].copy()
         for i, fid in enumerate(self._fingers):
             for jj in range(2):
                 bc.resetJointState(fid, jj, float(theta0[i, jj]), 0.0)
@@ -889,6 +933,13 @@ class PybulletPlant:
             pose_plan = segment.pose
         else:
             pose_plan = np.repeat(self.object_pose()[None], ts.size, axis=0)
+        if control == "grasp_force" and GF_HOLD_HOME and segment.pose is not None:
+            # while the object is turned, the grasp also brings its centre back to where it
+            # started (the plan's model keeps it fixed): drift is pulled back instead of
+            # carried into the next segment. Not while a finger moves: its target is planned
+            # on the object where it is
+            pose_plan = np.array(pose_plan, dtype=float)
+            pose_plan[:, :2] = self._home_xy
         if ts.size > 1:
             dpose_seg = np.diff(pose_plan, axis=0) / np.diff(ts)[:, None]
         else:
@@ -986,9 +1037,45 @@ class PybulletPlant:
                 st = self.state()
                 if segment.stop(st):
                     self._active_pairs = new_pairs
-                    return st
+                    return self._after(segment, control, st, None)
         self._active_pairs = new_pairs
-        return self.state()
+        return self._after(segment, control, self.state(), float(pose_plan[-1, 2]))
+
+    def _after(self, segment: Segment, control: str, st: PlantState,
+               yaw_end: float | None) -> PlantState:
+        """The end of a segment: a Manipulate under ``grasp_force`` is followed by
+        :meth:`_recentre` (to the plan's final yaw ``yaw_end`` (rad) when it ran to its end,
+        at the measured yaw when it stopped early, ``yaw_end`` None)."""
+        if (control == "grasp_force" and GF_HOLD_HOME and GF_RECENTRE_S > 0.0
+                and segment.kind == "manipulate" and len(segment.squeeze) == 1
+                and all(st.p[f] for f in segment.squeeze[0])):
+            st = self._recentre(segment, st, yaw_end)
+        return st
+
+    def _recentre(self, segment: Segment, st: PlantState,
+                  yaw_end: float | None = None) -> PlantState:
+        """After a Manipulate: hold the grasp and bring the object centre back to its reset
+        position (``GF_HOLD_HOME``) and its yaw to ``yaw_end`` (rad; None: the yaw it has:
+        the shaped reference lags the plan by about ``phi_dot / GF_REFERENCE_BANDWIDTH``),
+        until both are within ``GF_RECENTRE_TOL_M`` and ``GF_RECENTRE_TOL_RAD`` or
+        ``GF_RECENTRE_S`` has passed. Grasp Select plans the next
+        switch from the measured state, but what it plans for (the viability kernel) assumes
+        the paper's fixed centre: a millimetre of drift left by a contact kick takes a
+        planned target out of reach."""
+        home = self._home_xy
+        yaw = float(st.pose[2]) if yaw_end is None else float(yaw_end)
+
+        def there(s: PlantState) -> bool:
+            return (float(np.hypot(*(s.pose[:2] - home))) <= GF_RECENTRE_TOL_M
+                    and abs(float(s.pose[2]) - yaw) <= GF_RECENTRE_TOL_RAD)
+
+        if there(st):
+            return st
+        pose = np.array([[home[0], home[1], yaw]] * 2)
+        hold = Segment(np.array([0.0, GF_RECENTRE_S]), np.stack([st.theta, st.theta]),
+                       squeeze=list(segment.squeeze), pose=pose, kind="recentre",
+                       stop=there, stop_every_s=0.005)
+        return self.execute(hold)
 
     def _set_mode(self, i: int, mode: str) -> None:
         """Switch finger ``i`` between torque control (motor off) and the position motor."""
