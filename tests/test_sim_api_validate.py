@@ -13,6 +13,11 @@ from gaitopt.sim.api import RunConfig
     ("a5_contract", "no"),
     ("max_steps", 2.5),
     ("max_steps", "10"),
+    ("drift_bound_m", 0.0),
+    ("drift_bound_m", float("inf")),
+    ("drift_bound_m", "5mm"),
+    ("plan_margin_deg", -1.0),
+    ("plan_margin_deg", 45.0),
 ])
 def test_validate_rejects_bad_new_settings_with_source(key, value):
     cfg = RunConfig(plant="kinematic", **{key: value})

@@ -35,9 +35,11 @@ from typing import Any
 from gaitopt.errors import GaitoptError
 
 #: proxied method -> split bucket
+#: (``kernel_viable_states`` builds the ``ours_viable`` kernel, Grasp Select's precomputation:
+#: about 2 s per run, which used to land in ``executor_s``)
 PRIM_BUCKETS = {"manipulate": "manipulate_s", "grasp_select": "grasp_select_s",
-                "has_margin_target": "grasp_select_s", "place": "finger_move_s",
-                "lift": "finger_move_s"}
+                "has_margin_target": "grasp_select_s", "kernel_viable_states": "grasp_select_s",
+                "place": "finger_move_s", "lift": "finger_move_s"}
 PLANT_BUCKETS = {"reset": "plant_s", "execute": "plant_s"}
 BUCKETS = ("manipulate_s", "grasp_select_s", "finger_move_s", "plant_s")
 

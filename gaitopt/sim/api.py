@@ -179,6 +179,10 @@ class RunConfig:
                                    or self.N < 3):
             raise InputError("N", self.N, "must be an integer >= 3 (or None: the default)",
                              source)
+        if not (isinstance(self.drift_bound_m, (int, float))
+                and math.isfinite(self.drift_bound_m) and self.drift_bound_m > 0):
+            raise InputError("drift_bound_m", self.drift_bound_m,
+                             "must be a positive finite distance (m)", source)
         if not (math.isfinite(self.phi_dot) and self.phi_dot > 0):
             raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
         if self.on_violation not in ("stop", "resync"):
