@@ -67,7 +67,7 @@ from gaitopt.primitives.common import (
     elbow_of,
     placement_feasible,
 )
-from gaitopt.primitives.grasp_select import Judge, OursGraspSelect, Snap
+from gaitopt.primitives.grasp_select import Judge, OursGraspSelect, SelectionMemo, Snap
 from gaitopt.primitives.limits import rotation_until_limit
 from gaitopt.primitives.registry import GRASP_SELECT
 from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState
@@ -115,9 +115,16 @@ class ViableGraspSelect:
         self.inner = OursGraspSelect(hand, shape, self.mu_deg, N=self.N, **inner_options)
         self.db = self.inner.db
         self.clearance = self.inner.clearance
+        self._kernels: dict[int, ViabilityKernel] = {}
 
     def kernel(self, direction: int) -> ViabilityKernel:
         """The (process-cached) kernel for ``direction`` (+1/-1)."""
+        k = self._kernels.get(direction)
+        if k is None:
+            k = self._kernels[direction] = self._kernel(direction)
+        return k
+
+    def _kernel(self, direction: int) -> ViabilityKernel:
         return viability_kernel(self.hand, self.shape, self.kernel_mu_deg, direction,
                                 early=self.early, resample=self.resample,
                                 min_advance=self.min_advance, clearance=self.clearance,
@@ -126,18 +133,26 @@ class ViableGraspSelect:
 
     def successors(self, state: HandState, stay: int, aux: int, direction: int,
                    u: np.ndarray, elbow: np.ndarray,
-                   R_aux: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   R_aux: np.ndarray | None = None,
+                   nominal: SelectionMemo | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(stop, W_next)`` (n,) rad for landing ``aux`` on ``(u, elbow)`` (n,) at ``state``
-        (nominal rotations computed when ``R_aux`` is not given)."""
+        (nominal rotations computed when ``R_aux`` is not given, read from the selection's
+        memo ``nominal`` when given)."""
         k = self.kernel(direction)
         u_s = contact_u(self.shape, self.hand, state, stay)
         e_s = elbow_of(state.theta[stay])
         x, y, phi = (float(v) for v in state.pose)
+        uu = np.asarray(u, float)
+        ee = np.asarray(elbow, float)
+        if nominal is not None:
+            R_s = float(nominal.rotations(stay, float(e_s), u_s)[0])
+            if R_aux is None:
+                R_aux = nominal.rotations(aux, ee, uu)
+            return k.successor_value(stay, aux, e_s, u_s, phi, ee, uu, R_s,
+                                     np.asarray(R_aux), self.robust)
         R_s = float(rotation_until_limit(self.hand, stay, e_s, u_s, phi, direction,
                                          self.shape.a, self.shape.b, (x, y),
                                          horizon=self.inner.horizon))
-        uu = np.asarray(u, float)
-        ee = np.asarray(elbow, float)
         if R_aux is None:
             R_aux = rotation_until_limit(self.hand, aux, ee, uu, phi, direction, self.shape.a,
                                          self.shape.b, (x, y), horizon=self.inner.horizon)
@@ -159,6 +174,9 @@ class ViableGraspSelect:
         e_s = elbow_of(state.theta[stay])
         phi = float(state.pose[2])
         best_j = [-np.inf]
+        # nominal rotations of this selection, shared by the LP's re-check, the snap and the
+        # annotations (None: the reference path recomputes them where they are used)
+        nominal = self.inner.nominal(state, direction)
 
         def values(u: np.ndarray, e: np.ndarray, Ra: np.ndarray, Rs: float) -> np.ndarray:
             stop, W = k.successor_value(stay, aux, e_s, u_s, phi, e, u, Rs, Ra, self.robust)
@@ -174,33 +192,62 @@ class ViableGraspSelect:
         du = TWO_PI / k.n_u
         x0, y0 = float(state.pose[0]), float(state.pose[1])
         release_ = release
+        others = [stay, release]
+
+        def kernel_contacts(lo: float, hi: float) -> np.ndarray:
+            # the kernel's contacts in [lo, hi] (just inside their database interval),
+            # widened by one step of the selector's grid on both sides: a piece ends at its
+            # last allowed grid point, and the kernel contact next to it can lie a hair
+            # outside (a one-point piece at 180 - 1.2e-6 rad held no contact at all, Table II
+            # 5.2)
+            tol = _LO_TOL + self.inner.grid_step
+            ks = np.arange(math.ceil((lo - tol) / du), math.floor((hi + tol - _INSIDE) / du) + 1)
+            return np.asarray((ks * du + _INSIDE) % TWO_PI)
+
+        prepare = None
+        if nominal is not None:
+            memo = nominal
+            # the snap's placement tests join the grid's (every kernel contact of the target
+            # ranges, both branches), its rotations the LP optima's (the best piece's
+            # placeable kernel contacts): one vectorized call each instead of one more
+            for lo_r, hi_r in memo.ranges(self.db, u_s):
+                uk = kernel_contacts(lo_r, hi_r)
+                memo.hint_placeable(aux, np.repeat([1.0, -1.0], uk.size), np.concatenate([uk, uk]),
+                                    others, self.clearance)
+
+            def prepare(e: int, lo: float, hi: float) -> None:
+                uk = kernel_contacts(lo, hi)
+                if uk.size:
+                    uk = uk[memo.placeable(aux, float(e), uk, others, self.clearance)]
+                    memo.hint_rotations(aux, float(e), uk)
 
         def snapper(judge: Judge) -> Snap:
             def snap(u_star: float, e: int, lo: float, hi: float) -> float | None:
-                # the kernel's contacts in the piece (just inside their database interval),
-                # widened by one step of the selector's grid on both sides: a piece ends at
-                # its last allowed grid point, and the kernel contact next to it can lie a
-                # hair outside (a one-point piece at 180 - 1.2e-6 rad held no contact at all,
-                # Table II 5.2). Every contact is re-checked exactly: placement and the
-                # judge here, FC by the caller.
-                tol = _LO_TOL + self.inner.grid_step
-                ks = np.arange(math.ceil((lo - tol) / du),
-                               math.floor((hi + tol - _INSIDE) / du) + 1)
-                uk = (ks * du + _INSIDE) % TWO_PI
+                # the kernel's contacts in the piece (kernel_contacts), each re-checked
+                # exactly: placement and the judge here, FC by the caller
+                uk = kernel_contacts(lo, hi)
                 if uk.size == 0:
                     return None
-                ok, _ = placement_feasible(self.hand, self.shape, state, aux,
-                                           np.full(uk.size, float(e)), np.asarray(uk, float),
-                                           [stay, release_], self.clearance)
+                if nominal is not None:
+                    ok = nominal.placeable(aux, float(e), uk, others, self.clearance)
+                else:
+                    ok, _ = placement_feasible(self.hand, self.shape, state, aux,
+                                               np.full(uk.size, float(e)),
+                                               np.asarray(uk, float), [stay, release_],
+                                               self.clearance)
                 uk = uk[ok]
                 if uk.size == 0:
                     return None
-                Ra = rotation_until_limit(self.hand, aux, float(e), uk, phi, direction,
-                                          self.shape.a, self.shape.b, (x0, y0),
-                                          horizon=self.inner.horizon)
-                Rs = float(rotation_until_limit(self.hand, stay, e_s, u_s, phi, direction,
-                                                self.shape.a, self.shape.b, (x0, y0),
-                                                horizon=self.inner.horizon))
+                if nominal is not None:
+                    Ra = nominal.rotations(aux, float(e), uk)
+                    Rs = float(nominal.rotations(stay, float(e_s), u_s)[0])
+                else:
+                    Ra = rotation_until_limit(self.hand, aux, float(e), uk, phi, direction,
+                                              self.shape.a, self.shape.b, (x0, y0),
+                                              horizon=self.inner.horizon)
+                    Rs = float(rotation_until_limit(self.hand, stay, e_s, u_s, phi, direction,
+                                                    self.shape.a, self.shape.b, (x0, y0),
+                                                    horizon=self.inner.horizon))
                 good = judge(uk, np.full(uk.size, float(e)), Ra, Rs)
                 if min_rotation is not None:
                     good &= np.minimum(Ra, Rs) >= min_rotation
@@ -215,7 +262,8 @@ class ViableGraspSelect:
         kind = "viable"
         if mode in ("auto", "viable"):
             got = self.inner._select(state, stay, aux, direction, min_rotation, viable,
-                                     snapper(viable), snap_required=True)
+                                     snapper(viable), snap_required=True, nominal=nominal,
+                                     prepare=prepare)
             if isinstance(got, GraspFailure) and (
                     got.reason == "not_allowed" or (got.reason == "none_reachable"
                                                     and "re-check" in got.detail)):
@@ -229,7 +277,8 @@ class ViableGraspSelect:
                 if direct is not None:
                     kind = "viable_direct"
             if mode == "viable" or isinstance(got, GraspChoice) or got.reason != "not_viable":
-                return self._finish(got, state, stay, aux, release, direction, kind, k)
+                return self._finish(got, state, stay, aux, release, direction, kind, k,
+                                    nominal)
         kind = "fallback"
         if mode == "fallback":
             # one pass to find the best value, nothing allowed (no LP solve)
@@ -237,18 +286,20 @@ class ViableGraspSelect:
                 values(u, e, Ra, Rs)
                 return np.zeros(u.shape, dtype=bool)
 
-            self.inner._select(state, stay, aux, direction, min_rotation, record)
+            self.inner._select(state, stay, aux, direction, min_rotation, record,
+                               nominal=nominal)
         thr = best_j[0] - self.fallback_tol
 
         def longest(u: np.ndarray, e: np.ndarray, Ra: np.ndarray, Rs: float) -> np.ndarray:
             return np.asarray(values(u, e, Ra, Rs) >= thr)
 
         if not np.isfinite(thr):
-            got = self.inner._select(state, stay, aux, direction, min_rotation, None)
+            got = self.inner._select(state, stay, aux, direction, min_rotation, None,
+                                     nominal=nominal)
         else:
             got = self.inner._select(state, stay, aux, direction, min_rotation, longest,
-                                     snapper(longest))
-        return self._finish(got, state, stay, aux, release, direction, kind, k)
+                                     snapper(longest), nominal=nominal, prepare=prepare)
+        return self._finish(got, state, stay, aux, release, direction, kind, k, nominal)
 
     def _direct(self, state: HandState, stay: int, aux: int, release: int, direction: int,
                 min_rotation: float | None, judge: Judge) -> GraspChoice | None:
@@ -300,19 +351,28 @@ class ViableGraspSelect:
         return None
 
     def _finish(self, got: GraspChoice | GraspFailure, state: HandState, stay: int, aux: int,
-                release: int, direction: int, kind: str,
-                k: ViabilityKernel) -> GraspChoice | GraspFailure:
+                release: int, direction: int, kind: str, k: ViabilityKernel,
+                nominal: SelectionMemo | None = None) -> GraspChoice | GraspFailure:
         """Annotate a choice: the value of its successor, alternatives re-ordered with the
-        viable ones first (Finger Move tries them in order when a placement fails)."""
+        viable ones first (Finger Move tries them in order when a placement fails);
+        ``nominal``: the selection's memo of nominal rotations."""
         if not isinstance(got, GraspChoice):
             return got
         alts = list(got.alternatives)
         u = np.array([got.u] + [float(a[0]) for a in alts])
         e = np.array([float(got.elbow)] + [float(a[1]) for a in alts])
-        stop, W = self.successors(state, stay, aux, direction, u, e)
+        stop, W = self.successors(state, stay, aux, direction, u, e, nominal=nominal)
         u_s = contact_u(self.shape, self.hand, state, stay)
-        good = [i for i in range(1, u.size) if np.isposinf(W[i]) and stop[i] >= self.min_advance
-                and is_force_closure(u_s, float(u[i]), self.shape, self.mu_deg)]
+        if nominal is not None:
+            # one vectorized FC test (the same point-wise arithmetic as the scalar one)
+            fc = np.zeros(u.size, dtype=bool)
+            fc[1:] = np.asarray(is_force_closure(u_s, u[1:], self.shape, self.mu_deg), dtype=bool)
+            good = [i for i in range(1, u.size)
+                    if np.isposinf(W[i]) and stop[i] >= self.min_advance and fc[i]]
+        else:
+            good = [i for i in range(1, u.size) if np.isposinf(W[i])
+                    and stop[i] >= self.min_advance
+                    and is_force_closure(u_s, float(u[i]), self.shape, self.mu_deg)]
         rest = [i for i in range(1, u.size) if i not in good]
         new_alts = tuple(alts[i - 1] for i in good + rest)
         info = dict(got.info)
