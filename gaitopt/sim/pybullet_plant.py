@@ -984,51 +984,30 @@ class PybulletPlant:
                     pairs = [(p, 1.0 / len(new_pairs)) for p in new_pairs]
                 th, dth = self.joint_state()
                 tau = self._grasp_force_torques(th, dth, pairs, q_r, v_r, a_r, torque_fingers)
-                tau = np.clip(tau, -limit, limit)
                 # near-straight fingers are held by their (implicit, stiff) position motor on
                 # the plan: force control through a near-singular Jacobian is ill-conditioned
                 torque_fingers = [i for i in torque_fingers if i not in stiff]
-                for i in torque_fingers:
-                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
-                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
+                self._apply_torques(torque_fingers, tau, limit)
             elif squeezing and control == "object_impedance":
                 th, dth = self.joint_state()
                 tau = self._impedance_torques(th, dth, segment.squeeze, pose_d, pose_rate)
-                tau = np.clip(tau, -limit, limit)
-                for i in squeezing:
-                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
-                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
+                self._apply_torques(squeezing, tau, limit)
             elif squeezing:
                 th, dth = self.joint_state()
                 err, rate_g = self._grasp_reference(th, squeezing, pose_d, pose_rate)
                 tau = self._kp * err + self._kd * (rate_g - dth)
                 tau = self._tangential(th, tau, segment.squeeze)
                 tau += self.squeeze_torques(th, segment.squeeze)
-                tau = np.clip(tau, -limit, limit)
-                for i in squeezing:
-                    bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
-                                                 forces=[float(tau[i, 0]), float(tau[i, 1])])
-            for i in stiff:
-                if i in torque_fingers or not (control == "grasp_force" and squeezing):
-                    continue
-                self._set_mode(i, "position")
-                bc.setJointMotorControlArray(
-                    self._fingers[i], [0, 1], pb.POSITION_CONTROL,
-                    targetPositions=[float(target[i, 0]), float(target[i, 1])],
-                    targetVelocities=[float(rate[i, 0]), float(rate[i, 1])],
-                    forces=[float(limit)] * 2, positionGains=[POSITION_GAIN] * 2,
-                    velocityGains=[1.0, 1.0])
+                self._apply_torques(squeezing, tau, limit)
             for i in range(geo.M):
-                if i in torque_fingers or (i in stiff and control == "grasp_force" and squeezing):
+                if i in torque_fingers:
                     continue
-                # free fingers: Bullet's implicit position motor (stiff and stable), force-limited
-                self._set_mode(i, "position")
-                bc.setJointMotorControlArray(
-                    self._fingers[i], [0, 1], pb.POSITION_CONTROL,
-                    targetPositions=[float(target[i, 0]), float(target[i, 1])],
-                    targetVelocities=[float(rate[i, 0]), float(rate[i, 1])],
-                    forces=[FREE_FORCE_LIMIT] * 2, positionGains=[POSITION_GAIN] * 2,
-                    velocityGains=[1.0, 1.0])
+                # the rest: Bullet's implicit position motor (stiff and stable), force-limited;
+                # grasp_force's near-straight grasping fingers at the joint limit, free fingers
+                # at FREE_FORCE_LIMIT
+                held = i in stiff and control == "grasp_force" and bool(squeezing)
+                self._position_motor(i, target[i], rate[i],
+                                     float(limit) if held else FREE_FORCE_LIMIT)
             for hook in self.step_hooks:
                 hook(self, k)
             bc.stepSimulation()
@@ -1040,6 +1019,26 @@ class PybulletPlant:
                     return self._after(segment, control, st, None)
         self._active_pairs = new_pairs
         return self._after(segment, control, self.state(), float(pose_plan[-1, 2]))
+
+    def _apply_torques(self, fingers: list[int], tau: np.ndarray, limit: float) -> None:
+        """Torque control of ``fingers``: their rows of ``tau`` (M, 2) N m, clipped to
+        ``+-limit``, for the next physics step."""
+        for i in fingers:
+            t = np.clip(tau[i], -limit, limit)
+            self._bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
+                                               forces=[float(t[0]), float(t[1])])
+
+    def _position_motor(self, i: int, target_i: np.ndarray, rate_i: np.ndarray,
+                        force: float) -> None:
+        """Finger ``i`` on Bullet's position motor toward ``target_i`` (2,) rad at ``rate_i``
+        (2,) rad/s, each joint's force limited to ``force`` (N m)."""
+        self._set_mode(i, "position")
+        self._bc.setJointMotorControlArray(
+            self._fingers[i], [0, 1], pb.POSITION_CONTROL,
+            targetPositions=[float(target_i[0]), float(target_i[1])],
+            targetVelocities=[float(rate_i[0]), float(rate_i[1])],
+            forces=[float(force)] * 2, positionGains=[POSITION_GAIN] * 2,
+            velocityGains=[1.0, 1.0])
 
     def _after(self, segment: Segment, control: str, st: PlantState,
                yaw_end: float | None) -> PlantState:
