@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_prim_helpers import executor_truncation_ref
 
 from gaitopt.core.database import GraspDatabase
 from gaitopt.core.fc import is_force_closure
@@ -21,11 +22,10 @@ from gaitopt.core.hand import default_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.primitives.manipulate import manipulate
 from gaitopt.primitives.scenarios import sample_limit_state
-from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState, ManipulateResult
+from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState
 from gaitopt.primitives.viability import ROLES, executor_stop, viability_kernel
 from gaitopt.primitives.viable import ViableGraspSelect
 from gaitopt.sim import prims as P
-from gaitopt.sim.executor import _truncate
 
 SHAPE = Ellipse(0.06, 0.078)  # Table II row 1
 HAND = default_hand(SHAPE, 3)
@@ -36,11 +36,7 @@ RES = math.radians(P.RESAMPLE_DEG)
 
 def _executor_stop_ref(R: float) -> float:
     """The rotation the executor turns: prims' re-sampling then the executor's _truncate."""
-    n = math.ceil(R / RES)
-    phis = np.linspace(0.0, R, n + 1)
-    traj = np.zeros((n + 1, 3, 2))
-    res = ManipulateResult(traj[-1], R, np.zeros(3, bool), "limit", traj, phis, None, R)
-    return float(_truncate(res, EARLY).rotation)
+    return executor_truncation_ref(R, EARLY)
 
 
 def test_executor_stop_is_the_executors_truncation() -> None:

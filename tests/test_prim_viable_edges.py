@@ -12,30 +12,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from test_prim_helpers import executor_truncation_ref
 
 from gaitopt.core.fc import is_force_closure
 from gaitopt.core.hand import default_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.primitives.common import contact_u
-from gaitopt.primitives.state import GraspChoice, HandState, ManipulateResult
+from gaitopt.primitives.state import GraspChoice, HandState
 from gaitopt.primitives.viability import executor_stop
 from gaitopt.primitives.viable import ViableGraspSelect
 from gaitopt.sim import prims as P
-from gaitopt.sim.executor import _truncate
 
 RES = math.radians(P.RESAMPLE_DEG)
-
-
-def _truncate_ref(R: float, early: float) -> float:
-    """Rotation the executor turns for a plan of ``R`` rad re-sampled every ``RES``: with
-    ``early`` 0 it does not truncate (ExecutorSettings.limit_early_deg > 0 guards the call)."""
-    if early <= 0.0:
-        return R
-    n = math.ceil(R / RES)
-    phis = np.linspace(0.0, R, n + 1)
-    traj = np.zeros((n + 1, 3, 2))
-    res = ManipulateResult(traj[-1], R, np.zeros(3, bool), "limit", traj, phis, None, R)
-    return float(_truncate(res, early).rotation)
 
 
 def test_executor_stop_without_early_is_the_whole_plan() -> None:
@@ -44,7 +32,7 @@ def test_executor_stop_without_early_is_the_whole_plan() -> None:
     rng = np.random.default_rng(11)
     Rs = np.concatenate([[R0], rng.uniform(math.radians(0.3), math.radians(40.0), 400)])
     got = executor_stop(Rs, 0.0, RES)
-    ref = np.array([_truncate_ref(float(r), 0.0) for r in Rs])
+    ref = np.array([executor_truncation_ref(float(r), 0.0) for r in Rs])
     np.testing.assert_array_equal(got, ref)
     assert float(executor_stop(R0, 0.0, RES)) == R0
 
