@@ -6,7 +6,7 @@ Both expose the same ``dd`` API; the few operations whose fast path differs (the
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +26,40 @@ class Backend:
     name: str
     bdd: Any
     and_exists: Callable[[Node, Node, Iterable[str]], Node]
+
+    def pick_iter(self, u: Node, care_vars: Sequence[str]) -> Iterator[dict[str, bool]]:
+        """The satisfying assignments of ``u`` over ``care_vars``, in lexicographic order.
+
+        ``care_vars`` is an ordered sequence of bit names; assignments come False before True
+        on each bit in that order, so the order is the same in every process. ``dd``'s own
+        ``pick_iter`` expands the don't-care bits of each cube in ``set`` order, which depends
+        on ``PYTHONHASHSEED``: strategies built with it were numbered (and could choose)
+        differently from one process to the next. Bits of ``u``'s support missing from
+        ``care_vars`` are left out of the assignments (callers pass every bit they decode).
+        Lazy: enumerating ``k`` assignments costs ``O(k * len(care_vars))`` cofactors.
+        """
+        bdd = self.bdd
+        care = list(care_vars)
+        n = len(care)
+        acc: dict[str, bool] = {}
+
+        def rec(w: Node, k: int) -> Iterator[dict[str, bool]]:
+            if w == bdd.false:
+                return
+            if k == n:
+                yield dict(acc)
+                return
+            v = care[k]
+            for val in (False, True):
+                acc[v] = val
+                yield from rec(bdd.let({v: val}, w), k + 1)
+            del acc[v]
+
+        return rec(u, 0)
+
+    def pick(self, u: Node, care_vars: Sequence[str]) -> dict[str, bool] | None:
+        """The first assignment of :meth:`pick_iter`, or None when ``u`` is false."""
+        return next(self.pick_iter(u, care_vars), None)
 
     def set_reordering(self, on: bool) -> None:
         """Turn dynamic variable reordering on or off (CUDD: sifting; autoref: Rudell sifting)."""

@@ -152,7 +152,7 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
     # initial environment valuation: for every allowed system answer, the state is env-winning
     good_e0 = bdd.forall(enc.sys_cur, ~enc.dom_sys | (game.theta_e & (~game.theta_s | E)))
     good_e0 &= enc.dom_env
-    e0 = bdd.pick(good_e0, care_vars=enc.env_cur)
+    e0 = enc.backend.pick(good_e0, enc.env_cur)
     if e0 is None:
         raise GaitoptError("extract_counterstrategy: the environment cannot win from the initial "
                            "condition (the spec is realizable)")
@@ -176,7 +176,7 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
         return nodes[key]
 
     sys0 = bdd.let(e0, game.theta_s & enc.dom_sys)
-    for s0 in bdd.pick_iter(sys0, care_vars=enc.sys_cur):
+    for s0 in enc.backend.pick_iter(sys0, enc.sys_cur):
         add(enc.decode(e0, evars) | enc.decode(s0, svars), None, True)
 
     while queue:
@@ -200,12 +200,12 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
         moves = bdd.let(cur, game.rho_e) & ~escape
         stay = bdd.cube(enc.assignment(vals, evars, nxt=True))
         pick_from = moves & stay if (moves & stay) != bdd.false else moves
-        e1 = bdd.pick(pick_from, care_vars=enc.env_next)
+        e1 = enc.backend.pick(pick_from, enc.env_next)
         if e1 is None:
             raise GaitoptError(f"extract_counterstrategy: no forcing move from {vals} (bug)")
         answers = bdd.let(e1, rho_s)
         evals = enc.decode(e1, evars, True)
-        for s1 in bdd.pick_iter(answers, care_vars=enc.sys_next):
+        for s1 in enc.backend.pick_iter(answers, enc.sys_next):
             nvals = evals | enc.decode(s1, svars, True)
             succ[k].append(add(nvals, mem, False))
 

@@ -284,9 +284,9 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
 
     env_init = bdd.exist(enc.sys_cur, game.theta_e & enc.dom) & enc.dom_env
     win_init = game.theta_e & game.theta_s & sol.Z & enc.dom
-    for e0 in bdd.pick_iter(env_init, care_vars=enc.env_cur):
+    for e0 in enc.backend.pick_iter(env_init, enc.env_cur):
         cand = cf.at(win_init, e0)
-        s0 = bdd.pick(cand, care_vars=enc.sys_cur)
+        s0 = enc.backend.pick(cand, enc.sys_cur)
         if s0 is None:
             raise GaitoptError("extract_strategy: initial environment valuation not won (bug)")
         vals = enc.decode(e0, evars) | enc.decode(s0, svars)
@@ -296,7 +296,7 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
         # prefer an answer that leads to a node built already, then one that keeps the system's
         # values, then any (a few candidates only: the answer sets here are small)
         first = None
-        for k, cand in enumerate(bdd.pick_iter(c, care_vars=enc.sys_next)):
+        for k, cand in enumerate(enc.backend.pick_iter(c, enc.sys_next)):
             if first is None:
                 first = cand
             vals = evals | enc.decode(cand, svars, True)
@@ -306,8 +306,8 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
                 break
         c_stay = c & stay
         if c_stay != bdd.false:
-            return bdd.pick(c_stay, care_vars=enc.sys_next)
-        return first if first is not None else bdd.pick(c, care_vars=enc.sys_next)
+            return enc.backend.pick(c_stay, enc.sys_next)
+        return first if first is not None else enc.backend.pick(c, enc.sys_next)
 
     while queue:
         k = queue.popleft()
@@ -318,7 +318,7 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
         moves = cf.at(game.rho_e, cur)
         stay = bdd.cube(enc.assignment(vals, svars, nxt=True))
         t_rel = [rho_s & t for t in tgts]
-        for e1 in bdd.pick_iter(moves, care_vars=enc.env_next):
+        for e1 in enc.backend.pick_iter(moves, enc.env_next):
             s1 = None
             for rel in t_rel:
                 c = cf.at(rel, e1)
