@@ -304,10 +304,12 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
                 return cand
             if k >= reuse_candidates:
                 break
-        c_stay = c & stay
-        if c_stay != bdd.false:
-            return enc.backend.pick(c_stay, enc.sys_next)
-        return first if first is not None else enc.backend.pick(c, enc.sys_next)
+        kept = enc.backend.pick(c & stay, enc.sys_next)
+        if kept is not None:
+            return kept
+        if first is None:  # the caller passes a non-empty answer set
+            raise GaitoptError("extract_strategy: empty answer set (bug)")
+        return first
 
     while queue:
         k = queue.popleft()
