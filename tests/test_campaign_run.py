@@ -242,6 +242,28 @@ def test_one_pybullet_client_per_worker_process_imported_lazily(tmp_path: Path) 
     assert len(clients) == 1 and None not in clients  # connected once, reused
 
 
+def test_gait_runner_builds_pybullet_worlds_in_the_workers_one_client(monkeypatch) -> None:
+    """The gait runner hands this process's DIRECT client to ``run_config`` for pybullet runs
+    (and none for kinematic ones); ``test_sim_plant`` checks the record does not change."""
+    pytest.importorskip("pybullet")
+    from gaitopt.campaign import worker
+    from gaitopt.campaign.runners import gait_runner
+    from gaitopt.sim import api
+
+    seen: list[object] = []
+
+    def fake(d: dict[str, object], client: int | None = None) -> dict[str, object]:
+        seen.append(client)
+        return {"works": True}
+
+    monkeypatch.setattr(api, "run_config", fake)
+    gait_runner({"plant": "pybullet", "mu_deg": 30.0, "a": 0.06, "b_over_a": 1.1})
+    gait_runner({"plant": "pybullet", "mu_deg": 40.0, "a": 0.06, "b_over_a": 1.1})
+    gait_runner({"plant": "kinematic", "mu_deg": 40.0, "a": 0.06, "b_over_a": 1.1})
+    cid = worker.pybullet_client()
+    assert seen == [cid, cid, None]
+
+
 # ----------------------------------------------------------------------------- Dask
 
 
@@ -285,8 +307,9 @@ def test_gait_runner_passes_the_simulator_what_its_run_config_takes(
 
     seen: list[dict[str, object]] = []
 
-    def fake_run_config(d: dict[str, object]) -> dict[str, object]:
+    def fake_run_config(d: dict[str, object], client: int | None = None) -> dict[str, object]:
         api.RunConfig.from_dict(dict(d))  # the simulator's own validation accepts it
+        assert client is None  # a kinematic run gets no pybullet client
         seen.append(dict(d))
         return {"works": True}
 

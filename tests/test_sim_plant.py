@@ -363,3 +363,44 @@ def test_palm_damping_only_slows_the_object_it_cannot_hold_it():
         assert float(np.hypot(*(st.pose[:2] - st0.pose[:2]))) > 5e-3
     finally:
         plant.close()
+
+
+# ---------------------------------------------------------------- a borrowed client
+def _summary(d: dict, client: int | None = None) -> dict:  # type: ignore[type-arg]
+    from gaitopt.sim.api import run_config
+
+    out = run_config(d, client=client)
+    out.pop("wall_seconds", None)
+    return out
+
+
+def test_a_run_on_a_borrowed_client_gives_the_fresh_client_record():
+    """Campaign workers lend their one DIRECT client (issue 8: one client per worker): the
+    plant builds its world there with ``resetSimulation``. The record must not depend on it,
+    nor on what ran on that client before (here another shape and friction)."""
+    row1 = {"plant": "pybullet", "rotation_deg": 16.0, "frames": False}  # one switch
+    fresh = _summary(row1)
+    assert fresh["grasp_switches"] >= 1  # a switch: lift, Finger Move and place run too
+    cid = pb.connect(pb.DIRECT)
+    try:
+        _summary({"plant": "pybullet", "rotation_deg": 4.0, "frames": False, "mu_deg": 35.0,
+                  "a": 0.07, "b": 0.077}, client=cid)
+        assert _summary(row1, client=cid) == fresh
+        assert pb.getConnectionInfo(physicsClientId=cid)["isConnected"]  # not disconnected
+        assert pb.getNumBodies(physicsClientId=cid) == 0  # the world is emptied after the run
+    finally:
+        pb.disconnect(physicsClientId=cid)
+
+
+def test_a_bad_client_is_named():
+    from gaitopt.sim.api import RunConfig, run
+    from gaitopt.sim.pybullet_plant import PybulletPlant
+
+    with pytest.raises(InputError, match=r"client=-1"):
+        PybulletPlant(client=-1)
+    cid = pb.connect(pb.DIRECT)
+    pb.disconnect(physicsClientId=cid)
+    with pytest.raises(InputError, match=rf"client={cid}.*not a connected"):
+        PybulletPlant(client=cid)
+    with pytest.raises(InputError, match=r"client=0.*not plant='kinematic'"):
+        run(RunConfig(plant="kinematic", frames=False), client=0)

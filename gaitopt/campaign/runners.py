@@ -14,7 +14,6 @@ a registered name or a dotted path ``module:function`` (how tests plug in their 
 from __future__ import annotations
 
 import importlib
-import inspect
 from collections.abc import Callable
 from typing import Any
 
@@ -65,9 +64,9 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
     simulator gets the semi-major axis ``b = a * b_over_a`` (metres) instead of ``b_over_a``,
     ``frames = False`` (campaigns draw no figures), and only the settings its ``RunConfig``
     knows (the closed loop is deterministic per configuration and takes no ``seed``; the seed
-    still distinguishes run keys). When the plant is pybullet and ``run_config`` accepts a
-    ``client`` argument, it gets this worker process's DIRECT client (connected once per
-    process, see :func:`gaitopt.campaign.worker.pybullet_client`).
+    still distinguishes run keys). A pybullet run builds its world in this worker process's
+    DIRECT client (connected once per process, see
+    :func:`gaitopt.campaign.worker.pybullet_client`), not in a client of its own.
     """
     import dataclasses
 
@@ -82,17 +81,12 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
         if "frames" in known:
             cfg.setdefault("frames", False)
         cfg = {k: v for k, v in cfg.items() if k in known}
-    kwargs: dict[str, Any] = {}
+    client = None
     if cfg.get("plant") == "pybullet":
-        try:
-            accepts_client = "client" in inspect.signature(api.run_config).parameters
-        except (TypeError, ValueError):
-            accepts_client = False
-        if accepts_client:
-            from gaitopt.campaign.worker import pybullet_client
+        from gaitopt.campaign.worker import pybullet_client
 
-            kwargs["client"] = pybullet_client()
-    return api.run_config(cfg, **kwargs)
+        client = pybullet_client()
+    return api.run_config(cfg, client=client)
 
 
 # checked by the parent before a campaign starts (the import itself is done in the workers)

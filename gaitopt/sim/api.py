@@ -348,11 +348,18 @@ def row_cells(row: str) -> list[dict[str, Any]]:
 # ---------------------------------------------------------------------------- running
 
 
-def run(config: RunConfig, env_override: Any = None) -> RunRecord:
+def run(config: RunConfig, env_override: Any = None, client: int | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
-    :class:`InputError` before anything runs."""
+    :class:`InputError` before anything runs.
+
+    ``client``: a connected pybullet DIRECT client id for the pybullet plant to build its
+    world in (a campaign worker's long-lived one), or None for a fresh client; pybullet only.
+    """
     config.validate()
+    if client is not None and config.plant != "pybullet":
+        raise InputError("client", client, f"a pybullet client id is for the pybullet plant, "
+                         f"not plant={config.plant!r}", "run")
     config = config.resolved()
     from gaitopt.sim.prims import make_primitives
 
@@ -397,7 +404,12 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
                              f"unknown plant setting; valid: {', '.join(sorted(known))}",
                              "RunConfig")
     pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
-    plant = make_plant(config.plant, "--plant")
+    if client is None:
+        plant = make_plant(config.plant, "--plant")
+    else:
+        from gaitopt.sim.pybullet_plant import PybulletPlant
+
+        plant = PybulletPlant(client=client)
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
                                "plan_margin_used_deg": margin},
                        jsonl_path=config.jsonl)
@@ -421,6 +433,7 @@ def run(config: RunConfig, env_override: Any = None) -> RunRecord:
     return record
 
 
-def run_config(d: dict[str, Any]) -> dict[str, Any]:
-    """``run(RunConfig.from_dict(d)).summary()``: the ``gaitopt run --json`` payload."""
-    return run(RunConfig.from_dict(dict(d))).summary()
+def run_config(d: dict[str, Any], client: int | None = None) -> dict[str, Any]:
+    """``run(RunConfig.from_dict(d), client=client).summary()``: the ``gaitopt run --json``
+    payload (``client``: see :func:`run`)."""
+    return run(RunConfig.from_dict(dict(d)), client=client).summary()

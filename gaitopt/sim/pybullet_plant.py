@@ -113,7 +113,8 @@ Model (built in code with ``createMultiBody``; no files are written):
     default) runs go on to 1-4 switches and 15-54 deg, then drop: the pybullet closed loop
     still does not hold a gait (issue 6 open).
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
-  deterministic overlapping pairs, no real-time simulation, a fresh client per reset.
+  deterministic overlapping pairs, no real-time simulation, a fresh world per reset (a fresh
+  client, or ``resetSimulation`` on the one a campaign worker lends, with the same record).
 
 Measured state: joint angles, the object's joint positions ``(x, y, phi)``, contact flags (a
 fingertip-link contact point within ``CONTACT_DIST_M``), total normal force per finger, and the
@@ -123,6 +124,8 @@ fingertip position in the object frame while touching.
 from __future__ import annotations
 
 import contextlib
+import functools
+import inspect
 import math
 import os
 import sys
@@ -286,6 +289,22 @@ def _quiet_client() -> Any:
         return bullet_client.BulletClient(connection_mode=pb.DIRECT)
 
 
+class _BorrowedClient:
+    """pybullet's functions bound to a physics client someone else connected (a campaign
+    worker's, :func:`gaitopt.campaign.worker.pybullet_client`). Like ``BulletClient`` but
+    wrapping an existing id, and never disconnecting it (``BulletClient`` disconnects when it
+    is garbage collected)."""
+
+    def __init__(self, client_id: int) -> None:
+        self._client = client_id
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(pb, name)
+        if inspect.isbuiltin(attr):
+            return functools.partial(attr, physicsClientId=self._client)
+        return attr
+
+
 def offset_boundary(shape: Any, offset: float, n: int = MESH_VERTICES) -> np.ndarray:
     """Boundary points (n, 2) of ``shape`` moved ``offset`` m inward along the inward normal.
 
@@ -302,8 +321,22 @@ class PybulletPlant:
 
     name = "pybullet"
 
-    def __init__(self) -> None:
+    def __init__(self, client: int | None = None) -> None:
+        """``client``: the id of a connected DIRECT physics client to build every world in
+        (``resetSimulation`` at each :meth:`reset`; never disconnected here), or None for a
+        fresh client per reset. Campaign workers pass their one long-lived client; a run gives
+        the same record either way (``tests/test_sim_plant.py``)."""
+        self._client_id: int | None = None
         self._bc: Any = None
+        if client is not None:
+            if isinstance(client, bool) or not isinstance(client, int) or client < 0:
+                raise InputError("client", client, "must be a connected pybullet client id "
+                                 "(an int >= 0) or None", "PybulletPlant")
+            info = pb.getConnectionInfo(physicsClientId=client)
+            if not info.get("isConnected"):
+                raise InputError("client", client, "is not a connected pybullet client",
+                                 "PybulletPlant")
+        self._client_id = client
         self._geo: HandGeometry | None = None
         self._shape: Any = None
         self._cfg = PlantConfig()
@@ -349,7 +382,7 @@ class PybulletPlant:
         self._modes = {}
         self._active_pairs = []
         self._u_cache = {}
-        bc = _quiet_client()
+        bc = _quiet_client() if self._client_id is None else _BorrowedClient(self._client_id)
         self._bc = bc
         bc.resetSimulation()
         bc.setGravity(0.0, 0.0, 0.0)
@@ -1105,10 +1138,13 @@ class PybulletPlant:
         return bool(np.any(self.contacts()[2]))
 
     def close(self) -> None:
-        """Disconnect the pybullet client (idempotent)."""
+        """Disconnect the pybullet client, or empty a borrowed client's world (idempotent)."""
         if self._bc is not None:
             try:
-                self._bc.disconnect()
+                if self._client_id is None:
+                    self._bc.disconnect()
+                else:
+                    self._bc.resetSimulation()
             except pb.error:
                 pass
             self._bc = None
