@@ -85,3 +85,20 @@ def test_bad_margin_is_named(bad):
 
 def test_plant_defaults():
     assert PLAN_MARGIN_DEG == {"kinematic": 0.0, "pybullet": 5.0}
+
+
+
+def test_an_explicit_margin_is_used_as_given_and_the_default_is_capped_at_half_mu(monkeypatch):
+    """Session 3 clamped every margin to mu/2 without a word: an explicit 30 deg at mu 45 was
+    run at 22.5. Now only the plant's default is capped (low-friction cells keep a cone)."""
+    from gaitopt.sim import api
+
+    assert api.plan_margin_used(RunConfig(plan_margin_deg=30.0)) == 30.0
+    assert api.plan_margin_used(RunConfig(plan_margin_deg=30.0, primitives="paper")) == 0.0
+    assert api.plan_margin_used(RunConfig(plant="pybullet", mu_deg=45.0)) == 5.0
+    assert api.plan_margin_used(RunConfig(plant="pybullet", mu_deg=8.0)) == 4.0
+    assert api.plan_margin_used(RunConfig(plant="kinematic")) == 0.0
+    # and the run records what it used (the paper's primitives: no kernel, a quick run)
+    rec = api.run(RunConfig(plant="kinematic", rotation_deg=2.0, frames=False,
+                            primitives="paper", plan_margin_deg=30.0))
+    assert rec.config["plan_margin_used_deg"] == 0.0 and rec.config["plan_margin_deg"] == 30.0

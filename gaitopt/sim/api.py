@@ -111,8 +111,9 @@ class RunConfig:
     which leaves it to chance. ``plan_margin_deg``: our primitives plan with the friction
     angle ``mu_deg - plan_margin_deg`` and fall back to ``mu_deg`` only where Grasp Select
     finds nothing with the margin (:class:`~gaitopt.sim.prims.MarginPrimitives`; None: the
-    plant's default, :data:`PLAN_MARGIN_DEG`; the paper's primitives always plan at
-    ``mu_deg``, as printed).
+    plant's default, :data:`PLAN_MARGIN_DEG`, capped at ``mu_deg / 2``; an explicit value in
+    ``[0, mu_deg)`` is used as given; the paper's primitives always plan at ``mu_deg``, as
+    printed). The record's config carries the margin used (``plan_margin_used_deg``).
     """
 
     controller: str = "gait_controller"
@@ -348,6 +349,17 @@ def row_cells(row: str) -> list[dict[str, Any]]:
 # ---------------------------------------------------------------------------- running
 
 
+def plan_margin_used(config: RunConfig) -> float:
+    """The friction margin (deg) our primitives plan with in a run of ``config``: 0 for the
+    paper's primitives; an explicit ``plan_margin_deg`` as given; else the plant's
+    :data:`PLAN_MARGIN_DEG`, at most ``mu_deg / 2`` (low-friction cells keep a cone)."""
+    if config.primitives == "paper":
+        return 0.0
+    if config.plan_margin_deg is None:
+        return min(float(PLAN_MARGIN_DEG[config.plant]), 0.5 * config.mu_deg)
+    return float(config.plan_margin_deg)
+
+
 def run(config: RunConfig, env_override: Any = None, client: int | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
@@ -377,10 +389,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     else:
         d = LIMIT_EARLY_DEG[config.plant]
         earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
-    margin = (0.0 if config.primitives == "paper" else
-              float(PLAN_MARGIN_DEG[config.plant] if config.plan_margin_deg is None
-                    else config.plan_margin_deg))
-    margin = min(margin, 0.5 * config.mu_deg)
+    margin = plan_margin_used(config)
     for early in earlies:
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
