@@ -101,17 +101,10 @@ class LibraryPrimitives(PrimitiveSet):
             OURS_DEFAULT_GRASP_SELECT if name == "ours" else name)
         self.viable = self.grasp_select_name == "ours_viable"
         self.hand, self.shape, self.mu_deg = hand, shape, mu_deg
-        import importlib
-
+        # the implementations are registered by gaitopt.primitives' own import (this module
+        # imports gaitopt.primitives.limits, which runs it)
         from gaitopt.primitives.registry import FINGER_MOVE, GRASP_SELECT
 
-        # the implementations register themselves when imported
-        for mod in ("grasp_select", "finger_move", "paper", "lookahead", "viable"):
-            try:
-                importlib.import_module(f"gaitopt.primitives.{mod}")
-            except ModuleNotFoundError as exc:
-                if exc.name != f"gaitopt.primitives.{mod}":
-                    raise
         self._gs_factory = GRASP_SELECT.get(self.grasp_select_name,
                                             "--grasp-select" if grasp_select else "--primitives")
         # one selector (and grasp database) per friction fraction, built when first needed
