@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import os
 import sys
 from collections.abc import Sequence
@@ -58,8 +59,11 @@ def _load(modname: str) -> ModuleType | None:
         raise
 
 
-def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The ``gaitopt`` parser; only ``command``'s module is imported and configured."""
+def build_parser(command: str | None = None,
+                 argv: Sequence[str] = ()) -> argparse.ArgumentParser:
+    """The ``gaitopt`` parser; only ``command``'s module is imported and configured. A module
+    whose ``configure`` takes a second argument gets the arguments after the command (``bench``
+    uses them to import only the chosen benchmark)."""
     parser = _Parser(
         prog="gaitopt", description="Finger gaiting with GR(1)-synthesized controllers."
     )
@@ -73,7 +77,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(name, help=help_line, description=mod.__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        mod.configure(p)
+        if len(inspect.signature(mod.configure).parameters) > 1:
+            rest = list(argv)
+            mod.configure(p, rest[rest.index(name) + 1:] if name in rest else [])
+        else:
+            mod.configure(p)
         p.set_defaults(_main=mod.main)
     return parser
 
@@ -81,7 +89,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(command if command in COMMANDS else None)
+    parser = build_parser(command if command in COMMANDS else None, argv)
     args = parser.parse_args(argv)
     if getattr(args, "_main", None) is None:
         parser.print_help()

@@ -92,3 +92,19 @@ def test_bench_synth_prints_table(capsys: pytest.CaptureFixture[str]) -> None:
     assert ("gait_planner_2", 256) in names and ("gait_controller", None) in names
     assert all(r["gaitopt"]["realizable"] for r in rows)
     assert all(r["gaitopt"]["states"] > 0 for r in rows)
+
+
+def test_bench_imports_only_the_chosen_benchmark() -> None:
+    """``gaitopt bench synth`` loads neither cvxpy nor casadi (``bench primitives`` needs both):
+    the bench command imports the chosen benchmark's module only."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom gaitopt.cli import main\n"
+            "try:\n    main(['bench', 'synth', '--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('cvxpy', 'casadi', 'gaitopt.bench.primitives') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout
+    assert "--quick" in out  # the synth benchmark's own options were configured
+    assert out.strip().splitlines()[-1] == "[]"
