@@ -366,3 +366,27 @@ def test_dry_run_lists_runs_and_what_is_stored(tmp_path: Path,
     assert main(["campaign", str(f), "--db", str(db), "--dry-run", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)["runs"]
     assert [r["stored"] for r in listed] == [r["mu_deg"] == 20.0 for r in listed]
+
+
+def test_progress_lines_when_stderr_is_not_a_terminal() -> None:
+    """A batch job's log gets plain lines with the bar's figures, not carriage returns."""
+    import io
+
+    from gaitopt.campaign import run as run_mod
+
+    buf = io.StringIO()
+    p = run_mod._ProgressLines(10, "robustness", buf, every_s=0.0)
+    p.update(1)
+    p.set_postfix(failed=1)
+    p.update(3)
+    p.close()
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 3 and "\r" not in buf.getvalue()
+    assert lines[0].startswith("robustness: 1/10 runs done (0 failed), ")
+    assert lines[1].startswith("robustness: 4/10 runs done (1 failed), ")
+    assert "runs/s, time left " in lines[1] and lines[1].endswith(" min")
+    quiet = io.StringIO()
+    q = run_mod._ProgressLines(10, "x", quiet, every_s=3600.0)
+    q.update(5)
+    q.close()
+    assert quiet.getvalue() == ""  # nothing within the interval, no lone final line

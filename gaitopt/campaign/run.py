@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Iterator
@@ -46,7 +47,51 @@ class CampaignSummary:
         return self.n_runs - len(self.rows)
 
 
-def _progress(total: int, enabled: bool, desc: str) -> Any:
+#: seconds between two progress lines when stderr is not a terminal (a batch job's log)
+PROGRESS_LINE_S = 30.0
+
+
+class _ProgressLines:
+    """The progress bar's figures as plain lines on stderr, one every :data:`PROGRESS_LINE_S`
+    seconds (and a last one if any was written): a log file of ``nohup`` or a cluster job
+    gets readable lines instead of a bar's carriage returns. Same calls as tqdm's."""
+
+    def __init__(self, total: int, desc: str, stream: IO[str],
+                 every_s: float = PROGRESS_LINE_S) -> None:
+        self.total, self.desc, self.stream, self.every_s = total, desc, stream, every_s
+        self.n = self.failed = 0
+        self.t0 = self.last = time.monotonic()
+        self.written = False
+
+    def set_postfix(self, failed: int, refresh: bool = False) -> None:
+        self.failed = failed
+
+    def update(self, k: int) -> None:
+        self.n += k
+        now = time.monotonic()
+        if now - self.last >= self.every_s:
+            self.last = now
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        rate = self.n / max(now - self.t0, 1e-9)
+        left = (self.total - self.n) / rate if rate > 0 else math.inf
+        eta = "unknown" if not math.isfinite(left) else f"{left / 60.0:.1f} min"
+        self.stream.write(f"{self.desc}: {self.n}/{self.total} runs done ({self.failed} "
+                          f"failed), {rate:.3g} runs/s, time left {eta}\n")
+        self.stream.flush()
+        self.written = True
+
+    def close(self) -> None:
+        if self.written and self.n:
+            self._line(time.monotonic())
+
+
+def _progress(total: int, enabled: bool | None, desc: str) -> Any:
+    """A tqdm bar (``enabled`` True), nothing (False), or by stderr: a bar on a terminal,
+    :class:`_ProgressLines` otherwise (None)."""
+    if enabled is None and not sys.stderr.isatty():
+        return _ProgressLines(total, desc, sys.stderr)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="run", file=sys.stderr, disable=not enabled,
@@ -76,7 +121,8 @@ def run_campaign(
     (``file`` or ``shuffled``); ``max_runs`` runs at most that many of the missing runs (the
     first ones in that order), ``stop_after_s`` starts no run after that many seconds of wall
     time (runs in flight finish; on Dask they are abandoned). ``retry_failed`` reruns runs
-    stored as failed. ``progress``: a tqdm bar on stderr (None: only if stderr is a terminal).
+    stored as failed. ``progress``: a tqdm bar on stderr (True), none (False), or (None) a bar
+    when stderr is a terminal and else a plain line every :data:`PROGRESS_LINE_S` seconds.
     ``log`` receives local workers' stderr.
     """
     if scheduler is not None and dask_local is not None:
@@ -116,8 +162,7 @@ def run_campaign(
         else:
             stream = run_local(path, tasks, workers=workers, timeout_s=limit, log=log,
                                cpu_limit_s=budget, stop=stop)
-        show = sys.stderr.isatty() if progress is None else progress
-        bar = _progress(len(todo), show and bool(todo), spec.name)
+        bar = _progress(len(todo), progress if todo else False, spec.name)
         try:
             for key, out in stream:
                 store.put(spec.name, by_key[key], out)
