@@ -679,3 +679,22 @@ def test_a_finger_the_node_lifts_is_never_the_stay_finger():
             run_ = _Run(node=n, pair=(0, 2), latched=np.zeros(3, dtype=bool))
             stay, release = ex._choose_roles(run_, st, 1, env)
             assert (stay, release) == (2, 0), (n, env, stay, release)
+
+
+def test_a_limit_at_the_start_is_an_assumption_violation_of_the_env_init() -> None:
+    """In the pybullet map 8 runs started with finger 1 at a limit after the settle; the run
+    raised ``InputError: ... no initial strategy node carries it`` from deep in the executor.
+    The environment broke I_env (no limit at the start): recorded as an assumption violation,
+    named by the monitor, and the run stops with its record."""
+    from gaitopt.sim.api import RunConfig, run
+
+    def limit_finger_1_at_start(step: int, env: dict, st: object) -> dict:  # type: ignore[type-arg]
+        return {**env, "l1": True} if step == 0 else env
+
+    rec = run(RunConfig(plant="kinematic", rotation_deg=10.0, frames=False),
+              env_override=limit_finger_1_at_start)
+    assert rec.stop_reason == "assumption violation"
+    (v,) = rec.assumption_violations
+    assert v["clause"] == "I_env" and v["step"] == -1
+    assert "finger(s) [1] at a limit" in v["message"]
+    assert not rec.works and rec.net_rotation_deg == 0.0 and not rec.guarantee_violations

@@ -640,7 +640,11 @@ class Executor:
         run = _Run(node=-1, pair=None, latched=np.zeros(self.M, dtype=bool),
                    direction=cfg.direction)
         env = self._env(0, st, run)
-        run.node = self.strat.initial(env, {f"p{i}": bool(st.p[i]) for i in range(self.M)})
+        node0 = self.strat.initial_or_none(env, {f"p{i}": bool(st.p[i]) for i in range(self.M)})
+        if node0 is None:  # e.g. pybullet's settle left a finger at a limit
+            self._start_violation(st, env)
+            return
+        run.node = node0
         on0 = [i for i in range(self.M) if st.p[i]]
         run.pair = (on0[0], on0[1]) if len(on0) >= 2 else None
         run.last_t = self.sector(self.phi0)
@@ -1102,6 +1106,27 @@ class Executor:
                  "time": st.time, "message": msg})
         else:
             self.rec.assumption_violations[-1]["message"] += f"; {msg}"
+
+    def _start_violation(self, st: PlantState, env: dict[str, bool]) -> None:
+        """The measured start is no initial environment of the strategy: the environment broke
+        its initial assumption (the monitor names the clause, e.g. ``I_env``: no limit at the
+        start). Recorded as an assumption violation; the run stops, as the strategy has no
+        node to start from."""
+        limited = [i for i in range(self.M) if env.get(f"l{i}")]
+        msg = (f"the measured start env {env} is no initial environment of the strategy "
+               f"(finger(s) {limited} at a limit after the settle)")
+        inits = [nid for nid, n in self.strat.nodes.items() if n["initial"]]
+        new = []
+        if inits:  # the monitor's step 0 checks the env_init clauses
+            state = {**self.strat.state(inits[0]), **env}
+            new = [v for v in self._feed_monitor(state, -1, st.time) if v.kind == "assumption"]
+        if new:
+            self.rec.assumption_violations[-1]["message"] += f"; {msg}"
+        else:
+            self.rec.assumption_violations.append(
+                {"clause": "env_init", "step": -1, "time": st.time, "message": msg})
+        self.rec.stop_reason = "assumption violation"
+        self._end(st)
 
     def _dropped(self, st: PlantState, reason: str) -> None:
         self.rec.dropped = True

@@ -93,13 +93,24 @@ class StrategyTable:
 
     def initial(self, env: Mapping[str, Any], prefer: Mapping[str, Any] | None = None) -> int:
         """An initial node carrying the environment valuation ``env``; among several, the one
-        agreeing most with ``prefer`` (e.g. the measured contacts)."""
+        agreeing most with ``prefer`` (e.g. the measured contacts). Raises
+        :class:`~gaitopt.errors.InputError` when there is none (:meth:`initial_or_none`
+        returns None instead)."""
+        nid = self.initial_or_none(env, prefer)
+        if nid is None:
+            raise InputError("initial environment", dict(env),
+                             "no initial strategy node carries it", self.source)
+        return nid
+
+    def initial_or_none(self, env: Mapping[str, Any],
+                        prefer: Mapping[str, Any] | None = None) -> int | None:
+        """:meth:`initial`, or None when no initial node carries ``env`` (the environment
+        broke its initial assumption)."""
         key = self.env_key(env)
         cands = [nid for nid, n in self.nodes.items()
                  if n["initial"] and self.env_key(n["state"]) == key]
         if not cands:
-            raise InputError("initial environment", dict(env),
-                             "no initial strategy node carries it", self.source)
+            return None
         if prefer:
             cands.sort(key=lambda nid: -sum(self.nodes[nid]["state"].get(k) == v
                                            for k, v in prefer.items()))
