@@ -8,6 +8,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 import test_campaign_fixtures as fx
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gaitopt.campaign.expand import expand
 from gaitopt.campaign.report import write_report
@@ -264,3 +266,16 @@ def test_reason_labels_name_setup_errors_from_any_source() -> None:
     assert reason_label(f) == "setup (FingerMove(ours)): must be < #"
     n = {**base, "reason": "InputError: mu_deg=95: friction angle must be in (0, 90) degrees"}
     assert reason_label(n) == "setup (run config): friction angle must be in (#, #) degrees"
+
+
+@given(st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=1,
+                max_size=20))
+def test_rotation_per_switch_axes_hold_every_point(pts: list[tuple[float, float]]) -> None:
+    """The pybullet map's one point of this plot was at x = -3 deg (a dropped object turned
+    back); the old axes [0, 1.05 max] left it outside and the plot came out empty."""
+    from gaitopt.campaign.report import square_limits
+
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    lo, hi = square_limits(xs, ys)
+    assert lo <= min(0.0, *xs, *ys) and max(0.0, *xs, *ys) < hi
+    assert square_limits([-2.99], [5.49])[0] < -2.99  # the map's point

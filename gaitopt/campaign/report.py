@@ -6,7 +6,8 @@ headline figures, see :func:`summary`) and the PNG plots the report links:
 * ``success_map.png`` - success fraction over (mu, b/a), one panel per semi-minor axis ``a``
   (columns) and primitive set (rows);
 * ``rotation_per_switch.png`` - net rotation per grasp switch (degrees) of ``ours`` against
-  ``paper`` primitives, one point per cell;
+  ``paper`` primitives: one point per cell where both switched, and the distribution over
+  every run with a switch;
 * ``net_rotation.png`` - distributions of the net rotation (degrees) per primitive set.
 
 The summary holds Table II in the paper's format (one line per paper row, comma-separated
@@ -569,6 +570,18 @@ def _per_switch(r: dict[str, Any]) -> float | None:
     return float(rot) / float(sw)
 
 
+def square_limits(xs: Sequence[float], ys: Sequence[float],
+                  pad: float = 0.05) -> tuple[float, float]:
+    """Common axis limits (lo, hi) holding every point of ``xs`` and ``ys`` and the origin,
+    padded by ``pad`` of the span. A dropped object can turn backwards, so a rotation per
+    switch can be negative (the pybullet map's only point was at x = -3 deg, left outside
+    the old ``[0, max]`` axes: an empty plot)."""
+    lo = min(0.0, *xs, *ys)
+    hi = max(0.0, *xs, *ys)
+    span = hi - lo if hi > lo else 1.0
+    return lo - pad * span * (lo < 0), hi + pad * span
+
+
 def _plot_rotation_per_switch(data: ReportData, path: Path) -> bool:
     import matplotlib.pyplot as plt
 
@@ -582,19 +595,39 @@ def _plot_rotation_per_switch(data: ReportData, path: Path) -> bool:
                 xs.append(p)
                 ys.append(o)
                 colors.append(float(ro.get("mu_deg", 0) or 0))
-    if not xs:
+    # every run with a switch, per set: the paper's primitives rarely reach a second grasp,
+    # so the per-cell pairs can be few
+    dist = {p: [x for r in data.rows if str(r.get("primitives")) == p
+                for x in [_per_switch(r)] if x is not None] for p in ("ours", "paper")}
+    if not xs and not any(dist.values()):
         return False
-    fig, ax = plt.subplots(figsize=(5, 4.4))
-    sc = ax.scatter(xs, ys, c=colors, cmap="viridis", s=22)
-    lim = max(*xs, *ys) * 1.05
-    ax.plot([0, lim], [0, lim], "k--", lw=0.8, label="equal")
-    ax.set_xlim(0, lim)
-    ax.set_ylim(0, lim)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.4))
+    if xs:
+        sc = ax.scatter(xs, ys, c=colors, cmap="viridis", s=22)
+        lo, hi = square_limits(xs, ys)
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(lo, hi)
+        ax.legend(loc="lower right")
+        fig.colorbar(sc, ax=ax, label="mu (deg)")
+    else:
+        ax.text(0.5, 0.5, "no cell where both sets switched", ha="center", va="center",
+                transform=ax.transAxes)
     ax.set_xlabel("paper primitives: rotation per grasp switch (deg)")
     ax.set_ylabel("our primitives: rotation per grasp switch (deg)")
-    ax.legend(loc="lower right")
-    fig.colorbar(sc, ax=ax, label="mu (deg)")
-    ax.set_title("Rotation per grasp switch, per cell")
+    n = len(xs)
+    ax.set_title(f"Per cell: {n} run pair{'s' if n != 1 else ''} where both sets switched",
+                 fontsize=10)
+    pooled = [x for v in dist.values() for x in v]
+    lo2, hi2 = (min(pooled), max(pooled)) if pooled else (0.0, 1.0)
+    for name, v in dist.items():
+        if v:
+            ax2.hist(v, bins=20, range=(lo2, hi2 if hi2 > lo2 else lo2 + 1), alpha=0.55,
+                     label=f"{name} ({len(v)} runs, median {_median(v):.1f} deg)")
+    ax2.set_xlabel("net rotation per grasp switch (deg)")
+    ax2.set_ylabel("runs with at least one switch")
+    ax2.legend()
+    ax2.set_title("All runs with a switch", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
