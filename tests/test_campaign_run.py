@@ -390,3 +390,16 @@ def test_progress_lines_when_stderr_is_not_a_terminal() -> None:
     q.update(5)
     q.close()
     assert quiet.getvalue() == ""  # nothing within the interval, no lone final line
+
+
+def test_a_campaign_without_a_terminal_writes_progress_lines(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
+    """The wiring: ``progress=None`` (the CLI's default) with stderr not a terminal."""
+    from gaitopt.campaign import run as run_mod
+
+    monkeypatch.setattr(run_mod, "PROGRESS_LINE_S", 0.0)
+    s = run_campaign(parse_campaign(spec_text()), tmp_path / "r.db", workers=1, progress=None)
+    err = capfd.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("t: ")]
+    assert len(lines) == s.n_ran + 1  # one per run (interval 0) and the last one
+    assert lines[-1].startswith(f"t: {s.n_ran}/{s.n_ran} runs done ({s.n_failed} failed)")

@@ -57,8 +57,9 @@ class _ProgressLines:
     gets readable lines instead of a bar's carriage returns. Same calls as tqdm's."""
 
     def __init__(self, total: int, desc: str, stream: IO[str],
-                 every_s: float = PROGRESS_LINE_S) -> None:
-        self.total, self.desc, self.stream, self.every_s = total, desc, stream, every_s
+                 every_s: float | None = None) -> None:
+        self.total, self.desc, self.stream = total, desc, stream
+        self.every_s = PROGRESS_LINE_S if every_s is None else every_s
         self.n = self.failed = 0
         self.t0 = self.last = time.monotonic()
         self.written = False
