@@ -111,7 +111,20 @@ Model (built in code with ``createMultiBody``; no files are written):
     the margin-feasible set is thin, and 0.1 mm and 0.3 deg off the kernel's prediction empty
     it). With the fallback to the true mu (:class:`gaitopt.sim.prims.MarginPrimitives`, the
     default) runs go on to 1-4 switches and 15-54 deg, then drop: the pybullet closed loop
-    still does not hold a gait (issue 6 open).
+    still does not hold a gait (issue 6, blocked).
+  - *Why the margin selection emptied, and what remains once it does not* (session 4, an
+    experiment not committed). Landings were snapped 1e-7 rad past the start of their 2 deg
+    kernel cell, so any backward slip put the contact in the cell below (other target
+    ranges); contacts also creep forward ~0.1 deg of u per deg of object rotation (the tip
+    rolls), up to 1.7 deg per Manipulate. Snapping to the cell middle, 1 deg cells, and a
+    kernel eroded by one cell of forward u and 0.5 deg of phi removed every fallback to the
+    true mu (8 seeds of row 1: 0 fallbacks, every run reached its 3rd switch), but all 8 runs
+    still dropped, each in the first Manipulate of the 4th grasp: fingers 0 and 2 at u = 53
+    and 293 deg, squeeze line 39.3 and 35.3 deg off the normals, the only viable grasp there
+    at 40 deg, ~6 deg inside the true cone. The centre drifts ~1 mm in 40 ms, then the yaw
+    runs away. So the next step is the pair controller on a near-edge two-finger grasp under
+    Manipulate's load (or gaits whose grasps keep more margin, which this hand does not
+    offer at row 1), not the selection.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh world per reset (a fresh
   client, or ``resetSimulation`` on the one a campaign worker lends, with the same record).
