@@ -1098,14 +1098,21 @@ class Executor:
     def _violation(self, step: int, st: PlantState, env: dict[str, bool], run: _Run) -> None:
         """No successor carries the measured environment: record the broken assumption."""
         msg = f"no strategy successor of node {run.node} carries env {env}"
-        state = {**self.strat.state(run.node), **env}
-        new = [v for v in self._feed_monitor(state, step, st.time) if v.kind == "assumption"]
-        if not new:
-            self.rec.assumption_violations.append(
-                {"clause": _guess_clause(self.strat.state(run.node), env, self.M), "step": step,
-                 "time": st.time, "message": msg})
-        else:
+        self._record_assumption({**self.strat.state(run.node), **env}, step, st.time, msg,
+                                _guess_clause(self.strat.state(run.node), env, self.M))
+
+    def _record_assumption(self, state: dict[str, Any] | None, step: int, time_s: float,
+                           msg: str, clause: str) -> None:
+        """Record a broken environment assumption: the monitor, given ``state`` (None: no
+        state to give), names the clause and ``msg`` is added to its message; when it finds
+        none, ``clause`` (the executor's own guess) is recorded with ``msg``."""
+        new = [] if state is None else [
+            v for v in self._feed_monitor(state, step, time_s) if v.kind == "assumption"]
+        if new:
             self.rec.assumption_violations[-1]["message"] += f"; {msg}"
+        else:
+            self.rec.assumption_violations.append(
+                {"clause": clause, "step": step, "time": time_s, "message": msg})
 
     def _start_violation(self, st: PlantState, env: dict[str, bool]) -> None:
         """The measured start is no initial environment of the strategy: the environment broke
@@ -1116,15 +1123,9 @@ class Executor:
         msg = (f"the measured start env {env} is no initial environment of the strategy "
                f"(finger(s) {limited} at a limit after the settle)")
         inits = [nid for nid, n in self.strat.nodes.items() if n["initial"]]
-        new = []
-        if inits:  # the monitor's step 0 checks the env_init clauses
-            state = {**self.strat.state(inits[0]), **env}
-            new = [v for v in self._feed_monitor(state, -1, st.time) if v.kind == "assumption"]
-        if new:
-            self.rec.assumption_violations[-1]["message"] += f"; {msg}"
-        else:
-            self.rec.assumption_violations.append(
-                {"clause": "env_init", "step": -1, "time": st.time, "message": msg})
+        # the monitor's step 0 checks the env_init clauses
+        state = {**self.strat.state(inits[0]), **env} if inits else None
+        self._record_assumption(state, -1, st.time, msg, "env_init")
         self.rec.stop_reason = "assumption violation"
         self._end(st)
 
