@@ -409,8 +409,7 @@ def _headline_section(data: ReportData) -> list[str]:
     for p, h in headline(rows).items():
         rot = [float(r["net_rotation_deg"]) for r in rows if str(r.get("primitives", "-")) == p
                and isinstance(r.get("net_rotation_deg"), int | float)]
-        per = [x for r in rows if str(r.get("primitives", "-")) == p
-               for x in [_per_switch(r)] if x is not None]
+        per = _switch_rotations(rows, p)
         md.append(f"| {p} | {h['runs']} | {h['succeeded']} | {h['fraction']:.3f} | "
                   f"{_f(_median(rot)) if rot else 'n/a'} | "
                   f"{_f(_median(per)) if per else 'n/a'} |")
@@ -582,6 +581,13 @@ def square_limits(xs: Sequence[float], ys: Sequence[float],
     return lo - pad * span * (lo < 0), hi + pad * span
 
 
+def _switch_rotations(rows: Sequence[dict[str, Any]], prims: str) -> list[float]:
+    """Net rotation per grasp switch (deg) of every run of primitive set ``prims`` with at
+    least one switch (the headline's median and the plot's distribution)."""
+    return [x for r in rows if str(r.get("primitives", "-")) == prims
+            for x in [_per_switch(r)] if x is not None]
+
+
 def _plot_rotation_per_switch(data: ReportData, path: Path) -> bool:
     import matplotlib.pyplot as plt
 
@@ -597,8 +603,7 @@ def _plot_rotation_per_switch(data: ReportData, path: Path) -> bool:
                 colors.append(float(ro.get("mu_deg", 0) or 0))
     # every run with a switch, per set: the paper's primitives rarely reach a second grasp,
     # so the per-cell pairs can be few
-    dist = {p: [x for r in data.rows if str(r.get("primitives")) == p
-                for x in [_per_switch(r)] if x is not None] for p in ("ours", "paper")}
+    dist = {p: _switch_rotations(data.rows, p) for p in ("ours", "paper")}
     if not xs and not any(dist.values()):
         return False
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.4))
