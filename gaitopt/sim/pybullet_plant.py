@@ -91,7 +91,7 @@ Model (built in code with ``createMultiBody``; no files are written):
   dropped; the runs then stop at the next placement, "placed but no contact measured") and
   ``track_bandwidth`` 100 (row 2.1: 1/6 dropped, stops at Grasp Select) turn drops into
   primitive failures after one or two switches; none reached 5 switches.
-  Findings (session 4; batches of 3-4 runs at 90 deg with the squeeze perturbed by k 1e-7 N;
+  Findings (session 3; batches of 3-4 runs at 90 deg with the squeeze perturbed by k 1e-7 N;
   scripts and numbers in the issue 6 note):
 
   - *Realized forces stray from the commanded ones.* In a 0.2 s hold of row 1's start grasp
