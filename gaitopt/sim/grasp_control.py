@@ -30,6 +30,8 @@ reference is the plan passed through a critically damped second-order filter (ba
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -123,35 +125,68 @@ def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float
     in [0, 1] (module docstring; ``mu`` the Coulomb coefficient, ``mu_e = friction_use mu`` or
     less for a pair near its cone edge). Near a cone edge a wrench is carried only by a large
     squeeze (the chord turns toward the cone axis as the squeeze grows): ``max_squeeze`` caps
-    it, and the wrench is scaled down instead."""
-    c = np.asarray(c, dtype=float).reshape(2, 2)
-    n = np.asarray(n, dtype=float).reshape(2, 2)
-    wrench = np.asarray(wrench, dtype=float).reshape(3)
-    d = c[1] - c[0]
-    nd = float(np.linalg.norm(d))
+    it, and the wrench is scaled down instead.
+
+    Scalar arithmetic throughout: the pybullet plant calls this for every squeezing pair at
+    every physics step."""
+    c0x, c0y, c1x, c1y = (float(v) for v in np.asarray(c, dtype=float).reshape(4))
+    n0x, n0y, n1x, n1y = (float(v) for v in np.asarray(n, dtype=float).reshape(4))
+    ox, oy = (float(v) for v in np.asarray(center, dtype=float).reshape(2))
+    wx, wy, wt = (float(v) for v in np.asarray(wrench, dtype=float).reshape(3))
+    dx, dy = c1x - c0x, c1y - c0y
+    nd = math.hypot(dx, dy)
     if nd < 1e-12:
         return np.zeros((2, 2)), 0.0
-    d = d / nd
-    z = np.stack([d, -d])
-    need = chord_ratio(c, n)
+    dx, dy = dx / nd, dy / nd
+    # z = (d, -d): the internal force; normals n_k, counter-clockwise tangents t_k = rot90(n_k)
+    zs = ((dx, dy), (-dx, -dy))
+    ns = ((n0x, n0y), (n1x, n1y))
+    need = 0.0
+    for (nx, ny), (zx, zy) in zip(ns, zs, strict=True):
+        dn = nx * zx + ny * zy
+        if dn <= 0.0:
+            need = math.inf
+            break
+        need = max(need, abs(-ny * zx + nx * zy) / dn)
     if not need < mu:
         # not force closure: nothing balanced is inside the cones; the bare squeeze
-        return np.asarray(max(squeeze, f_min) * z), 0.0
+        sq = max(squeeze, f_min)
+        return np.array([[sq * dx, sq * dy], [-sq * dx, -sq * dy]]), 0.0
     mu_e = friction_use * mu
     if need >= mu_e:
         mu_e = need + 0.5 * (mu - need)
-    G = grasp_map_points(c, center)
-    f_w = (np.linalg.pinv(G) @ wrench).reshape(2, 2)
-    t = _tangent(n)
-    # rows (k, a, b): a . f_k >= b
+    # least-norm forces of the wrench, f_w = G^T (G G^T)^-1 W, with G's rows
+    # [1 0 1 0], [0 1 0 1], [-r0y r0x -r1y r1x] (r_k = c_k - center)
+    r0x, r0y, r1x, r1y = c0x - ox, c0y - oy, c1x - ox, c1y - oy
+    sy, sx = r0y + r1y, r0x + r1x
+    q = r0x * r0x + r0y * r0y + r1x * r1x + r1y * r1y
+    # G G^T = [[2, 0, -sy], [0, 2, sx], [-sy, sx, q]]: eliminate the first two unknowns
+    den = q - 0.5 * (sx * sx + sy * sy)
+    y2 = (wt + 0.5 * sy * wx - 0.5 * sx * wy) / den
+    y0 = 0.5 * (wx + sy * y2)
+    y1 = 0.5 * (wy - sx * y2)
+    fw = ((y0 - r0y * y2, y1 + r0x * y2), (y0 - r1y * y2, y1 + r1x * y2))
+    # the rows a . f_k >= b as (a . z_k, a . f_w_k, b)
     rows = []
-    for k in range(2):
-        rows += [(k, n[k], f_min), (k, mu_e * n[k] + t[k], 0.0), (k, mu_e * n[k] - t[k], 0.0)]
-
+    for (nx, ny), (zx, zy), (fx, fy) in zip(ns, zs, fw, strict=True):
+        tx, ty = -ny, nx
+        for ax, ay, b in ((nx, ny, f_min), (mu_e * nx + tx, mu_e * ny + ty, 0.0),
+                          (mu_e * nx - tx, mu_e * ny - ty, 0.0)):
+            rows.append((ax * zx + ay * zy, ax * fx + ay * fy, b))
     s_max = max(float(max_squeeze), float(squeeze))
 
     def interval(alpha: float) -> tuple[float, float]:
-        return squeeze_interval(rows, z, f_w, alpha, s_max)
+        lo, hi = -math.inf, s_max
+        for coef, af, b in rows:
+            rhs = b - alpha * af
+            if abs(coef) < 1e-12:
+                if rhs > 1e-12:
+                    return math.inf, -math.inf
+            elif coef > 0.0:
+                lo = max(lo, rhs / coef)
+            else:
+                hi = min(hi, rhs / coef)
+        return lo, hi
 
     alpha = 1.0
     lo, hi = interval(1.0)
@@ -167,8 +202,9 @@ def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float
                 a_hi = mid
         alpha = a_lo
         lo, hi = interval(alpha)
-    s = float(np.clip(squeeze, lo, hi))
-    return np.asarray(alpha * f_w + s * z), alpha
+    s = min(max(float(squeeze), lo), hi)
+    return np.array([[alpha * fw[0][0] + s * dx, alpha * fw[0][1] + s * dy],
+                     [alpha * fw[1][0] - s * dx, alpha * fw[1][1] - s * dy]]), alpha
 
 
 def shape_reference(q_r: Array, v_r: Array, q_d: Array, v_d: Array, w_r: float,
@@ -189,8 +225,11 @@ def contact_jacobian(J_tip: Array, offset: Array) -> Array:
     """(2, 2) Jacobian (m/rad) of the link-2 point at ``offset`` (2,) m from the fingertip
     centre, from the tip-centre Jacobian ``J_tip`` (2, 2): both joints turn link 2, so
     ``v = J_tip theta' + (theta_1' + theta_2') rot90(offset)``."""
-    o = np.asarray(offset, dtype=float).reshape(2)
-    return np.asarray(J_tip, dtype=float) + np.outer([-o[1], o[0]], [1.0, 1.0])
+    ox, oy = float(offset[0]), float(offset[1])
+    J = np.array(J_tip, dtype=float)
+    J[0, :] -= oy
+    J[1, :] += ox
+    return J
 
 
 def ellipse_closest(a: float, b: float, p: Array, u0: float,

@@ -30,6 +30,12 @@ from gaitopt.sim.grasp_control import DEFAULT_GRASP_CONTROL, GRASP_CONTROLS
 #: kinematic plant (and as the geometric half of the contact test in pybullet)
 CONTACT_TOL_M = 1e-4
 
+#: the pybullet plant's friction models (value: Bullet's ``enableConeFriction`` flag).
+#: ``pyramid`` bounds each friction row alone; ``cone`` is Bullet's default implicit cone
+FRICTION_MODELS: Registry[int] = Registry("friction model")
+FRICTION_MODELS.add("pyramid", 0)
+FRICTION_MODELS.add("cone", 1)
+
 
 @dataclass(frozen=True)
 class HandGeometry:
@@ -192,7 +198,13 @@ class PlantConfig:
     ``SIM_LINK_RADIUS``, 0.5 mm; never more than the hand's ``link_radius``); ``grasp_control``
     the pybullet plant's controller of the squeezing fingers, a
     :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name (default ``grasp_force``; the
-    kinematic plant has no forces and ignores it). The fingertip is the round end of link 2, so
+    kinematic plant has no forces and ignores it); ``friction`` the pybullet plant's friction
+    model, a :data:`FRICTION_MODELS` name: ``pyramid`` (the default: each of Bullet's two
+    friction rows bounded by ``tan(mu) N`` alone, so the in-plane tangent gets its full Coulomb
+    force) or ``cone`` (Bullet's implicit cone over both rows, whose out-of-plane row starves
+    the in-plane one in this planar world; ``docs/pybullet.md``); ``control_every`` physics steps
+    per update of the grasp controller's joint torques (held in between). The fingertip is the round
+    end of link 2, so
     it rolls on the object as the finger turns relative to it (the paper's model is a point
     contact): the record's slip (fingertip displacement along the object) includes that rolling.
     """
@@ -207,6 +219,8 @@ class PlantConfig:
     object_thickness: float = 0.01
     link_radius: float | None = None
     grasp_control: str = DEFAULT_GRASP_CONTROL
+    friction: str = "pyramid"
+    control_every: int = 1
 
     def validate(self, source: str = "PlantConfig") -> None:
         if not (np.isfinite(self.mu_deg) and 0.0 < self.mu_deg < 90.0):
@@ -217,10 +231,15 @@ class PlantConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise InputError(name, v, "must be a positive finite number", source)
+        if isinstance(self.control_every, bool) or not isinstance(self.control_every, int) or (
+                self.control_every < 1):
+            raise InputError("control_every", self.control_every,
+                             "must be an int >= 1 (physics steps per control update)", source)
         if int(self.solver_iterations) < 1:
             raise InputError("solver_iterations", self.solver_iterations, "must be >= 1", source)
         # an unknown name raises UnknownNameError (an InputError) listing the valid ones
         GRASP_CONTROLS.get(self.grasp_control, f"{source}: grasp_control")
+        FRICTION_MODELS.get(self.friction, f"{source}: friction")
 
 
 class Plant(Protocol):

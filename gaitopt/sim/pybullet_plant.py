@@ -200,6 +200,7 @@ from gaitopt.sim.grasp_control import (  # noqa: E402
     squeeze_interval,
 )
 from gaitopt.sim.plant import (  # noqa: E402
+    FRICTION_MODELS,
     PLANTS,
     HandGeometry,
     PlantConfig,
@@ -280,6 +281,42 @@ FRICTION_USE = 0.9
 LANDING_GAP_M = CONTACT_DIST_M
 #: object_impedance: least normal force of a grasping contact, as a fraction of squeeze_N
 MIN_NORMAL_FRACTION = 0.2
+
+
+def finger_mass_matrix(len1: float, len2: float, m: float, theta_2: float) -> np.ndarray:
+    """Joint-space mass matrix (2, 2) kg m^2 of a planar 2R finger of two uniform rods of
+    lengths ``len1``, ``len2`` (m) and mass ``m`` (kg) each, at elbow angle ``theta_2`` (rad)."""
+    i1 = m * len1 * len1 / 12.0
+    i2 = m * len2 * len2 / 12.0
+    c1, c2 = 0.5 * len1, 0.5 * len2
+    k = m * len1 * c2 * math.cos(theta_2)
+    m22 = i2 + m * c2 * c2
+    m12 = m22 + k
+    m11 = i1 + m * c1 * c1 + m22 + m * len1 * len1 + 2.0 * k
+    return np.array([[m11, m12], [m12, m22]])
+
+
+def capped_inverse_2x2(a: float, b: float, c: float, floor: float) -> np.ndarray:
+    """``V diag(1 / max(w_k, floor)) V^T`` (2, 2) for the symmetric matrix ``[[a, b], [b, c]]``
+    with eigenpairs ``(w_k, v_k)``: its inverse with the eigenvalues floored at ``floor``."""
+    mid = 0.5 * (a + c)
+    d = math.hypot(0.5 * (a - c), b)
+    out = np.zeros((2, 2))
+    for w in (mid - d, mid + d):
+        # an eigenvector of w: (b, w - a) or (w - c, b), whichever is the longer
+        v1 = (b, w - a)
+        v2 = (w - c, b)
+        vx, vy = v1 if abs(v1[0]) + abs(v1[1]) >= abs(v2[0]) + abs(v2[1]) else v2
+        nv = math.hypot(vx, vy)
+        if nv < 1e-300:
+            vx, vy, nv = (1.0, 0.0, 1.0) if w == mid - d else (0.0, 1.0, 1.0)
+        vx, vy = vx / nv, vy / nv
+        inv = 1.0 / max(w, floor)
+        out[0, 0] += inv * vx * vx
+        out[0, 1] += inv * vx * vy
+        out[1, 1] += inv * vy * vy
+    out[1, 0] = out[0, 1]
+    return out
 
 
 def _object_damping() -> np.ndarray:
@@ -365,6 +402,7 @@ class PybulletPlant:
         #: the pairs squeezed by the last segment (grasp_force blends from them at a switch)
         self._active_pairs: list[tuple[int, int]] = []
         self._m_o = np.ones(3)
+        self._base_frames: list[tuple[float, float, float, float]] = []
         #: the object centre the grasp holds (m, (2,) in ``P``): its position at reset
         self._home_xy = np.zeros(2)
         #: grasp_force: each finger's last contact parameter u (warm start of the closest
@@ -407,6 +445,7 @@ class PybulletPlant:
             numSubSteps=0,
             deterministicOverlappingPairs=1,
             contactBreakingThreshold=CONTACT_BREAKING_M,
+            enableConeFriction=FRICTION_MODELS.get(config.friction, "PlantConfig.friction"),
         )
         if CONTACT_ERP is not None:
             bc.setPhysicsEngineParameter(contactERP=CONTACT_ERP, frictionERP=CONTACT_ERP)
@@ -493,6 +532,9 @@ class PybulletPlant:
         i1 = m * (l1 * l1) / 12.0
         i2 = m * (l2 * l2) / 12.0
         self._fingers = []
+        # (x, y, cos yaw, sin yaw) of each finger base, for the scalar kinematics
+        self._base_frames = [(float(gb[0, 2]), float(gb[1, 2]), float(gb[0, 0]), float(gb[1, 0]))
+                             for gb in geo.bases]
         for i in range(geo.M):
             gb = geo.bases[i]
             yaw = float(np.arctan2(gb[1, 0], gb[0, 0]))
@@ -553,6 +595,13 @@ class PybulletPlant:
         bc, _ = self._require()
         js = bc.getJointStates(self._obj, [0, 1, 2])
         return np.array([js[0][0], js[1][0], js[2][0]])
+
+    def object_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Object pose ``(x, y, phi)`` and rates ``(vx, vy, phi_dot)`` (3,) each, one query."""
+        bc, _ = self._require()
+        js = bc.getJointStates(self._obj, [0, 1, 2])
+        return (np.array([js[0][0], js[1][0], js[2][0]]),
+                np.array([js[0][1], js[1][1], js[2][1]]))
 
     def object_velocity(self) -> np.ndarray:
         """Object joint rates ``(vx, vy, phi_dot)`` (3,) (m/s, m/s, rad/s)."""
@@ -675,10 +724,12 @@ class PybulletPlant:
         return out
 
     def _mass_matrix(self, i: int, theta_i: np.ndarray) -> np.ndarray:
-        """Finger ``i``'s joint-space mass matrix (2, 2) kg m^2 at ``theta_i`` (2,) rad."""
-        m = self._bc.calculateMassMatrix(self._fingers[i], [float(theta_i[0]),
-                                                            float(theta_i[1])])
-        return np.asarray(m, dtype=float)
+        """Finger ``i``'s joint-space mass matrix (2, 2) kg m^2 at ``theta_i`` (2,) rad: the
+        planar 2R arm of two uniform rods (mass ``LINK_MASS``, centre of mass mid-link, the
+        inertias :meth:`_build_fingers` gives Bullet), in closed form (checked against
+        Bullet's ``calculateMassMatrix`` in the tests)."""
+        _, geo = self._require()
+        return finger_mass_matrix(geo.len1, geo.len2, LINK_MASS, float(theta_i[1]))
 
     def _sensed_normal(self, i: int, x: np.ndarray, g_po: np.ndarray) -> tuple[np.ndarray, float]:
         """Finger ``i``'s contact normal as Bullet has it: the normal-force weighted mean of its
@@ -876,8 +927,7 @@ class PybulletPlant:
         """
         _, geo = self._require()
         tau = np.zeros((geo.M, 2))
-        pose = self.object_pose()
-        vel = self.object_velocity()
+        pose, vel = self.object_state()
         g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
         w = GF_OBJECT_BANDWIDTH
         wrench = self._m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
@@ -887,8 +937,8 @@ class PybulletPlant:
         # Bullet puts the contact on the tip sphere's surface, r from its centre (the mesh's
         # convex margin is taken off the offset, so it is not r + margin)
         rho = self._radius
-        x = {f: geo.fingertip(theta[f], f) for f in fingers}
-        Js = {f: geo.tip_jacobian(theta[f], f) for f in fingers}
+        kin = {f: self._finger_kinematics(f, theta[f]) for f in fingers}
+        x = {f: kin[f][0] for f in fingers}
         nd = {f: (self._sensed_normal(f, x[f], g_po) if GF_SENSED_NORMALS
                   else self._tip_normal(f, x[f], g_po)) for f in fingers}
         landed = [all(nd[f][1] <= LANDING_GAP_M for f in pair) for pair, _ in pairs]
@@ -896,13 +946,14 @@ class PybulletPlant:
         # object (just placed, not pressing) only brings that tip in (approaching)
         total = sum(wt for (_, wt), on in zip(pairs, landed, strict=True) if on)
         approaching: set[int] = set()
+        # per finger: the contact point's Jacobian J_c (2, 2) and the force it exerts (2,)
+        J_c = {f: contact_jacobian(kin[f][1], rho * nd[f][0]) for f in fingers}
+        force = {f: [0.0, 0.0] for f in fingers}
         for (pair, weight), on in zip(pairs, landed, strict=True):
             if not on:
                 approaching |= {f for f in pair if nd[f][1] > LANDING_GAP_M}
                 continue
-            if weight <= 0.0:
-                continue
-            if min(abs(float(np.linalg.det(Js[f]))) for f in pair) < 1e-12:
+            if weight <= 0.0 or min(kin[f][2] for f in pair) < 1e-12:
                 continue
             share = weight / total
             n = np.array([nd[f][0] for f in pair])
@@ -911,30 +962,71 @@ class PybulletPlant:
                                     FRICTION_USE, share * MIN_NORMAL_FRACTION * sq,
                                     share * GF_MAX_SQUEEZE * sq)
             for k, f in enumerate(pair):
-                tau[f] += contact_jacobian(Js[f], rho * n[k]).T @ forces[k]
+                force[f][0] += float(forces[k, 0])
+                force[f][1] += float(forces[k, 1])
         wd = 2.0 * float(self._cfg.track_bandwidth)
+        px, py, w_o = float(pose[0]), float(pose[1]), float(vel[2])
+        vx_o, vy_o = float(vel[0]), float(vel[1])
+        floor = 1.0 / GF_MASS_CAP
         for f in fingers:
-            n_f = nd[f][0]
+            nx, ny = float(nd[f][0][0]), float(nd[f][0][1])
+            (j00, j01), (j10, j11) = J_c[f].tolist()
             # the link-2 point at the contact and the object's material point there
-            J_c = contact_jacobian(Js[f], rho * n_f)
-            rel = x[f] + rho * n_f - pose[:2]
-            v_obj = vel[:2] + vel[2] * np.array([-rel[1], rel[0]])
-            v_slip = J_c @ dtheta[f] - v_obj
-            M_f = self._mass_matrix(f, theta[f])
-            # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
-            # capped at GF_MASS_CAP: near the straight-finger singularity it grows without
-            # bound along the finger, and so would the damping force
-            # (from the mobility J_c M^-1 J_c^T, which stays finite at the singularity)
-            mob_w, mob_v = np.linalg.eigh(J_c @ np.linalg.solve(M_f, J_c.T))
-            Lam = (mob_v / np.maximum(mob_w, 1.0 / GF_MASS_CAP)) @ mob_v.T
+            rx = float(x[f][0]) + rho * nx - px
+            ry = float(x[f][1]) + rho * ny - py
+            d0, d1 = float(dtheta[f, 0]), float(dtheta[f, 1])
+            sx = j00 * d0 + j01 * d1 - (vx_o - w_o * ry)
+            sy = j10 * d0 + j11 * d1 - (vy_o + w_o * rx)
             # off the object: closes in along its normal at GF_APPROACH_SPEED (a velocity
             # servo: a force would also accelerate the tip sideways, along the finger's
             # anisotropic mobility J M^-1 J^T)
-            v_ref = GF_APPROACH_SPEED * n_f if f in approaching else np.zeros(2)
+            if f in approaching:
+                sx -= GF_APPROACH_SPEED * nx
+                sy -= GF_APPROACH_SPEED * ny
+            # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
+            # capped at GF_MASS_CAP: near the straight-finger singularity it grows without
+            # bound along the finger, and so would the damping force (from the mobility
+            # J_c M^-1 J_c^T, which stays finite at the singularity)
+            M_f = self._mass_matrix(f, theta[f])
+            m11, m12, m22 = float(M_f[0, 0]), float(M_f[0, 1]), float(M_f[1, 1])
+            det_m = m11 * m22 - m12 * m12
+            i11, i12, i22 = m22 / det_m, -m12 / det_m, m11 / det_m
+            # A = J_c M^-1, mob = A J_c^T
+            a00 = j00 * i11 + j01 * i12
+            a01 = j00 * i12 + j01 * i22
+            a10 = j10 * i11 + j11 * i12
+            a11 = j10 * i12 + j11 * i22
+            Lam = capped_inverse_2x2(a00 * j00 + a01 * j01, a00 * j10 + a01 * j11,
+                                     a10 * j10 + a11 * j11, floor)
             # the contact's relative velocity damped (zero while the tip sticks or rolls: it
-            # acts only when the tip slides or bounces, and never pulls the object along)
-            tau[f] += J_c.T @ (-wd * (Lam @ (v_slip - v_ref)))
+            # acts only when the tip slides or bounces, and never pulls the object along),
+            # plus the pair's contact force, both through J_c^T
+            fx = force[f][0] - wd * (float(Lam[0, 0]) * sx + float(Lam[0, 1]) * sy)
+            fy = force[f][1] - wd * (float(Lam[1, 0]) * sx + float(Lam[1, 1]) * sy)
+            tau[f, 0] += j00 * fx + j10 * fy
+            tau[f, 1] += j01 * fx + j11 * fy
         return tau
+
+    def _finger_kinematics(self, f: int,
+                           theta_f: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Finger ``f``'s fingertip (2,) in ``P``, its tip Jacobian (2, 2) and ``|det J|``,
+        at ``theta_f`` (2,) rad, in scalar arithmetic (``HandGeometry.fingertip`` and
+        ``tip_jacobian``, every control step)."""
+        _, geo = self._require()
+        bx, by, bc_, bs = self._base_frames[f]
+        t1 = float(theta_f[0])
+        t12 = t1 + float(theta_f[1])
+        c1, s1, c12, s12 = math.cos(t1), math.sin(t1), math.cos(t12), math.sin(t12)
+        lx = geo.len1 * c1 + geo.len2 * c12
+        ly = geo.len1 * s1 + geo.len2 * s12
+        # local Jacobian [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]], rotated by
+        # the base yaw
+        k00, k01 = -ly, -geo.len2 * s12
+        k10, k11 = lx, geo.len2 * c12
+        J = np.array([[bc_ * k00 - bs * k10, bc_ * k01 - bs * k11],
+                      [bs * k00 + bc_ * k10, bs * k01 + bc_ * k11]])
+        tip = np.array([bx + bc_ * lx - bs * ly, by + bs * lx + bc_ * ly])
+        return tip, J, abs(k00 * k11 - k01 * k10)
 
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
@@ -1003,20 +1095,27 @@ class PybulletPlant:
                      if abs(math.sin(float(th0[i, 1]))) < math.sin(math.radians(GF_STIFF_DEG))}
         # grasp_force: the shaped reference starts at the measured object state
         q_r, v_r = pose0.copy(), self.object_velocity()
+        # grasp_force: joint torques are computed every ``control_every`` physics steps and
+        # held in between
+        every = int(self._cfg.control_every)
+        tau_hold: np.ndarray | None = None
+        # the plan at every physics step (linear interpolation of the segment's samples)
+        if ts.size > 1:
+            tks = np.minimum(np.arange(1, n_steps + 1) * dt, segment.duration)
+            idxs = np.clip(np.searchsorted(ts, tks, side="right") - 1, 0, ts.size - 2)
+            ws = ((tks - ts[idxs]) / (ts[idxs + 1] - ts[idxs]))[:, None]
+            targets = ((1 - ws) * th_d[idxs] + ws * th_d[idxs + 1]).reshape(n_steps, geo.M, 2)
+            rates = dth_seg[idxs].reshape(n_steps, geo.M, 2)
+            poses_d = (1 - ws) * pose_plan[idxs] + ws * pose_plan[idxs + 1]
+            pose_rates = dpose_seg[idxs]
+        else:
+            targets = np.repeat(th_d[0].reshape(1, geo.M, 2), n_steps, axis=0)
+            rates = np.zeros((n_steps, geo.M, 2))
+            poses_d = np.repeat(pose_plan[:1], n_steps, axis=0)
+            pose_rates = np.zeros((n_steps, 3))
         for k in range(1, n_steps + 1):
-            tk = min(k * dt, segment.duration)
-            if ts.size > 1:
-                idx = int(np.clip(np.searchsorted(ts, tk, side="right") - 1, 0, ts.size - 2))
-                w = (tk - ts[idx]) / (ts[idx + 1] - ts[idx])
-                target = (1 - w) * th_d[idx] + w * th_d[idx + 1]
-                rate = dth_seg[idx]
-                pose_d = (1 - w) * pose_plan[idx] + w * pose_plan[idx + 1]
-                pose_rate = dpose_seg[idx]
-            else:
-                target, rate = th_d[0], np.zeros_like(th_d[0])
-                pose_d, pose_rate = pose_plan[0], np.zeros(3)
-            target = target.reshape(geo.M, 2)
-            rate = rate.reshape(geo.M, 2)
+            target, rate = targets[k - 1], rates[k - 1]
+            pose_d, pose_rate = poses_d[k - 1], pose_rates[k - 1]
             torque_fingers = list(squeezing)
             if control == "grasp_force" and squeezing:
                 q_r, v_r, a_r = shape_reference(q_r, v_r, pose_d, pose_rate, GF_REFERENCE_BANDWIDTH,
@@ -1028,12 +1127,14 @@ class PybulletPlant:
                     torque_fingers = squeezing + releasing
                 else:
                     pairs = [(p, 1.0 / len(new_pairs)) for p in new_pairs]
-                th, dth = self.joint_state()
-                tau = self._grasp_force_torques(th, dth, pairs, q_r, v_r, a_r, torque_fingers)
+                if tau_hold is None or (k - 1) % every == 0:
+                    th, dth = self.joint_state()
+                    tau_hold = self._grasp_force_torques(th, dth, pairs, q_r, v_r, a_r,
+                                                         torque_fingers)
                 # near-straight fingers are held by their (implicit, stiff) position motor on
                 # the plan: force control through a near-singular Jacobian is ill-conditioned
                 torque_fingers = [i for i in torque_fingers if i not in stiff]
-                self._apply_torques(torque_fingers, tau, limit)
+                self._apply_torques(torque_fingers, tau_hold, limit)
             elif squeezing and control == "object_impedance":
                 th, dth = self.joint_state()
                 tau = self._impedance_torques(th, dth, segment.squeeze, pose_d, pose_rate)
@@ -1070,9 +1171,10 @@ class PybulletPlant:
         """Torque control of ``fingers``: their rows of ``tau`` (M, 2) N m, clipped to
         ``+-limit``, for the next physics step."""
         for i in fingers:
-            t = np.clip(tau[i], -limit, limit)
+            t0 = min(max(float(tau[i, 0]), -limit), limit)
+            t1 = min(max(float(tau[i, 1]), -limit), limit)
             self._bc.setJointMotorControlArray(self._fingers[i], [0, 1], pb.TORQUE_CONTROL,
-                                               forces=[float(t[0]), float(t[1])])
+                                               forces=[t0, t1])
 
     def _position_motor(self, i: int, target_i: np.ndarray, rate_i: np.ndarray,
                         force: float) -> None:
