@@ -69,6 +69,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", default=None, metavar="FILE.png",
                         help=f"Figure 4 style frames (default {DEFAULT_FRAMES} for the main job)")
     parser.add_argument("--gif", default=None, metavar="FILE.gif", help="an animation")
+    parser.add_argument("--seeds", type=int, default=None, metavar="K",
+                        help="run each cell K times, the squeeze perturbed by seed * 1e-7 N; "
+                             "a cell works when at least 9 in 10 of its runs reach the goal "
+                             "with no drop")
     parser.add_argument("--table2", action="store_true",
                         help="every Table II cell, paper's primitives and ours side by side")
 
@@ -198,6 +202,38 @@ def _table2(args: argparse.Namespace) -> int:
     return 0 if all(e["ours"]["works"] for e in rows_out) else 1
 
 
+def _batches(args: argparse.Namespace, cells: list[dict[str, Any]], rotation: float) -> int:
+    """``--seeds K``: a seeded batch per cell (:func:`gaitopt.sim.api.run_batch`), a line per
+    run on stderr as it ends and the batch verdict per cell (or the batches as JSON)."""
+    from gaitopt.sim.api import run_batch
+
+    if isinstance(args.seeds, bool) or args.seeds < 1:
+        raise InputError("--seeds", args.seeds, "must be an integer >= 1", "gaitopt run")
+    out = []
+    for cell in cells:
+        config = _config(args, cell, args.primitives, rotation)
+        config.frames = False
+
+        def line(k: int, s: dict[str, Any]) -> None:
+            print(f"  seed {k}: {s['net_rotation_deg']:.1f} deg, {s['grasp_switches']} "
+                  f"switches, {'dropped' if s['dropped'] else 'kept'}, "
+                  f"{'works' if s['works'] else 'stop: ' + str(s['stop_reason'])} "
+                  f"({s['wall_seconds']:.0f} s)", file=sys.stderr, flush=True)
+
+        batch = run_batch(config, int(args.seeds), progress=line)
+        batch["cell"] = {k: cell.get(k) for k in ("row", "cell", "a", "b", "mu_deg")}
+        out.append(batch)
+        if not args.json:
+            print(f"a = {cell['a']} m, b = {cell['b']} m, mu = {cell['mu_deg']} deg, "
+                  f"{args.plant}, {args.primitives}: {batch['works_runs']} of "
+                  f"{batch['seeds']} runs reach {rotation:.0f} deg with no drop "
+                  f"({batch['dropped_runs']} dropped): "
+                  f"{'works' if batch['works'] else 'does not work'}")
+    if args.json:
+        print(json.dumps(out[0] if len(out) == 1 else out, indent=2))
+    return 0 if all(b["works"] for b in out) else 1
+
+
 def main(args: argparse.Namespace) -> int:
     from gaitopt.sim.api import run
 
@@ -209,6 +245,8 @@ def main(args: argparse.Namespace) -> int:
         raise InputError("--rotation", args.rotation, "must be finite and non-zero", "gaitopt run")
     main_job = args.row is None and args.a is None and not args.json
     frames = args.frames if args.frames is not None else (DEFAULT_FRAMES if main_job else None)
+    if args.seeds is not None:
+        return _batches(args, cells, rotation)
     summaries = []
     all_ok = True
     for k, cell in enumerate(cells):

@@ -76,6 +76,10 @@ PLAN_MARGIN_DEG = {"kinematic": 0.0, "pybullet": 5.0}
 #: (212 grasp switches, no assumption violated); row 2 (mu = 40) completes them at 64 and 256.
 #: A multiple of 8 keeps the paper's sector angles exact (GOAL = 3N/8, T_A = N/8, ...).
 PLANNER_N = 256
+#: squeeze perturbation (N) per seed of a batch (:attr:`RunConfig.seed`)
+SEED_SQUEEZE_N = 1e-7
+#: a cell works in pybullet when at least this fraction of its seeded runs works
+BATCH_WORKS_FRACTION = 0.9
 #: strategy steps of a Gait Controller run when ``RunConfig.max_steps`` is None: at least
 #: this, and ``CONTROLLER_STEPS_PER_DEG`` per degree of the goal (720 deg at Table II's 5.2
 #: took 637 steps, 173 grasp switches)
@@ -114,6 +118,9 @@ class RunConfig:
     plant's default, :data:`PLAN_MARGIN_DEG`, capped at ``mu_deg / 2``; an explicit value in
     ``[0, mu_deg)`` is used as given; the paper's primitives always plan at ``mu_deg``, as
     printed). The record's config carries the margin used (``plan_margin_used_deg``).
+    ``seed``: the member of a seeded batch (:func:`run_batch`): the squeeze is perturbed by
+    ``seed * SEED_SQUEEZE_N`` (0: the unperturbed run), which in pybullet is enough to take
+    a chaotic run down another path; the kinematic plant has no forces and ignores it.
     """
 
     controller: str = "gait_controller"
@@ -140,6 +147,7 @@ class RunConfig:
     plan_margin_deg: float | None = None
     hand: str = "default"
     a5_contract: bool = True
+    seed: int = 0
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -222,6 +230,8 @@ class RunConfig:
                              "plant's default)", source)
         if not isinstance(self.a5_contract, bool):
             raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError("seed", self.seed, "must be an integer >= 0", source)
 
 
     def resolved(self) -> RunConfig:
@@ -413,6 +423,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
                              f"unknown plant setting; valid: {', '.join(sorted(known))}",
                              "RunConfig")
     pcfg = PlantConfig(mu_deg=config.mu_deg, **config.plant_settings)
+    if config.seed:
+        pcfg = dataclasses.replace(pcfg, squeeze_N=pcfg.squeeze_N + config.seed * SEED_SQUEEZE_N)
     if client is None:
         plant = make_plant(config.plant, "--plant")
     else:
@@ -440,6 +452,27 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     finally:
         plant.close()
     return record
+
+
+def run_batch(config: RunConfig, seeds: int, client: int | None = None,
+              progress: Any = None) -> dict[str, Any]:
+    """``seeds`` runs of ``config`` with ``seed = 0 .. seeds - 1`` (:attr:`RunConfig.seed`):
+    physics is chaotic, so a controller is judged over a perturbed batch, not one run.
+    Returns ``{"seeds", "works_runs", "works", "dropped_runs", "runs"}``: ``works`` is True
+    when at least :data:`BATCH_WORKS_FRACTION` of the runs reach the goal with no drop;
+    ``runs`` the run summaries. ``progress(k, summary)`` is called after each run."""
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InputError("seeds", seeds, "must be an integer >= 1", "run_batch")
+    runs = []
+    for k in range(seeds):
+        s = run(dataclasses.replace(config, seed=k), client=client).summary()
+        runs.append(s)
+        if progress is not None:
+            progress(k, s)
+    ok = sum(1 for s in runs if s["works"] and not s["dropped"])
+    return {"seeds": seeds, "works_runs": ok,
+            "works": ok >= math.ceil(BATCH_WORKS_FRACTION * seeds - 1e-9),
+            "dropped_runs": sum(1 for s in runs if s["dropped"]), "runs": runs}
 
 
 def run_config(d: dict[str, Any], client: int | None = None) -> dict[str, Any]:
