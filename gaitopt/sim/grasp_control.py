@@ -48,9 +48,9 @@ GRASP_CONTROLS.add("grasp_force", "object impedance on a shaped reference, reali
                    "damping; the squeeze is blended from the old pair to the new one while "
                    "three fingers touch (the default)")
 GRASP_CONTROLS.add("joint_pd", "joint-space PD toward object-level references, hybrid "
-                   "force/position on the squeeze line (session 1's default)")
+                   "force/position on the squeeze line")
 GRASP_CONTROLS.add("object_impedance", "object impedance on the raw plan, contact forces in "
-                   "the cones, mass-matrix joint damping (session 1's opt-in)")
+                   "the cones, mass-matrix joint damping")
 #: the default grasp controller
 DEFAULT_GRASP_CONTROL = "grasp_force"
 

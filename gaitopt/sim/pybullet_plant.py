@@ -22,11 +22,14 @@ Model (built in code with ``createMultiBody``; no files are written):
   constant 0.05 N push moves a free object beyond the drift bound, tested).
 * **Friction**: Bullet combines the friction coefficients of two bodies by multiplication, so
   fingertips and object both get ``sqrt(tan(mu))`` and every finger-object contact has the
-  Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Rolling and spinning
-  friction are zero; friction anchors are on.
+  Coulomb coefficient ``tan(mu)`` (mu the friction angle in degrees). Each friction row is
+  bounded alone (the pyramid, ``PlantConfig.friction``): Bullet's implicit cone lets the
+  out-of-plane row, which nothing can move along, starve the in-plane one
+  (``docs/pybullet.md``). Rolling and spinning friction are zero; friction anchors are on.
 * **Control**: fingers that do not squeeze track their joint trajectory with Bullet's implicit
   position motor (force-limited to ``FREE_FORCE_LIMIT``; stiff and stable). Fingers of a
-  squeezing pair have the motor disabled and get explicit joint torques every physics step,
+  squeezing pair have the motor disabled and get explicit joint torques every
+  ``PlantConfig.control_every`` physics steps (default 1),
   clipped to ``joint_force_limit``, from the grasp controller ``PlantConfig.grasp_control``
   (a :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name):
 
@@ -58,73 +61,16 @@ Model (built in code with ``createMultiBody``; no files are written):
     blended from the old pairs to the new ones over ``BLEND_S`` (raised cosine), the released
     finger staying under force control until its share is zero; only then does its position
     motor take over (and the executor lifts it).
-  - ``joint_pd`` (session 1's default): joint PD toward object-level references with hybrid
-    force/position on the squeeze line, ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T
-    f_sq`` (:meth:`PybulletPlant._grasp_reference`, :meth:`PybulletPlant._tangential`,
+  - ``joint_pd``: joint PD toward object-level references with hybrid force/position on the
+    squeeze line, ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T f_sq``
+    (:meth:`PybulletPlant._grasp_reference`, :meth:`PybulletPlant._tangential`,
     :meth:`PybulletPlant.squeeze_torques`); gains ``kp = I w^2``, ``kd = 2 I w`` with
     ``w = track_bandwidth``.
-  - ``object_impedance`` (session 1's opt-in, :meth:`PybulletPlant._impedance_torques`).
+  - ``object_impedance`` (:meth:`PybulletPlant._impedance_torques`).
 
-  Findings (issue 6, session 2): Bullet's convex-hull contact between the tip sphere and the
-  256-vertex ellipse mesh is noisy: contact normals up to ~2.5 deg off the smooth normal
-  (independent of the vertex count: it is GJK's accuracy, not the facets) and penetration
-  depths jumping by ~0.08 mm when a manifold point is replaced, which kicks the contact
-  (penetration recovery). A two-finger grasp whose squeeze line is within a few degrees of a
-  cone edge (what Grasp Select returns on Table II row 1 after the first switch: 1-3 deg of
-  margin at mu = 45 deg, the landing finger at ``theta_2`` ~ -22 deg, near its straight
-  singularity) is not held reliably through the three-finger phase and the next Manipulate:
-  over 16 runs of row 1 (30 deg, squeeze perturbed by 1e-7 N) ``grasp_force`` dropped the
-  object in 10, ``joint_pd`` in 6 of 8. A low contact ERP (``CONTACT_ERP``) damps the kicks
-  (``grasp_force``: 8/8 dropped at Bullet's default ERP); it makes ``joint_pd`` worse (8/8).
-  Single runs are chaotic: a 1e-12 change of a contact normal flips the outcome, so compare
-  controllers over perturbed batches, not single runs.
-
-  Findings (session 3, batches of 5-6 runs, rows 1 and 2.1, 45 deg, squeeze perturbed by
-  k 1e-7 N): the drop happens in the *first Manipulate on the new pair*, not while the object
-  coasts: the new pair holds it still (0.8 N each) through the settle, the hold and the lift;
-  within 40-70 ms of the Manipulate start a contact kick (one tip's normal force to 0 for a
-  step) starts a yaw oscillation that grows to 4-7 rad/s (demanded 0.8) and throws the object.
-  Slower Manipulate (``phi_dot`` 0.2), longer settle and hold (0.2 s: worse, drops during
-  the holds themselves), ``joint_force_limit`` 0.5 (unchanged outcomes: the torques do not
-  saturate), ``GF_STIFF_DEG`` 0 (unchanged) and ``GF_OBJECT_BANDWIDTH`` 20 (the object lags the
-  plan: Manipulate fails at once) do not help. ``OBJECT_DAMPING`` 0.3 N s/m (row 1: 0/6
-  dropped; the runs then stop at the next placement, "placed but no contact measured") and
-  ``track_bandwidth`` 100 (row 2.1: 1/6 dropped, stops at Grasp Select) turn drops into
-  primitive failures after one or two switches; none reached 5 switches.
-  Findings (session 3; batches of 3-4 runs at 90 deg with the squeeze perturbed by k 1e-7 N;
-  scripts and numbers in the issue 6 note):
-
-  - *Realized forces stray from the commanded ones.* In a 0.2 s hold of row 1's start grasp
-    (squeeze lines 4.2 and 30.7 deg off the normals), Bullet's force at finger 0 sat at the
-    cone edge (45 deg) for the first 64 ms and settled at 39.5 deg with ``CONTACT_ERP`` 0.02,
-    at 2.5 deg with Bullet's default ERP: the low ERP let tips sink up to 1.7 mm into the
-    object. Default now.
-  - *Rolling tips move the contacts off the plan.* A 2 mm tip rolls ~1.5 mm along the object
-    per Manipulate (radius times the turn of link 2 against the object); Grasp Select then
-    plans from a state the kernel did not predict. ``SIM_LINK_RADIUS`` 0.5 mm (default now):
-    row 1's start settle drifts 0.15 mm instead of 2.9 mm.
-  - *Drift carried from segment to segment.* The object reference now keeps the centre where
-    it started (``GF_HOLD_HOME``) and a Manipulate ends with :meth:`_recentre`: the largest
-    drift over row 1's first three switches fell from 3.5 mm to 0.24 mm.
-  - *Edge grasps still slip.* With a plan margin of 5 deg and no fallback, 8 of 8 runs kept
-    the object (no drop) but stopped at Grasp Select after 0-2 switches (``none_reachable``:
-    the margin-feasible set is thin, and 0.1 mm and 0.3 deg off the kernel's prediction empty
-    it). With the fallback to the true mu (:class:`gaitopt.sim.prims.MarginPrimitives`, the
-    default) runs go on to 1-4 switches and 15-54 deg, then drop: the pybullet closed loop
-    still does not hold a gait (issue 6, blocked).
-  - *Why the margin selection emptied, and what remains once it does not* (session 4, an
-    experiment not committed). Landings were snapped 1e-7 rad past the start of their 2 deg
-    kernel cell, so any backward slip put the contact in the cell below (other target
-    ranges); contacts also creep forward ~0.1 deg of u per deg of object rotation (the tip
-    rolls), up to 1.7 deg per Manipulate. Snapping to the cell middle, 1 deg cells, and a
-    kernel eroded by one cell of forward u and 0.5 deg of phi removed every fallback to the
-    true mu (8 seeds of row 1: 0 fallbacks, every run reached its 3rd switch), but all 8 runs
-    still dropped, each in the first Manipulate of the 4th grasp: fingers 0 and 2 at u = 53
-    and 293 deg, squeeze line 39.3 and 35.3 deg off the normals, the only viable grasp there
-    at 40 deg, ~6 deg inside the true cone. The centre drifts ~1 mm in 40 ms, then the yaw
-    runs away. So the next step is the pair controller on a near-edge two-finger grasp under
-    Manipulate's load (or gaits whose grasps keep more margin, which this hand does not
-    offer at row 1), not the selection.
+  What Bullet's contacts do and do not give (contact normals a few degrees off, single-step
+  kicks when a manifold point is replaced, the margin a grasp needs under Manipulate) is in
+  ``docs/pybullet.md``, with the tests that measure it.
 * **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh world per reset (a fresh
   client, or ``resetSimulation`` on the one a campaign worker lends, with the same record).
@@ -239,18 +185,13 @@ GF_RECENTRE_TOL_RAD = math.radians(0.05)
 #: grasp_force: bandwidth (rad/s) of the reference filter (bounds the plan's acceleration)
 GF_REFERENCE_BANDWIDTH = 30.0
 #: Bullet's contact (and friction) ERP: the fraction of a penetration recovered per step
-#: (None: Bullet's default, 0.2). Session 2 ran 0.02 to damp the contact kicks of a replaced
-#: manifold point, but then tips sink up to 1.7 mm into the object and the contact forces
-#: Bullet realizes stray from the commanded ones: in a 0.2 s hold of row 1's start grasp the
-#: realized force sat 39.5 deg off the normal at 0.02 (commanded 4.2) and 2.5 deg at the
-#: default (module docstring, Findings, session 3)
+#: (None: Bullet's default, 0.2). A low ERP damps the kick of a replaced manifold point but
+#: lets the tips sink into the object and the realized forces stray from the commanded ones
 CONTACT_ERP: float | None = None
 #: radius (m) of the simulated link capsules and so of the fingertip sphere when
 #: ``PlantConfig.link_radius`` is None (at most the hand's ``link_radius``, which the planners
 #: keep clear). The paper's contact is a point; a round tip rolls on the object by its radius
-#: times the turn of link 2 against the object, ~1.5 mm per Manipulate at 2 mm, which moves
-#: the contacts off the plan (Grasp Select then plans from a state the kernel did not
-#: predict). 0.5 mm cuts that by 4
+#: times the turn of link 2 against the object, which moves the contacts off the plan
 SIM_LINK_RADIUS = 5e-4
 #: Bullet's contact breaking threshold (m) and friction anchors of the tip-object contacts
 CONTACT_BREAKING_M = 0.002
