@@ -62,9 +62,22 @@ def test_bench_gait_json_split_adds_up(capsys):
     for prim in ("ours", "paper"):
         r = out["plants"]["kinematic"]["primitives"][prim]
         assert set(r["split"]) == {"manipulate_s", "grasp_select_s", "finger_move_s", "plant_s",
-                                   "executor_s"}
+                                   "executor_s", "physics_s", "control_s"}
+        # the kinematic plant has no physics: its plant time is all control
+        assert r["split"]["physics_s"] == 0.0
         # executor_s is defined as the remainder (wall minus the timed buckets), so the sum is
         # wall by construction; what can fail is the remainder going negative, i.e. a bucket
         # timed twice (nested proxied calls) or time counted outside the run
         assert all(v >= 0 for v in r["split"].values()), r["split"]
         assert r["split"]["executor_s"] <= r["wall_seconds"]
+
+
+@pytest.mark.slow
+def test_bench_gait_pybullet_splits_physics_from_control(capsys):
+    rc = main(["bench", "gait", "--plant", "pybullet", "--primitives", "ours", "--rotation",
+               "5", "--json"])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)["plants"]["pybullet"]["primitives"]["ours"]
+    sp = r["split"]
+    assert sp["physics_s"] > 0.0 and sp["control_s"] > 0.0
+    assert sp["physics_s"] + sp["control_s"] == pytest.approx(sp["plant_s"])

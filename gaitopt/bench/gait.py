@@ -68,9 +68,13 @@ class Timed:
 
 
 @contextmanager
-def timing_proxies(clock: dict[str, float]) -> Iterator[None]:
+def timing_proxies(clock: dict[str, float],
+                   plants: list[Any] | None = None) -> Iterator[None]:
     """Within the block, the primitive sets and plants that :func:`gaitopt.sim.api.run` makes
-    are wrapped in :class:`Timed` proxies feeding ``clock``."""
+    are wrapped in :class:`Timed` proxies feeding ``clock``; the plants made are appended to
+    ``plants``."""
+    if plants is None:
+        plants = []
     import gaitopt.sim.api as api
     import gaitopt.sim.prims as prims
 
@@ -81,7 +85,9 @@ def timing_proxies(clock: dict[str, float]) -> Iterator[None]:
         return Timed(make_prims(*args, **kwargs), PRIM_BUCKETS, clock)
 
     def timed_plant(*args: Any, **kwargs: Any) -> Any:
-        return Timed(make_plant(*args, **kwargs), PLANT_BUCKETS, clock)
+        plant = make_plant(*args, **kwargs)
+        plants.append(plant)
+        return Timed(plant, PLANT_BUCKETS, clock)
 
     prims.make_primitives = timed_prims
     api.make_plant = timed_plant
@@ -109,10 +115,11 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> d
     cfg = RunConfig(a=cell["a"], b=cell["b"], mu_deg=cell["mu_deg"], plant=plant,
                     primitives=prim, rotation_deg=rotation, frames=False)
     clock = dict.fromkeys(BUCKETS, 0.0)
+    plants: list[Any] = []
     builds0 = finger_move.nlp_builds()
     t1 = time.perf_counter()
     try:
-        with timing_proxies(clock):
+        with timing_proxies(clock, plants):
             s = run(cfg).summary()
     except GaitoptError as exc:  # e.g. a primitive set that is not there
         return {"error": f"{type(exc).__name__}: {exc}"}
@@ -120,6 +127,10 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> d
     rot = abs(float(s["net_rotation_deg"]))
     split = {k: float(v) for k, v in clock.items()}
     split["executor_s"] = wall - sum(split.values())
+    # the plant's time: Bullet's stepping (physics) and the rest (the grasp controllers);
+    # the kinematic plant has no physics
+    split["physics_s"] = float(sum(getattr(p, "physics_seconds", 0.0) for p in plants))
+    split["control_s"] = split["plant_s"] - split["physics_s"]
     return {
         "wall_seconds": wall,
         "net_rotation_deg": s["net_rotation_deg"],
@@ -164,7 +175,8 @@ def print_text(out: dict[str, Any]) -> None:
           f"a = {out['a']} m, b = {out['b']} m), goal {out['rotation_goal_deg']} deg; "
           f"synthesis {out['synthesis_seconds']:.3f} s (once, not in the figures)")
     print(f"{'plant':>9} {'prims':>6} {'s / 360':>8} {'wall s':>7} {'rot deg':>8} {'sw':>3} "
-          f"{'manip':>6} {'grasp':>6} {'fmove':>6} {'plant':>6} {'exec':>6} {'NLPs':>4}  stop")
+          f"{'manip':>6} {'grasp':>6} {'fmove':>6} {'phys':>6} {'ctrl':>6} {'exec':>6} "
+          f"{'NLPs':>4}  stop")
     extrap = False
     for plant, d in out["plants"].items():
         for prim, r in d["primitives"].items():
@@ -178,13 +190,15 @@ def print_text(out: dict[str, Any]) -> None:
             print(f"{plant:>9} {prim:>6} {per:>7}{mark} {r['wall_seconds']:7.2f} "
                   f"{r['net_rotation_deg']:8.1f} {r['grasp_switches']:3d} "
                   f"{sp['manipulate_s']:6.2f} {sp['grasp_select_s']:6.2f} "
-                  f"{sp['finger_move_s']:6.2f} {sp['plant_s']:6.2f} {sp['executor_s']:6.2f} "
+                  f"{sp['finger_move_s']:6.2f} {sp['physics_s']:6.2f} {sp['control_s']:6.2f} "
+                  f"{sp['executor_s']:6.2f} "
                   f"{r['finger_move_builds']:4d}  {r['stop_reason']}")
         if d["ours_over_paper"] is not None:
             print(f"{plant:>9}  ours / paper (s per 360 deg, same run): "
                   f"{d['ours_over_paper']:.2f}")
-    print("split columns in seconds: Manipulate, Grasp Select, Finger Move, plant stepping, "
-          "executor and setup; NLPs: casadi Finger Move NLPs built in the run")
+    print("split columns in seconds: Manipulate, Grasp Select, Finger Move, physics (Bullet's "
+          "stepping), control (the plant's controllers), executor and setup; NLPs: casadi "
+          "Finger Move NLPs built in the run")
     if extrap:
         print("* the run stopped before the goal: the figure is extrapolated from the rotation "
               "reached")

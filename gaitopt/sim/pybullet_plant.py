@@ -88,6 +88,7 @@ import inspect
 import math
 import os
 import sys
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -351,6 +352,9 @@ class PybulletPlant:
         self._u_cache: dict[int, float] = {}
         #: per physics step hooks (tests use it to apply disturbances): f(plant, step_index)
         self.step_hooks: list[Any] = []
+        #: wall time (s) spent in Bullet's ``stepSimulation`` since construction (the rest of
+        #: ``execute`` is the controllers; ``gaitopt bench gait`` splits the two)
+        self.physics_seconds = 0.0
 
     #: overrides ``PlantConfig.grasp_control`` when set (a :data:`GRASP_CONTROLS` name; read
     #: at every ``execute``); None: the config's
@@ -1098,7 +1102,9 @@ class PybulletPlant:
                                      float(limit) if held else FREE_FORCE_LIMIT)
             for hook in self.step_hooks:
                 hook(self, k)
+            t_phys = time.perf_counter()
             bc.stepSimulation()
+            self.physics_seconds += time.perf_counter() - t_phys
             self._time += dt
             if segment.stop is not None and k % check_every == 0 and k < n_steps:
                 st = self.state()
