@@ -102,11 +102,14 @@ def test_squeeze_sets_normal_force():
 def test_force_above_the_friction_limit_pulls_the_object_out(mu_deg):
     """An external force along the contact tangents (y) above 2 tan(mu) F_max cannot be
     resisted by friction (F_max: the largest internal force the grasp controller may raise
-    the squeeze to, ``GF_MAX_SQUEEZE`` times ``squeeze_N``): the object slides through the
-    grasp (tens of mm in 0.3 s), while a tenth of 2 tan(mu) squeeze_N is held (below 2 mm).
+    the squeeze to, ``GraspForceGains.max_squeeze`` times ``squeeze_N``): the object slides
+    through the grasp (tens of mm in 0.3 s), while a tenth of 2 tan(mu) squeeze_N is held
+    (below 2 mm).
     Bullet's static friction creeps a little under load, so the holding side is checked
     with a margin, not at the exact limit."""
-    from gaitopt.sim.pybullet_plant import GF_MAX_SQUEEZE
+    from gaitopt.sim.grasp_control import GraspForceGains
+
+    GF_MAX_SQUEEZE = GraspForceGains().max_squeeze
 
     limit = 2.0 * math.tan(math.radians(mu_deg)) * 1.0
     moved = {}
@@ -221,14 +224,10 @@ def test_bad_inputs_raise_project_errors():
 
 @pytest.mark.slow
 def test_manipulate_after_a_grasp_switch_keeps_the_object_row1():
-    """Session 1's strict xfail (issue 6): with joint_pd this run dropped the object right
-    after the first switch (3.2 deg net, centre drift 19.5 mm). grasp_force holds it through
-    the switch and the next Manipulate.
-
-    A tripwire, not a proof of robustness: single pybullet runs are chaotic (a 1e-12 change
-    of a contact normal flips the outcome) and over 16 runs with the squeeze perturbed by
-    1e-7 N, 10 still dropped the object (the post-switch grasp sits 1-3 deg inside its cone
-    edge, the landing finger near its straight singularity: pybullet_plant docstring)."""
+    """Row 1's first grasp switch and the Manipulate after it keep the object. A tripwire,
+    not a proof of robustness: single pybullet runs are chaotic (a 1e-12 change of a contact
+    normal can flip the outcome; ``docs/pybullet.md``), which ``gaitopt run --seeds`` judges
+    over a batch."""
     from gaitopt.sim.api import RunConfig, run
 
     rec = run(RunConfig(plant="pybullet", rotation_deg=30.0, frames=False))
@@ -256,12 +255,12 @@ def _ten_degree_turn(plant, hand, theta):
 
 def test_grasp_control_defaults_to_grasp_force_and_an_unknown_name_lists_the_valid_ones():
     assert PlantConfig().grasp_control == "grasp_force"
-    with pytest.raises(UnknownNameError, match=r"grasp_force, joint_pd, object_impedance"):
+    with pytest.raises(UnknownNameError, match=r"unknown grasp control.*valid: grasp_force"):
         PlantConfig(grasp_control="mujoco_pd").validate()
     plant, _, theta, _ = _pybullet()
     try:
         plant.grasp_control = "mujoco_pd"  # type: ignore[attr-defined]
-        with pytest.raises(InputError, match=r"grasp_control.*object_impedance"):
+        with pytest.raises(InputError, match=r"grasp_control.*grasp_force"):
             plant.execute(_hold(theta, 0.01, [(0, 1)]))
     finally:
         plant.close()
@@ -273,77 +272,6 @@ def test_grasp_control_goes_through_run_config_plant_settings():
     with pytest.raises(UnknownNameError, match=r"grasp control.*grasp_force"):
         run(RunConfig(plant="kinematic", frames=False,
                       plant_settings={"grasp_control": "nope"}))
-
-
-@pytest.mark.parametrize("mu_deg", [30.0, 45.0])
-def test_object_impedance_pair_forces_realize_the_wrench_inside_the_cones(mu_deg):
-    """Checked independently of the solver: on a force-closure pair the two forces sum to the
-    wrench (force and torque about the centre), small or large (the squeeze grows), and each
-    lies in its friction cone (the mode's FRICTION_USE margin) with at least the least normal
-    force; on a pair that is not force closure the forces still stay in their cones."""
-    from gaitopt.sim import pybullet_plant as pp
-
-    plant, _, _, _ = _pybullet(mu_deg)
-    try:
-        mu_e = pp.FRICTION_USE * math.tan(math.radians(mu_deg))
-        f_min = pp.MIN_NORMAL_FRACTION * 1.0
-        rng = np.random.default_rng(3)
-
-        def check(u: np.ndarray, w: np.ndarray, exact: bool) -> None:
-            c, n = SHAPE.point(u), SHAPE.normal(u)
-            f = plant._pair_forces(c, n, np.zeros(2), w, 1.0)
-            got = np.array([*f.sum(axis=0), sum(float(c[k, 0] * f[k, 1] - c[k, 1] * f[k, 0])
-                                                for k in range(2))])
-            for k in range(2):
-                fn = float(f[k] @ n[k])
-                ft = float(f[k] @ np.array([-n[k, 1], n[k, 0]]))
-                assert fn >= f_min - 1e-9
-                assert abs(ft) <= mu_e * fn + 1e-9
-            if exact:
-                np.testing.assert_allclose(got, w, atol=1e-9)
-
-        for scale in (0.05, 5.0):
-            for _ in range(10):
-                w = scale * rng.normal(size=3) * np.array([1.0, 1.0, 0.05])
-                check(np.array([0.3, 0.3 + math.pi + 0.2]), w, exact=True)
-                # contacts a quarter turn apart: the squeeze line leaves both cones
-                check(np.array([0.3, 0.3 + math.pi / 2]), w, exact=False)
-    finally:
-        plant.close()
-
-
-def test_object_impedance_tracks_a_planned_rotation():
-    """The opt-in controller on the 10 deg turn: the object follows, the centre stays put,
-    both tips keep contact (the same bounds as the default controller's test)."""
-    plant, hand, theta, _ = _pybullet(mu_deg=40.0)
-    try:
-        plant.grasp_control = "object_impedance"
-        st0 = plant.execute(_hold(theta, 0.1, [(0, 1)]))
-        assert float(np.hypot(*st0.pose[:2])) < 1e-4
-        np.testing.assert_allclose(st0.normal_force[:2], [1.0, 1.0], rtol=0.05)
-        st = _ten_degree_turn(plant, hand, theta)
-        assert math.degrees(st.pose[2]) == pytest.approx(10.0, abs=0.5)
-        assert float(np.hypot(*st.pose[:2])) < 5e-4
-        assert st.p[:2].all()
-    finally:
-        plant.close()
-
-
-def test_object_impedance_manipulate_after_a_grasp_switch_keeps_the_object_row1(monkeypatch):
-    """Session 2's strict xfail: with ``object_impedance`` the post-switch Manipulate on row 1
-    dropped the object (finger 2's force at its cone edge). With the session-3 defaults (plan
-    margin 5 deg, Bullet's default ERP, 0.5 mm tips) the switch lands inside the cone and the
-    object turns on past the switch without a drop (one deterministic run: single pybullet
-    runs are chaotic, so this pins this configuration, not the controller in general)."""
-    from gaitopt.sim import pybullet_plant as pp
-    from gaitopt.sim.api import RunConfig, run
-
-    monkeypatch.setattr(pp.PybulletPlant, "grasp_control", "object_impedance")
-    rec = run(RunConfig(plant="pybullet", rotation_deg=30.0, frames=False))
-    assert rec.grasp_switches >= 1
-    assert not rec.dropped, rec.drop_reason
-    switch = next(k for k, s in enumerate(rec.steps) if any("lifted" in n for n in s.notes))
-    assert rec.steps[-1].phi_deg - rec.steps[switch].phi_deg > 2.0
 
 
 def test_palm_damping_only_slows_the_object_it_cannot_hold_it():

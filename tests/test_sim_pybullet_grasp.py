@@ -85,13 +85,10 @@ def test_pair_forces_balance_the_scaled_wrench_inside_the_cones(mu_deg):
 
 
 def test_pair_forces_near_the_cone_edge_stay_balanced():
-    """A force-closure pair whose chord is outside the 0.9 mu margin cone (the grasp Grasp
-    Select returned on row 1, chord 42-44 deg off the normal at mu = 45 deg): the forces
-    are balanced (no net wrench beyond alpha W) and inside the true cones. The opt-in
-    object_impedance controller projects each force into its cone separately here, which
-    leaves a net wrench that spins the free object up (shown first)."""
-    from gaitopt.sim.pybullet_plant import PybulletPlant
-
+    """A force-closure pair whose chord is outside the 0.9 mu margin cone (a grasp Grasp
+    Select can return, chord 42-44 deg off the normal at mu = 45 deg): the forces are balanced
+    (no net wrench beyond alpha W) and inside the true cones; projecting each force into its
+    cone separately would leave a net wrench that spins the free object up."""
     mu_deg = 45.0
     mu = math.tan(math.radians(mu_deg))
     # find a pair with 0.9 mu < chord ratio < mu
@@ -108,12 +105,6 @@ def test_pair_forces_near_the_cone_edge_stay_balanced():
     assert us is not None
     c, n = SHAPE.point(us), SHAPE.normal(us)
     w = np.array([0.0, 0.0, 0.002])
-    # the legacy controller's forces (a plant is needed for its config)
-    legacy = PybulletPlant()
-    legacy._cfg.mu_deg = mu_deg
-    f_old = legacy._pair_forces(c, n, np.zeros(2), w, 1.0)
-    residual_old = float(np.linalg.norm(wrench_of(f_old, c, np.zeros(2))[:2]))
-    assert residual_old > 0.02  # unbalanced: a net force of tens of mN on a 50 g object
     f, alpha = pair_forces(c, n, np.zeros(2), w, 1.0, mu, 0.9, 0.2)
     np.testing.assert_allclose(wrench_of(f, c, np.zeros(2)), alpha * w, atol=1e-9)
     assert _in_cones(f, n, mu, 0.2)
@@ -237,30 +228,23 @@ def test_the_internal_force_carries_the_grasp():
     assert moved[1e-3] > 1e-2, moved
 
 
-@pytest.mark.parametrize("control", ["grasp_force", "joint_pd"])
-def test_a_switch_blends_the_squeeze_from_the_old_pair_to_the_new(control):
+def test_a_switch_blends_the_squeeze_from_the_old_pair_to_the_new():
     """After a pinch (0, 1), a segment squeezing (0, 2) while finger 1 still touches is a grasp
-    switch: grasp_force keeps the released finger 1 under force control, pressing, for the
-    blend (BLEND_S) and only then hands it to its position motor; joint_pd (session 1's)
-    drops its squeeze at once."""
+    switch: the released finger 1 stays under force control, pressing, for the blend
+    (``GraspForceGains.blend_s``) and only then goes to its position motor."""
     from test_sim_plant import _hold
-
-    from gaitopt.sim import pybullet_plant as pp
 
     plant, _, theta, _ = _pinch(1.0)
     try:
-        plant.grasp_control = control  # type: ignore[attr-defined]
         plant.execute(_hold(theta, 0.1, [(0, 1)]))
         modes: list[str | None] = []
         plant.step_hooks.append(  # type: ignore[attr-defined]
             lambda pl, k: modes.append(pl._modes.get(1)))
-        plant.execute(_hold(theta, 2 * pp.BLEND_S, [(0, 2)]))
-        n_blend = round(pp.BLEND_S / plant._cfg.dt)  # type: ignore[attr-defined]
-        if control == "grasp_force":
-            assert modes[:n_blend] == ["torque"] * n_blend
-            assert modes[n_blend:] == ["position"] * (len(modes) - n_blend)
-        else:
-            assert modes == ["position"] * len(modes)
+        blend = plant.gains.blend_s  # type: ignore[attr-defined]
+        plant.execute(_hold(theta, 2 * blend, [(0, 2)]))
+        n_blend = round(blend / plant._cfg.dt)  # type: ignore[attr-defined]
+        assert modes[:n_blend] == ["torque"] * n_blend
+        assert modes[n_blend:] == ["position"] * (len(modes) - n_blend)
     finally:
         plant.close()
 

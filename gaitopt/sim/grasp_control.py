@@ -31,6 +31,7 @@ reference is the plan passed through a critically damped second-order filter (ba
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,12 +48,47 @@ GRASP_CONTROLS.add("grasp_force", "object impedance on a shaped reference, reali
                    "balanced contact forces inside the friction cones (J_c^T f), normal "
                    "damping; the squeeze is blended from the old pair to the new one while "
                    "three fingers touch (the default)")
-GRASP_CONTROLS.add("joint_pd", "joint-space PD toward object-level references, hybrid "
-                   "force/position on the squeeze line")
-GRASP_CONTROLS.add("object_impedance", "object impedance on the raw plan, contact forces in "
-                   "the cones, mass-matrix joint damping")
 #: the default grasp controller
 DEFAULT_GRASP_CONTROL = "grasp_force"
+
+
+@dataclass(frozen=True)
+class GraspForceGains:
+    """The ``grasp_force`` controller's gains and thresholds (units: rad/s, s, m, kg, N as a
+    multiple of the squeeze; :class:`gaitopt.sim.pybullet_plant.PybulletPlant` uses them).
+
+    ``object_bandwidth``: the object pose loop on the shaped reference; ``reference_bandwidth``:
+    the reference filter (bounds the plan's acceleration, :func:`shape_reference`);
+    ``hold_home``: the object reference keeps the centre at its reset position (the paper's
+    model keeps it fixed) instead of the plan's; ``recentre_s``, ``recentre_tol_m``,
+    ``recentre_tol_rad``: the hold after a Manipulate that brings centre and yaw back (its
+    longest duration, 0 for none, and the tolerances at which it ends); ``sensed_normals``:
+    friction cones about Bullet's contact normals instead of the object's;
+    ``stiff_deg``: grasping fingers with ``|theta_2|`` below this (deg) stay on their position
+    motor (0: none); ``mass_cap``: cap on the contact point's operational-space mass in the
+    slip damping; ``approach_speed``: a placed tip that does not touch yet closes in at this
+    speed; ``max_squeeze``: the largest internal force of a pair, as a multiple of the squeeze;
+    ``blend_s``: the squeeze blend from the old pair to the new one at a switch;
+    ``friction_use``: the contact forces' cones are ``friction_use tan(mu)`` (a margin below
+    Coulomb's); ``landing_gap_m``: a tip further than this from the object has not landed;
+    ``min_normal_fraction``: least normal force of a grasping contact, as a fraction of the
+    squeeze."""
+
+    object_bandwidth: float = 60.0
+    reference_bandwidth: float = 30.0
+    hold_home: bool = True
+    recentre_s: float = 0.15
+    recentre_tol_m: float = 2e-4
+    recentre_tol_rad: float = math.radians(0.05)
+    sensed_normals: bool = False
+    stiff_deg: float = 35.0
+    mass_cap: float = 0.02
+    approach_speed: float = 0.02
+    max_squeeze: float = 2.0
+    blend_s: float = 0.03
+    friction_use: float = 0.9
+    landing_gap_m: float = 2e-4
+    min_normal_fraction: float = 0.2
 
 
 def _tangent(n: Array) -> Array:

@@ -35,21 +35,21 @@ Model (built in code with ``createMultiBody``; no files are written):
 
   - ``grasp_force`` (the default, :meth:`PybulletPlant._grasp_force_torques`): the grasp
     is controlled at the object. The plan's object pose passes through a critically damped
-    reference filter (bandwidth ``GF_REFERENCE_BANDWIDTH``: Manipulate's velocity steps
+    reference filter (bandwidth ``gains.reference_bandwidth``: Manipulate's velocity steps
     would otherwise demand unbounded contact forces); an impedance on the *measured* object
-    pose against it (``GF_OBJECT_BANDWIDTH``, object mass and yaw inertia) gives the wrench
+    pose against it (``gains.object_bandwidth``, object mass and yaw inertia) gives the wrench
     ``W``; the pair realizes ``W`` on top of the internal squeeze with *balanced* contact
     forces inside the friction cones (:func:`gaitopt.sim.grasp_control.pair_forces`: the
-    squeeze capped at ``GF_MAX_SQUEEZE squeeze_N``, the wrench scaled down when the cones
+    squeeze capped at ``gains.max_squeeze squeeze_N``, the wrench scaled down when the cones
     cannot carry it), applied at the contact points (on the tip sphere, ``r`` from its
     centre) by ``J_c^T f``. Each finger's contact velocity relative to the object is damped
-    with its operational-space mass (capped at ``GF_MASS_CAP``): zero while the tip sticks
+    with its operational-space mass (capped at ``gains.mass_cap``): zero while the tip sticks
     and rolls, so the damping never drags the object, it only stops sliding and bouncing.
     The fingers' joint trajectories are not tracked: the tips follow the object. While the
-    object turns, its centre reference is its reset position (``GF_HOLD_HOME``: the paper's
+    object turns, its centre reference is its reset position (``gains.hold_home``: the paper's
     model keeps the centre fixed), and a Manipulate ends with a hold that brings centre and
     yaw to the plan's end (:meth:`PybulletPlant._recentre`). A placed
-    tip that does not touch yet closes in at ``GF_APPROACH_SPEED`` (a velocity servo; a
+    tip that does not touch yet closes in at ``gains.approach_speed`` (a velocity servo; a
     force alone would also push it sideways along the finger's anisotropic mobility). A
     grasping finger that starts a segment nearly straight (``|theta_2| < GF_STIFF_DEG``)
     stays on its position motor (at ``joint_force_limit``) for the segment: force control
@@ -58,15 +58,9 @@ Model (built in code with ``createMultiBody``; no files are written):
     **Grasp switches**: when a segment's squeezing pairs differ from the last segment's and
     every finger of the old pairs still touches (the three-finger phase: the auxiliary
     finger has landed, the released one has not lifted yet), the squeeze and the wrench are
-    blended from the old pairs to the new ones over ``BLEND_S`` (raised cosine), the released
+    blended from the old pairs to the new ones over ``gains.blend_s`` (raised cosine), the released
     finger staying under force control until its share is zero; only then does its position
     motor take over (and the executor lifts it).
-  - ``joint_pd``: joint PD toward object-level references with hybrid force/position on the
-    squeeze line, ``tau = J^T P J^-T (kp e + kd (r - theta')) + J^T f_sq``
-    (:meth:`PybulletPlant._grasp_reference`, :meth:`PybulletPlant._tangential`,
-    :meth:`PybulletPlant.squeeze_torques`); gains ``kp = I w^2``, ``kd = 2 I w`` with
-    ``w = track_bandwidth``.
-  - ``object_impedance`` (:meth:`PybulletPlant._impedance_torques`).
 
   What Bullet's contacts do and do not give (contact normals a few degrees off, single-step
   kicks when a manifold point is replaced, the margin a grasp needs under Manipulate) is in
@@ -140,11 +134,11 @@ from gaitopt.core.se2 import g, g_inv, transform  # noqa: E402
 from gaitopt.errors import GaitoptError, InputError  # noqa: E402
 from gaitopt.sim.grasp_control import (  # noqa: E402
     GRASP_CONTROLS,
+    GraspForceGains,
     contact_jacobian,
     ellipse_closest,
     pair_forces,
     shape_reference,
-    squeeze_interval,
 )
 from gaitopt.sim.plant import (  # noqa: E402
     FRICTION_MODELS,
@@ -166,25 +160,10 @@ POSITION_GAIN = 0.3
 #: torque limit of that motor (N m): enough to move a free finger, too little to shove the
 #: object when a finger lands on it (about 1 N at the fingertip)
 FREE_FORCE_LIMIT = 0.02
-#: refer grasping tips to the body points they held at the segment start (True) or to where
-#: they are now (False: only the object's pose error is corrected)
-HOLD_BODY_POINTS = False
 #: viscous palm friction on the object's planar translation joints (N s/m)
 OBJECT_DAMPING = 0.002
 #: viscous palm friction on the object's yaw joint (N m s/rad)
 OBJECT_YAW_DAMPING = 0.002
-#: grasp_force: bandwidth (rad/s) of the object pose loop on the shaped reference
-GF_OBJECT_BANDWIDTH = 60.0
-#: grasp_force: the object reference keeps the centre at its reset position (True) or at the
-#: plan's (False: the measured centre at each segment start, so drift accumulates)
-GF_HOLD_HOME = True
-#: grasp_force: longest hold (s) after a Manipulate that brings the centre back home, and the
-#: distance (m) from home at which it ends (:meth:`PybulletPlant._recentre`; 0: none)
-GF_RECENTRE_S = 0.15
-GF_RECENTRE_TOL_M = 2e-4
-GF_RECENTRE_TOL_RAD = math.radians(0.05)
-#: grasp_force: bandwidth (rad/s) of the reference filter (bounds the plan's acceleration)
-GF_REFERENCE_BANDWIDTH = 30.0
 #: Bullet's contact (and friction) ERP: the fraction of a penetration recovered per step
 #: (None: Bullet's default, 0.2). A low ERP damps the kick of a replaced manifold point but
 #: lets the tips sink into the object and the realized forces stray from the commanded ones
@@ -197,32 +176,6 @@ SIM_LINK_RADIUS = 5e-4
 #: Bullet's contact breaking threshold (m) and friction anchors of the tip-object contacts
 CONTACT_BREAKING_M = 0.002
 FRICTION_ANCHOR = 1
-#: grasp_force: friction cones about Bullet's contact normals (True) or the ellipse's (False;
-#: measured: the sensed normals come from persistent manifold points and were no better)
-GF_SENSED_NORMALS = False
-#: grasp_force: grasping fingers with |theta_2| below this (deg) are held by their position
-#: motor (0: none)
-GF_STIFF_DEG = 35.0
-#: grasp_force: cap (kg) on the contact point's operational-space mass in the damping
-GF_MASS_CAP = 0.02
-#: grasp_force: speed (m/s) at which a placed tip that does not touch yet closes in
-GF_APPROACH_SPEED = 0.02
-#: grasp_force: the largest internal force of a pair, as a multiple of squeeze_N
-GF_MAX_SQUEEZE = 2.0
-#: grasp_force: duration (s) of the squeeze blend from the old pair to the new one at a switch
-BLEND_S = 0.03
-#: object_impedance: bandwidth (rad/s) of the critically damped object pose loop
-OBJECT_BANDWIDTH = 200.0
-#: object_impedance: the fingers' relative damping bandwidth, as a fraction of track_bandwidth
-FINGER_DAMPING_SCALE = 1.0
-#: object_impedance: contact forces are kept inside cones of half-angle atan(FRICTION_USE
-#: tan(mu)) (a margin below Bullet's Coulomb limit)
-FRICTION_USE = 0.9
-#: object_impedance: a grasping tip further than this (m) from the object has not landed
-#: yet: its pair only closes in (no squeeze, no wrench) until it does
-LANDING_GAP_M = CONTACT_DIST_M
-#: object_impedance: least normal force of a grasping contact, as a fraction of squeeze_N
-MIN_NORMAL_FRACTION = 0.2
 
 
 def finger_mass_matrix(len1: float, len2: float, m: float, theta_2: float) -> np.ndarray:
@@ -313,11 +266,13 @@ class PybulletPlant:
 
     name = "pybullet"
 
-    def __init__(self, client: int | None = None) -> None:
+    def __init__(self, client: int | None = None, gains: GraspForceGains | None = None) -> None:
         """``client``: the id of a connected DIRECT physics client to build every world in
         (``resetSimulation`` at each :meth:`reset`; never disconnected here), or None for a
         fresh client per reset. Campaign workers pass their one long-lived client; a run gives
-        the same record either way (``tests/test_sim_plant.py``)."""
+        the same record either way (``tests/test_sim_plant.py``). ``gains``: the
+        ``grasp_force`` controller's (None: the defaults)."""
+        self.gains = GraspForceGains() if gains is None else gains
         self._client_id: int | None = None
         self._bc: Any = None
         if client is not None:
@@ -335,11 +290,8 @@ class PybulletPlant:
         self._fingers: list[int] = []
         self._obj = -1
         self._time = 0.0
-        self._kp = np.zeros(2)
-        self._kd = np.zeros(2)
         self.mesh_margin = 0.0
         self._radius = 0.0
-        self._hold_points: dict[int, np.ndarray] = {}
         self._modes: dict[int, str] = {}
         #: the pairs squeezed by the last segment (grasp_force blends from them at a switch)
         self._active_pairs: list[tuple[int, int]] = []
@@ -507,12 +459,6 @@ class PybulletPlant:
             bc.setJointMotorControlArray(fid, [0, 1], pb.VELOCITY_CONTROL,
                                          targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
             self._fingers.append(fid)
-        # largest inertia each joint sees (joint 1: both links stretched out; joint 2: link 2)
-        inertia1 = i1 + m * (l1 / 2) ** 2 + i2 + m * (l1 + l2 / 2) ** 2
-        inertia2 = i2 + m * (l2 / 2) ** 2
-        w = float(self._cfg.track_bandwidth)
-        self._kp = np.array([inertia1, inertia2]) * w * w
-        self._kd = 2.0 * np.array([inertia1, inertia2]) * w
 
     def _set_pose(self, pose: np.ndarray) -> None:
         for jj in range(3):
@@ -599,75 +545,6 @@ class PybulletPlant:
         return PlantState(th, p, pose, fn, pts, self._time, hit)
 
     # ------------------------------------------------------------------ acting
-    def squeeze_torques(self, theta: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
-        """Joint torques (M, 2) N m producing the internal force of each pair.
-
-        For the pair ``(i, j)``, finger i pushes with ``squeeze_N`` toward finger j's tip and
-        j toward i's: ``tau_i = J_i^T f_i`` with ``J_i`` the (2, 2) fingertip Jacobian in ``P``.
-        """
-        _, geo = self._require()
-        tau = np.zeros((geo.M, 2))
-        for i, j in pairs:
-            xi, xj = geo.fingertip(theta[i], i), geo.fingertip(theta[j], j)
-            d = xj - xi
-            nd = float(np.linalg.norm(d))
-            if nd < 1e-9:
-                continue
-            f = self._cfg.squeeze_N * d / nd
-            tau[i] += geo.tip_jacobian(theta[i], i).T @ f
-            tau[j] += geo.tip_jacobian(theta[j], j).T @ (-f)
-        return tau
-
-    def _grasp_reference(self, theta: np.ndarray, fingers: list[int], pose_d: np.ndarray,
-                         pose_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Object-level tracking for the grasping fingers: joint errors (M, 2) rad and rate
-        references (M, 2) rad/s that bring each fingertip to the body point it held at the
-        segment start, carried by the *planned* object pose ``pose_d`` (3,), plus the plan's
-        object velocity ``pose_rate`` (3,) at that point. Every grasping tip is referred to the
-        same planned rigid motion, so the fingers never fight each other through the object,
-        a tip that slid is pulled back to its contact, and the object is held to the plan."""
-        _, geo = self._require()
-        g_pd = g(float(pose_d[0]), float(pose_d[1]), float(pose_d[2]))
-        err = np.zeros((geo.M, 2))
-        ref = np.zeros((geo.M, 2))
-        for i in fingers:
-            x = geo.fingertip(theta[i], i)
-            J = geo.tip_jacobian(theta[i], i)
-            if abs(float(np.linalg.det(J))) < 1e-12:
-                continue
-            if HOLD_BODY_POINTS:
-                x_d = transform(g_pd, self._hold_points[i])
-            else:
-                pose_m = self.object_pose()
-                x_d = transform(g_pd @ g_inv(g(float(pose_m[0]), float(pose_m[1]),
-                                               float(pose_m[2]))), x)
-            r = x_d - pose_d[:2]
-            v = pose_rate[:2] + pose_rate[2] * np.array([-r[1], r[0]])
-            err[i] = np.linalg.solve(J, x_d - x)
-            ref[i] = np.linalg.solve(J, v)
-        return err, ref
-
-    def _tangential(self, theta: np.ndarray, tau: np.ndarray,
-                    pairs: list[tuple[int, int]]) -> np.ndarray:
-        """Hybrid force/position control of the second finger ``j`` of each squeezing pair
-        ``(i, j)``: its joint PD torque is mapped to a fingertip force ``J^-T tau``, the
-        component along the squeeze line removed (the internal force alone sets its normal
-        force, so tracking errors never pull it off the object or shove it in) and mapped back
-        with ``J^T``. Finger ``i`` keeps its full PD and anchors the object along the line."""
-        _, geo = self._require()
-        out = tau.copy()
-        for i, j in pairs:
-            for a, b in ((j, i),):
-                d = geo.fingertip(theta[b], b) - geo.fingertip(theta[a], a)
-                nd = float(np.linalg.norm(d))
-                J = geo.tip_jacobian(theta[a], a)
-                if nd < 1e-9 or abs(float(np.linalg.det(J))) < 1e-12:
-                    continue
-                d /= nd
-                F = np.linalg.solve(J.T, tau[a])
-                out[a] = J.T @ (F - d * float(d @ F))
-        return out
-
     def _mass_matrix(self, i: int, theta_i: np.ndarray) -> np.ndarray:
         """Finger ``i``'s joint-space mass matrix (2, 2) kg m^2 at ``theta_i`` (2,) rad: the
         planar 2R arm of two uniform rods (mass ``LINK_MASS``, centre of mass mid-link, the
@@ -731,123 +608,6 @@ class PybulletPlant:
             dist = -dist
         return np.asarray(g_po[:2, :2] @ n_body), dist
 
-    def _pair_forces(self, c: np.ndarray, n: np.ndarray, center: np.ndarray,
-                     wrench: np.ndarray, squeeze: float) -> np.ndarray:
-        """Contact forces (2, 2) N in ``P`` that two fingertips at ``c`` (2, 2) with inward
-        normals ``n`` (2, 2) exert on the object, for the object wrench ``wrench`` (3,)
-        (force N, torque N m about ``center`` (2,)).
-
-        Every solution of ``G f = W`` is ``alpha f_W + s z``: ``f_W`` the least-norm one,
-        ``z = (d, -d)`` the internal force along the line ``d`` from tip 0 to tip 1. Each
-        friction-cone face and the least normal force is linear in ``s``, so for a given
-        ``alpha`` the feasible ``s`` is an interval: take ``s`` closest to ``squeeze`` (N) in it,
-        with ``alpha = 1`` when possible, else the largest feasible ``alpha`` (bisection: the
-        object gets less wrench, the grasp keeps its cones). When no ``alpha`` works (the
-        squeeze line itself is outside a cone), the squeeze alone is projected into each cone.
-        """
-        mu_e = FRICTION_USE * float(np.tan(np.radians(self._cfg.mu_deg)))
-        f_min = MIN_NORMAL_FRACTION * float(self._cfg.squeeze_N)
-        d = c[1] - c[0]
-        nd = float(np.linalg.norm(d))
-        d = d / nd
-        r = c - center
-        G = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0],
-                      [-r[0, 1], r[0, 0], -r[1, 1], r[1, 0]]])
-        f_w = (np.linalg.pinv(G) @ wrench).reshape(2, 2)
-        z = np.stack([d, -d])
-        # rows: (normal, cone face +, cone face -) per contact, as a . f_k >= b
-        rows = []
-        for k in range(2):
-            t = np.array([-n[k, 1], n[k, 0]])
-            rows += [(k, n[k], f_min), (k, mu_e * n[k] + t, 0.0), (k, mu_e * n[k] - t, 0.0)]
-
-        def interval(alpha: float) -> tuple[float, float]:
-            return squeeze_interval(rows, z, f_w, alpha)
-
-        lo, hi = interval(1.0)
-        alpha = 1.0
-        if lo > hi:
-            lo0, hi0 = interval(0.0)
-            if lo0 > hi0:
-                f = squeeze * z
-                for k in range(2):
-                    fn = max(float(n[k] @ f[k]), f_min)
-                    t = np.array([-n[k, 1], n[k, 0]])
-                    ft = float(np.clip(t @ f[k], -mu_e * fn, mu_e * fn))
-                    f[k] = fn * n[k] + ft * t
-                return np.asarray(f)
-            a_lo, a_hi = 0.0, 1.0
-            for _ in range(20):
-                mid = 0.5 * (a_lo + a_hi)
-                m_lo, m_hi = interval(mid)
-                if m_lo <= m_hi:
-                    a_lo = mid
-                else:
-                    a_hi = mid
-            alpha = a_lo
-            lo, hi = interval(alpha)
-        s = float(np.clip(squeeze, lo, hi))
-        return np.asarray(alpha * f_w + s * z)
-
-    def _impedance_torques(self, theta: np.ndarray, dtheta: np.ndarray,
-                           pairs: list[tuple[int, int]], pose_d: np.ndarray,
-                           pose_rate: np.ndarray) -> np.ndarray:
-        """``object_impedance`` grasp control: joint torques (M, 2) N m of the squeezing pairs.
-
-        The object wrench (3,) comes from a critically damped impedance on the *measured*
-        object pose and velocity against the plan (``pose_d`` (3,), ``pose_rate`` (3,)):
-        ``W = M_o (w^2 (q_d - q) + 2 w (q_d' - q')) + c q_d'`` with ``M_o`` the object's mass
-        and yaw inertia, ``w = OBJECT_BANDWIDTH`` and ``c`` the palm friction. The pair's
-        contact forces realize it inside their friction cones on top of the internal squeeze
-        (:meth:`_pair_forces`) and are mapped to joints by ``J^T``. Each finger also gets a
-        joint damping shaped by its mass matrix, ``M(theta) 2 w_f (r - theta')`` with
-        ``w_f = track_bandwidth`` and ``r = J^-1 v`` the *measured* velocity of the object
-        point under the tip: it damps the tip's motion relative to the object (the chatter of
-        plain joint gains, which ignore the links' coupling) without pulling the object
-        anywhere. ``dt 2 w_f`` must stay below 2 for the explicit loop to be stable.
-        """
-        _, geo = self._require()
-        tau = np.zeros((geo.M, 2))
-        pose = self.object_pose()
-        vel = self.object_velocity()
-        g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
-        izz = float(self._bc.getDynamicsInfo(self._obj, 2)[2][2])
-        m_o = np.array([self._cfg.object_mass, self._cfg.object_mass, izz])
-        w = OBJECT_BANDWIDTH
-        e = pose_d - pose
-        wrench = m_o * (w * w * e + 2.0 * w * (pose_rate - vel)) + _object_damping() * pose_rate
-        wf = float(self._cfg.track_bandwidth) * FINGER_DAMPING_SCALE
-        # the contact point is on the tip's end cap, rho inward of its centre (the mesh is
-        # offset by the cap radius plus Bullet's margin): forces act there, not at the centre
-        rho = self._radius + self.mesh_margin
-        for pair in pairs:
-            x = np.array([geo.fingertip(theta[f], f) for f in pair])
-            Js = [geo.tip_jacobian(theta[f], f) for f in pair]
-            if (float(np.linalg.norm(x[1] - x[0])) < 1e-9
-                    or min(abs(float(np.linalg.det(J))) for J in Js) < 1e-12):
-                continue
-            nd = [self._contact_normal(xk, g_po) for xk in x]
-            n = np.array([v[0] for v in nd])
-            c = x + rho * n
-            if max(v[1] for v in nd) <= LANDING_GAP_M:
-                forces = self._pair_forces(c, n, pose[:2], wrench / len(pairs),
-                                           float(self._cfg.squeeze_N))
-            else:
-                # a tip of the pair is not on the object yet (just placed, not pressing):
-                # a full squeeze from its partner would shove the object away, so both
-                # only close in with the least normal force until it lands
-                forces = self._pair_forces(c, n, pose[:2], np.zeros(3), 0.0)
-            for k, f in enumerate(pair):
-                # Jacobian of the contact point as a point of link 2 (offset turns with it)
-                o = rho * n[k]
-                J_c = Js[k] + np.outer([-o[1], o[0]], [1.0, 1.0])
-                rel = x[k] - pose[:2]
-                v = vel[:2] + vel[2] * np.array([-rel[1], rel[0]])
-                r = np.linalg.solve(Js[k], v)
-                tau[f] += J_c.T @ forces[k]
-                tau[f] += self._mass_matrix(f, theta[f]) @ (2.0 * wf * (r - dtheta[f]))
-        return tau
-
     def _grasp_force_torques(self, theta: np.ndarray, dtheta: np.ndarray,
                              pairs: list[tuple[tuple[int, int], float]], q_r: np.ndarray,
                              v_r: np.ndarray, a_r: np.ndarray,
@@ -865,16 +625,16 @@ class PybulletPlant:
         (:func:`~gaitopt.sim.grasp_control.pair_forces`), applied at the contact points by
         ``J_c^T f``. Each torque-mode finger also gets a damping of its contact point's
         velocity relative to the object's material point there (operational-space mass, capped
-        at ``GF_MASS_CAP``, times ``2 track_bandwidth``): zero while the tip sticks and rolls,
+        at ``gains.mass_cap``, times ``2 track_bandwidth``): zero while the tip sticks and rolls,
         so it never drags the object (joint gains toward a planned trajectory do, and push a
         near-edge contact out of its cone); it stops sliding and bouncing. A tip of a pair that
-        has not landed is servoed toward the object at ``GF_APPROACH_SPEED`` instead.
+        has not landed is servoed toward the object at ``gains.approach_speed`` instead.
         """
         _, geo = self._require()
         tau = np.zeros((geo.M, 2))
         pose, vel = self.object_state()
         g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
-        w = GF_OBJECT_BANDWIDTH
+        w = self.gains.object_bandwidth
         wrench = self._m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
         wrench = wrench + _object_damping() * v_r
         mu = float(np.tan(np.radians(self._cfg.mu_deg)))
@@ -884,9 +644,9 @@ class PybulletPlant:
         rho = self._radius
         kin = {f: self._finger_kinematics(f, theta[f]) for f in fingers}
         x = {f: kin[f][0] for f in fingers}
-        nd = {f: (self._sensed_normal(f, x[f], g_po) if GF_SENSED_NORMALS
+        nd = {f: (self._sensed_normal(f, x[f], g_po) if self.gains.sensed_normals
                   else self._tip_normal(f, x[f], g_po)) for f in fingers}
-        landed = [all(nd[f][1] <= LANDING_GAP_M for f in pair) for pair, _ in pairs]
+        landed = [all(nd[f][1] <= self.gains.landing_gap_m for f in pair) for pair, _ in pairs]
         # pairs that hold share the wrench and the squeeze; a pair with a tip still off the
         # object (just placed, not pressing) only brings that tip in (approaching)
         total = sum(wt for (_, wt), on in zip(pairs, landed, strict=True) if on)
@@ -896,23 +656,24 @@ class PybulletPlant:
         force = {f: [0.0, 0.0] for f in fingers}
         for (pair, weight), on in zip(pairs, landed, strict=True):
             if not on:
-                approaching |= {f for f in pair if nd[f][1] > LANDING_GAP_M}
+                approaching |= {f for f in pair if nd[f][1] > self.gains.landing_gap_m}
                 continue
             if weight <= 0.0 or min(kin[f][2] for f in pair) < 1e-12:
                 continue
             share = weight / total
             n = np.array([nd[f][0] for f in pair])
             c = np.array([x[f] for f in pair]) + rho * n
+            gains = self.gains
             forces, _ = pair_forces(c, n, pose[:2], share * wrench, share * sq, mu,
-                                    FRICTION_USE, share * MIN_NORMAL_FRACTION * sq,
-                                    share * GF_MAX_SQUEEZE * sq)
+                                    gains.friction_use, share * gains.min_normal_fraction * sq,
+                                    share * gains.max_squeeze * sq)
             for k, f in enumerate(pair):
                 force[f][0] += float(forces[k, 0])
                 force[f][1] += float(forces[k, 1])
         wd = 2.0 * float(self._cfg.track_bandwidth)
         px, py, w_o = float(pose[0]), float(pose[1]), float(vel[2])
         vx_o, vy_o = float(vel[0]), float(vel[1])
-        floor = 1.0 / GF_MASS_CAP
+        floor = 1.0 / self.gains.mass_cap
         for f in fingers:
             nx, ny = float(nd[f][0][0]), float(nd[f][0][1])
             (j00, j01), (j10, j11) = J_c[f].tolist()
@@ -922,14 +683,14 @@ class PybulletPlant:
             d0, d1 = float(dtheta[f, 0]), float(dtheta[f, 1])
             sx = j00 * d0 + j01 * d1 - (vx_o - w_o * ry)
             sy = j10 * d0 + j11 * d1 - (vy_o + w_o * rx)
-            # off the object: closes in along its normal at GF_APPROACH_SPEED (a velocity
+            # off the object: closes in along its normal at self.gains.approach_speed (a velocity
             # servo: a force would also accelerate the tip sideways, along the finger's
             # anisotropic mobility J M^-1 J^T)
             if f in approaching:
-                sx -= GF_APPROACH_SPEED * nx
-                sy -= GF_APPROACH_SPEED * ny
+                sx -= self.gains.approach_speed * nx
+                sy -= self.gains.approach_speed * ny
             # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
-            # capped at GF_MASS_CAP: near the straight-finger singularity it grows without
+            # capped at self.gains.mass_cap: near the straight-finger singularity it grows without
             # bound along the finger, and so would the damping force (from the mobility
             # J_c M^-1 J_c^T, which stays finite at the singularity)
             M_f = self._mass_matrix(f, theta[f])
@@ -995,15 +756,16 @@ class PybulletPlant:
         limit = self._cfg.joint_force_limit
         new_pairs: list[tuple[int, int]] = [(int(i), int(j)) for i, j in segment.squeeze]
         squeezing = sorted({f for pair in new_pairs for f in pair})
-        # grasp_force: a grasp switch (the squeezing pairs change while every finger of the
-        # old pairs still touches) blends the squeeze from the old pairs to the new ones
+        # a grasp switch (the squeezing pairs change while every finger of the old pairs still
+        # touches) blends the squeeze from the old pairs to the new ones
         old_pairs: list[tuple[int, int]] = []
-        if control == "grasp_force" and new_pairs and self._active_pairs and (
+        if new_pairs and self._active_pairs and (
                 set(self._active_pairs) != set(new_pairs)):
             p_now = self.contacts()[0]
             if all(p_now[f] for pair in self._active_pairs for f in pair):
                 old_pairs = [p for p in self._active_pairs if p not in new_pairs]
-        blend_steps = max(1, round(min(BLEND_S, segment.duration) / dt)) if old_pairs else 0
+        blend_steps = (max(1, round(min(self.gains.blend_s, segment.duration) / dt))
+                       if old_pairs else 0)
         releasing = sorted({f for pair in old_pairs for f in pair} - set(squeezing))
         for i in squeezing + releasing:
             self._set_mode(i, "torque")
@@ -1016,7 +778,7 @@ class PybulletPlant:
             pose_plan = segment.pose
         else:
             pose_plan = np.repeat(self.object_pose()[None], ts.size, axis=0)
-        if control == "grasp_force" and GF_HOLD_HOME and segment.pose is not None:
+        if self.gains.hold_home and segment.pose is not None:
             # while the object is turned, the grasp also brings its centre back to where it
             # started (the plan's model keeps it fixed): drift is pulled back instead of
             # carried into the next segment. Not while a finger moves: its target is planned
@@ -1027,21 +789,17 @@ class PybulletPlant:
             dpose_seg = np.diff(pose_plan, axis=0) / np.diff(ts)[:, None]
         else:
             dpose_seg = np.zeros((0, 3))
-        # the body points the grasping tips hold (body frame, at the segment start)
         pose0 = self.object_pose()
-        g_op0 = g_inv(g(float(pose0[0]), float(pose0[1]), float(pose0[2])))
         th0, _ = self.joint_state()
-        self._hold_points = {i: transform(g_op0, geo.fingertip(th0[i], i)) for i in squeezing}
-        # grasp_force: near-straight grasping fingers (|theta_2| < GF_STIFF_DEG) stay on their
-        # position motor for the whole segment
+        # near-straight grasping fingers (|theta_2| < gains.stiff_deg) stay on their position
+        # motor for the whole segment
         stiff: set[int] = set()
-        if control == "grasp_force" and GF_STIFF_DEG > 0.0:
-            stiff = {i for i in squeezing + releasing
-                     if abs(math.sin(float(th0[i, 1]))) < math.sin(math.radians(GF_STIFF_DEG))}
-        # grasp_force: the shaped reference starts at the measured object state
+        if self.gains.stiff_deg > 0.0:
+            s_stiff = math.sin(math.radians(self.gains.stiff_deg))
+            stiff = {i for i in squeezing + releasing if abs(math.sin(float(th0[i, 1]))) < s_stiff}
+        # the shaped reference starts at the measured object state
         q_r, v_r = pose0.copy(), self.object_velocity()
-        # grasp_force: joint torques are computed every ``control_every`` physics steps and
-        # held in between
+        # joint torques are computed every ``control_every`` physics steps and held in between
         every = int(self._cfg.control_every)
         tau_hold: np.ndarray | None = None
         # the plan at every physics step (linear interpolation of the segment's samples)
@@ -1062,9 +820,9 @@ class PybulletPlant:
             target, rate = targets[k - 1], rates[k - 1]
             pose_d, pose_rate = poses_d[k - 1], pose_rates[k - 1]
             torque_fingers = list(squeezing)
-            if control == "grasp_force" and squeezing:
-                q_r, v_r, a_r = shape_reference(q_r, v_r, pose_d, pose_rate, GF_REFERENCE_BANDWIDTH,
-                                                dt)
+            if squeezing:
+                q_r, v_r, a_r = shape_reference(q_r, v_r, pose_d, pose_rate,
+                                                self.gains.reference_bandwidth, dt)
                 if k <= blend_steps:
                     s = 0.5 * (1.0 - np.cos(np.pi * k / blend_steps))
                     pairs = ([(p, s / len(new_pairs)) for p in new_pairs]
@@ -1080,24 +838,13 @@ class PybulletPlant:
                 # the plan: force control through a near-singular Jacobian is ill-conditioned
                 torque_fingers = [i for i in torque_fingers if i not in stiff]
                 self._apply_torques(torque_fingers, tau_hold, limit)
-            elif squeezing and control == "object_impedance":
-                th, dth = self.joint_state()
-                tau = self._impedance_torques(th, dth, segment.squeeze, pose_d, pose_rate)
-                self._apply_torques(squeezing, tau, limit)
-            elif squeezing:
-                th, dth = self.joint_state()
-                err, rate_g = self._grasp_reference(th, squeezing, pose_d, pose_rate)
-                tau = self._kp * err + self._kd * (rate_g - dth)
-                tau = self._tangential(th, tau, segment.squeeze)
-                tau += self.squeeze_torques(th, segment.squeeze)
-                self._apply_torques(squeezing, tau, limit)
             for i in range(geo.M):
                 if i in torque_fingers:
                     continue
                 # the rest: Bullet's implicit position motor (stiff and stable), force-limited;
-                # grasp_force's near-straight grasping fingers at the joint limit, free fingers
-                # at FREE_FORCE_LIMIT
-                held = i in stiff and control == "grasp_force" and bool(squeezing)
+                # near-straight grasping fingers at the joint limit, free fingers at
+                # FREE_FORCE_LIMIT
+                held = i in stiff and bool(squeezing)
                 self._position_motor(i, target[i], rate[i],
                                      float(limit) if held else FREE_FORCE_LIMIT)
             for hook in self.step_hooks:
@@ -1140,7 +887,7 @@ class PybulletPlant:
         """The end of a segment: a Manipulate under ``grasp_force`` is followed by
         :meth:`_recentre` (to the plan's final yaw ``yaw_end`` (rad) when it ran to its end,
         at the measured yaw when it stopped early, ``yaw_end`` None)."""
-        if (control == "grasp_force" and GF_HOLD_HOME and GF_RECENTRE_S > 0.0
+        if (self.gains.hold_home and self.gains.recentre_s > 0.0
                 and segment.kind == "manipulate" and len(segment.squeeze) == 1
                 and all(st.p[f] for f in segment.squeeze[0])):
             st = self._recentre(segment, st, yaw_end)
@@ -1149,10 +896,10 @@ class PybulletPlant:
     def _recentre(self, segment: Segment, st: PlantState,
                   yaw_end: float | None = None) -> PlantState:
         """After a Manipulate: hold the grasp and bring the object centre back to its reset
-        position (``GF_HOLD_HOME``) and its yaw to ``yaw_end`` (rad; None: the yaw it has:
+        position (``gains.hold_home``) and its yaw to ``yaw_end`` (rad; None: the yaw it has:
         the shaped reference lags the plan by about ``phi_dot / GF_REFERENCE_BANDWIDTH``),
-        until both are within ``GF_RECENTRE_TOL_M`` and ``GF_RECENTRE_TOL_RAD`` or
-        ``GF_RECENTRE_S`` has passed. Grasp Select plans the next
+        until both are within ``gains.recentre_tol_m`` and ``gains.recentre_tol_rad`` or
+        ``gains.recentre_s`` has passed. Grasp Select plans the next
         switch from the measured state, but what it plans for (the viability kernel) assumes
         the paper's fixed centre: a millimetre of drift left by a contact kick takes a
         planned target out of reach."""
@@ -1160,13 +907,13 @@ class PybulletPlant:
         yaw = float(st.pose[2]) if yaw_end is None else float(yaw_end)
 
         def there(s: PlantState) -> bool:
-            return (float(np.hypot(*(s.pose[:2] - home))) <= GF_RECENTRE_TOL_M
-                    and abs(float(s.pose[2]) - yaw) <= GF_RECENTRE_TOL_RAD)
+            return (float(np.hypot(*(s.pose[:2] - home))) <= self.gains.recentre_tol_m
+                    and abs(float(s.pose[2]) - yaw) <= self.gains.recentre_tol_rad)
 
         if there(st):
             return st
         pose = np.array([[home[0], home[1], yaw]] * 2)
-        hold = Segment(np.array([0.0, GF_RECENTRE_S]), np.stack([st.theta, st.theta]),
+        hold = Segment(np.array([0.0, self.gains.recentre_s]), np.stack([st.theta, st.theta]),
                        squeeze=list(segment.squeeze), pose=pose, kind="recentre",
                        stop=there, stop_every_s=0.005)
         return self.execute(hold)
