@@ -698,3 +698,61 @@ def test_a_limit_at_the_start_is_an_assumption_violation_of_the_env_init() -> No
     assert v["clause"] == "I_env" and v["step"] == -1
     assert "finger(s) [1] at a limit" in v["message"]
     assert not rec.works and rec.net_rotation_deg == 0.0 and not rec.guarantee_violations
+
+
+# ---------------------------------------------------------------------------- a late landing
+
+
+class _LateLandingPlant:
+    """The kinematic plant, except that after the first placement's settle the placed tip
+    does not touch yet (what pybullet measures when the object sits a little off the planned
+    target); it touches at the first ``land`` segment unless ``never`` is set. ``log``: the
+    kind and squeeze of every segment."""
+
+    def __init__(self, inner, never: bool = False):  # type: ignore[no-untyped-def]
+        self.inner, self.name, self.never = inner, inner.name, never
+        self.log: list[tuple[str, list[tuple[int, int]]]] = []
+        self._placed = False
+        self.late: int | None = None
+
+    def state(self):  # type: ignore[no-untyped-def]
+        return self.inner.state()
+
+    def execute(self, seg):  # type: ignore[no-untyped-def]
+        self.log.append((seg.kind, list(seg.squeeze)))
+        st = self.inner.execute(seg)
+        if seg.kind == "finger_move_place":
+            self._placed = True
+        elif seg.kind == "settle" and self._placed and self.late is None:
+            self.late = seg.squeeze[-1][1]
+            st = st.copy()
+            st.p[self.late] = False
+        elif seg.kind == "land" and self.never:
+            st = st.copy()
+            st.p[self.late] = False
+        return st
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+@pytest.mark.parametrize("never", [False, True])
+def test_a_placed_tip_that_has_not_touched_yet_is_given_time_to_land(never):
+    """The placed tip does not touch at the end of the settle: the executor holds the object
+    with the old pair and the new one (whose controller closes the tip in) for up to
+    ``LANDING_S`` and goes on when it touches; a tip that never touches is still the named
+    Finger Move failure."""
+    strat = strategy_table("gait_controller", M=3)
+    ex, rec = _executor(strat, _scripted_env({2: [0]}))
+    ex.plant = _LateLandingPlant(ex.plant, never=never)
+    ex.run()
+    late = ex.plant.late
+    assert late is not None
+    lands = [sq for kind, sq in ex.plant.log if kind == "land"]
+    assert len(lands) == 1
+    assert len(lands[0]) == 2 and lands[0][1][1] == late  # the old pair and the new one
+    fails = [f["detail"] for f in rec.primitive_failures]
+    if never:
+        assert fails == [f"finger {late} placed but no contact measured"]
+    else:
+        assert not fails and rec.error is None, (fails, rec.error)

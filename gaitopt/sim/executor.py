@@ -126,6 +126,11 @@ MEASURED_COLLISION_TOL = 2e-4
 EDGE_MARGIN = 0.05
 
 
+#: longest wait (s) after a placement's settle for the placed tip to touch (a physical plant
+#: closes it in at ``GraspForceGains.approach_speed``, 0.02 m/s: 0.15 s is 3 mm)
+LANDING_S = 0.15
+
+
 @dataclass
 class ExecutorSettings:
     """Executor knobs (units: rad/s, s, deg, m); :meth:`validate` checks them (the
@@ -580,6 +585,16 @@ class Executor:
         st = self._execute(self._finger_segment(st, traj, squeeze))
         new_pair = (choice.stay, aux)
         st = self._execute(self._hold_segment(st.theta, self.cfg.settle_s, [new_pair], "settle"))
+        if not st.p[aux]:
+            # a physical plant: the object may sit a little off where the target was planned
+            # (drift, a contact kick); the new pair's controller closes the placed tip in along
+            # the normal, given up to LANDING_S to touch, while the old pair holds the object
+            hold = [run.pair, new_pair] if run.pair is not None and run.pair != new_pair else [
+                new_pair]
+            land = self._hold_segment(st.theta, LANDING_S, hold, "land")
+            land.stop = lambda s: bool(s.p[aux])
+            land.stop_every_s = 0.002
+            st = self._execute(land)
         if not st.p[aux]:
             self._fail("finger_move", f"finger {aux} placed but no contact measured", step)
             return None
