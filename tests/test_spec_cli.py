@@ -11,7 +11,7 @@ from gaitopt.spec import load
 from gaitopt.spec.interchange import read_structuredslugs
 
 CON = ["I_env", "I_sys", "A1", "A2", "A3", "A4", "P1", "P2", "P3", "X_place"]
-PLAN = [*CON, "I_plan", "A5", "GP1", "GP2", "GP3", "GP4", "GP5", "GP6", "X_flag", "GP7"]
+PLAN = [*CON, "G_con", "I_plan", "A5", "GP1", "GP2", "GP3", "GP4", "GP5", "GP6", "X_flag", "GP7"]
 LABELS = {
     "gait_controller": [*CON, "G_con"],
     "gait_planner_1": [*PLAN, "G_plan1"],
@@ -43,7 +43,7 @@ def test_text_summary(capsys):
     assert "params: M=4 N=16 GOAL=3" in out
     assert "env variables (4): l0 l1 l2 l3" in out
     assert "t:0..15" in out
-    assert "sys_liveness  G_plan1" in out
+    assert "sys_liveness  G_con G_plan1" in out
 
 
 def test_convert_to_file_and_back(tmp_path, capsys):

@@ -18,8 +18,8 @@ from gaitopt.spec.model import And, Arith, Cmp, Const, Not, Ref, evaluate, refs
 PAPER = ("gait_controller", "gait_planner_1", "gait_planner_2")
 
 CON_LABELS = ["I_env", "I_sys", "A1", "A2", "A3", "A4", "P1", "P2", "P3", "X_place", "G_con"]
-PLAN_COMMON = ["I_env", "I_sys", "A1", "A2", "A3", "A4", "P1", "P2", "P3", "X_place", "I_plan",
-               "A5", "GP1", "GP2", "GP3", "GP4", "GP5", "GP6", "X_flag", "GP7"]
+PLAN_COMMON = ["I_env", "I_sys", "A1", "A2", "A3", "A4", "P1", "P2", "P3", "X_place", "G_con",
+               "I_plan", "A5", "GP1", "GP2", "GP3", "GP4", "GP5", "GP6", "X_flag", "GP7"]
 LABELS = {
     "gait_controller": CON_LABELS,
     "gait_planner_1": [*PLAN_COMMON, "G_plan1"],
