@@ -136,6 +136,22 @@ class Monitor:
         self.steps += 1
         return found[0] if found else None
 
+    def resume(self, state: Mapping[str, Any], time: float) -> None:
+        """Go on from ``state`` without checking the step into it: after a recovery from an
+        assumption violation (already recorded at the step that broke it) the controller
+        continues from a state of its choosing, and the trace from there on is checked as
+        usual. Liveness bookkeeping counts ``state`` as a step."""
+        k = self.steps
+        cur = normalize_state(self.spec, state, f"Monitor.resume {k}")
+        if isinstance(time, bool) or not isinstance(time, (int, float)) or math.isnan(time):
+            raise InputError("time", time, "needs a number of seconds", f"Monitor.resume {k}")
+        for item in self._live:
+            if self._cs.holds(item, cur, None):
+                self._last_seen[item[0].label] = k
+        self._prev = cur
+        self._prev_time = max(self._prev_time, float(time))
+        self.steps += 1
+
     def liveness(self) -> dict[str, dict[str, Any]]:
         """Every liveness clause's status on the finite trace so far (always ``pending``).
 

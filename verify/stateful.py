@@ -27,6 +27,13 @@ violation is exactly the first broken assumption (its label in file order, its s
 computed here independently from the drawn moves.
 
 Failures raise :class:`MachineViolation` (not ``assert``), carrying the clause.
+
+:func:`recovery_machine` builds a third machine for ``on_violation="recover"``
+(:mod:`gaitopt.sim.recovery`): lawful environment moves, and rules that break A4 (a new limit
+during a gait) and A5 (a limit right after a gait) at steps hypothesis picks. After each break
+the recovery must find a strategy and a node; the invariants: P1 holds on every transition,
+the recovery ones included, and after each recovery the play returns to every system goal
+within a bound, the environment playing lawfully meanwhile (moves hypothesis draws).
 """
 
 from __future__ import annotations
@@ -55,6 +62,7 @@ from .monitor import Monitor
 __all__ = [
     "MachineViolation",
     "assumption_breaking_machine",
+    "recovery_machine",
     "response_bounds",
     "run_machine",
     "strategy_machine",
@@ -245,6 +253,110 @@ def assumption_breaking_machine(strategy: Mapping[str, Any],
 
     BreakingMachine.__name__ = f"BreakingMachine_{spec.name}"
     return BreakingMachine
+
+
+def recovery_machine(spec: Spec, table_factory: Any, recovery_factory: Any,
+                     response_steps: int = 200,
+                     log: list[tuple[str, int, str]] | None = None
+                     ) -> type[RuleBasedStateMachine]:
+    """A machine that breaks A4 and A5 and recovers (see the module docstring).
+
+    ``table_factory()``: a fresh :class:`gaitopt.sim.strategy.StrategyTable` of ``spec``;
+    ``recovery_factory()``: a fresh :class:`gaitopt.sim.recovery.Recovery`; ``response_steps``:
+    the lawful steps within which every system goal must recur after a recovery; ``log``:
+    every break is appended as ``(clause, step, recovery kind)``.
+    """
+    from gaitopt.sim.recovery import lawful_move
+
+    M = len(spec.env_vars)
+    p1 = spec.clause("P1")
+    goals = spec.of_kind("sys_liveness")
+
+    def env_of(state: Mapping[str, Any]) -> dict[str, bool]:
+        return {f"l{i}": bool(state[f"l{i}"]) for i in range(M)}
+
+    class RecoveryMachine(RuleBasedStateMachine):
+        @initialize()
+        def start(self) -> None:
+            self.table = table_factory()
+            self.recovery = recovery_factory()
+            self.node = self.table.initial({f"l{i}": False for i in range(M)})
+            self.state = dict(self.table.state(self.node))
+            self.breaks: list[tuple[str, int, str]] = []
+            self.k = 0
+
+        def _go(self, node: int) -> None:
+            nxt = dict(self.table.state(node))
+            if not evaluate(p1.formula, self.state, nxt):
+                raise MachineViolation("P1", f"step {self.k}: {self.state} -> {nxt}")
+            self.node, self.state, self.k = node, nxt, self.k + 1
+
+        def _lawful(self, data: st.DataObject) -> None:
+            moves = [dict(self.table.state(m)) for m in self.table.nodes[self.node]["succ"]]
+            e = data.draw(st.sampled_from(sorted({tuple(sorted(env_of(m).items()))
+                                                  for m in moves})), label="lawful env move")
+            self._go(self.table.successors(self.node, dict(e))[0])
+
+        def _break(self, clause: str, env: dict[str, bool], data: st.DataObject) -> None:
+            answer = self.table.successors(self.node, env)
+            if answer:
+                # only a patched strategy answers a breaking move: one the patch made legal
+                if not self.breaks or "patch" not in {k for _, _, k in self.breaks}:
+                    raise MachineViolation(clause, f"the strategy answers a move breaking "
+                                           f"{clause} without having been patched")
+                self.breaks.append((clause, self.k, "answered by the patch"))
+                if log is not None:
+                    log.append(self.breaks[-1])
+                self._go(answer[0])
+            else:
+                out = self.recovery.recover(self.table, self.node, env,
+                                            [bool(self.state[f"p{i}"]) for i in range(M)],
+                                            self.state.get("t"), clause)
+                if out.table is None or out.node is None:
+                    raise MachineViolation("recovery", f"no recovery from {clause} at step "
+                                           f"{self.k}: {out.attempts}")
+                self.breaks.append((clause, self.k, str(out.kind)))
+                if log is not None:
+                    log.append(self.breaks[-1])
+                self.table = out.table
+                self._go(out.node)
+            seen = {c.label for c in goals if evaluate(c.formula, self.state, None)}
+            for _ in range(response_steps):
+                if len(seen) == len(goals):
+                    return
+                self._lawful(data)
+                seen |= {c.label for c in goals if evaluate(c.formula, self.state, None)}
+            if len(seen) < len(goals):
+                missing = sorted({c.label for c in goals} - seen)
+                raise MachineViolation(missing[0], f"goals {missing} not reached within "
+                                       f"{response_steps} steps of the recovery from {clause}")
+
+        @precondition(lambda self: hasattr(self, "table"))
+        @rule(data=st.data())
+        def lawful(self, data: st.DataObject) -> None:
+            self._lawful(data)
+
+        @precondition(lambda self: hasattr(self, "table") and any(
+            self.state[f"l{i}"] for i in range(M)) and sum(
+            bool(self.state[f"l{i}"]) for i in range(M)) + 1 < M and any(
+            self.state[f"p{i}"] and not self.state[f"l{i}"] for i in range(M)))
+        @rule(data=st.data())
+        def break_a4(self, data: st.DataObject) -> None:
+            """A new limit on a finger in contact during a gait."""
+            free = [i for i in range(M) if self.state[f"p{i}"] and not self.state[f"l{i}"]]
+            f = data.draw(st.sampled_from(free), label="A4: finger newly limited")
+            self._break("A4", dict(lawful_move(spec, self.state), **{f"l{f}": True}), data)
+
+        @precondition(lambda self: hasattr(self, "table") and bool(self.state.get("flag")))
+        @rule(data=st.data())
+        def break_a5(self, data: st.DataObject) -> None:
+            """A limit on a grasping finger right after a gait."""
+            on = [i for i in range(M) if self.state[f"p{i}"]]
+            f = data.draw(st.sampled_from(on), label="A5: finger limited after the gait")
+            self._break("A5", dict(lawful_move(spec, self.state), **{f"l{f}": True}), data)
+
+    RecoveryMachine.__name__ = f"RecoveryMachine_{spec.name}"
+    return RecoveryMachine
 
 
 def run_machine(machine: type[RuleBasedStateMachine], max_examples: int = 50,

@@ -60,9 +60,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=None,
                         help="strategy steps before stopping (default: 600 for the controller; "
                              "planners add 6 per sector their goal needs crossed)")
-    parser.add_argument("--on-violation", default="stop", choices=["stop", "resync"],
-                        help="at an assumption violation: stop (default), or record it and "
-                             "resync the strategy to the measured state")
+    parser.add_argument("--on-violation", default="stop", choices=["stop", "resync", "recover"],
+                        help="at an assumption violation: stop (default), record it and "
+                             "resync the strategy to the measured state, or recover: resync "
+                             "to a winning node, re-synthesize from the measured state, patch "
+                             "the strategy locally, weaken the assumption (first that works)")
+    parser.add_argument("--recovery", default=None, metavar="KINDS",
+                        help="with --on-violation recover: the kinds to try, in order, comma "
+                             "separated (default resync,resynth,patch,weaken)")
+    parser.add_argument("--no-a5-contract", action="store_true",
+                        help="planners: the paper's executor, which leaves A5 to chance")
     parser.add_argument("--jsonl", default=None, metavar="FILE",
                         help="append every step to FILE as it happens")
     parser.add_argument("--json", action="store_true", help="print the record summary as JSON")
@@ -98,6 +105,9 @@ def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
                      frames=True, on_violation=args.on_violation,
+                     recovery=None if args.recovery is None else tuple(
+                         k.strip() for k in args.recovery.split(",") if k.strip()),
+                     a5_contract=not args.no_a5_contract,
                      grasp_select=args.grasp_select, hand=args.hand)
 
 
@@ -119,6 +129,10 @@ def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
         + (f"; A5 contract misses: {len(s['contract_misses'])}"
            if s.get("contract_misses") else ""),
     ]
+    if s.get("recoveries"):
+        lat = [r["latency_ms"] for r in s["recoveries"]]
+        lines.append(f"  recoveries: {s['recovery_counts']}; latency {min(lat):.1f}-"
+                     f"{max(lat):.1f} ms")
     if cfg["controller"] == "gait_planner_2":
         lines.append(f"  alternations t1 -> t3 -> t1: {s['alternations']}; sectors visited "
                      f"{s['visited_sectors']}")

@@ -99,8 +99,12 @@ class RunConfig:
     ``strategy_file``: a strategy JSON to use instead of synthesizing; ``jsonl``: write every
     step to this JSON-lines file as it happens; ``plant_settings``: overrides of
     :class:`~gaitopt.sim.plant.PlantConfig` fields; ``spec_params``: overrides of the spec
-    parameters (:func:`spec_params`); ``on_violation``: ``stop`` at an assumption violation
-    or ``resync`` (record it and go on from a strategy node agreeing with the measured state);
+    parameters (:func:`spec_params`); ``on_violation``: ``stop`` at an assumption violation,
+    ``resync`` (record it and go on from a strategy node agreeing with the measured state) or
+    ``recover`` (:mod:`gaitopt.sim.recovery`: resync to a winning node, re-synthesize from the
+    measured state, patch the strategy locally, weaken the assumption; kind and latency in
+    ``record.recoveries``); ``recovery``: the kinds ``recover`` tries, in order (None: all,
+    :data:`gaitopt.sim.recovery.KINDS`);
     ``limit_early_deg``: declare a planned limit this much object rotation (deg) before the
     plan reaches it (:class:`~gaitopt.sim.executor.ExecutorSettings`; None: the plant's
     default, :data:`LIMIT_EARLY_DEG`); ``grasp_select``: a ``GRASP_SELECT`` registry name
@@ -135,6 +139,7 @@ class RunConfig:
     plant_settings: dict[str, Any] = field(default_factory=dict)
     spec_params: dict[str, int] = field(default_factory=dict)
     on_violation: str = "stop"
+    recovery: tuple[str, ...] | None = None
     limit_early_deg: float | None = None
     grasp_select: str | None = None
     plan_margin_deg: float | None = None
@@ -186,8 +191,17 @@ class RunConfig:
                              "must be a positive finite distance (m)", source)
         if not (math.isfinite(self.phi_dot) and self.phi_dot > 0):
             raise InputError("phi_dot", self.phi_dot, "must be > 0 rad/s", source)
-        if self.on_violation not in ("stop", "resync"):
-            raise InputError("on_violation", self.on_violation, "valid: resync, stop", source)
+        if self.on_violation not in ("stop", "resync", "recover"):
+            raise InputError("on_violation", self.on_violation, "valid: recover, resync, stop",
+                             source)
+        if self.recovery is not None:
+            from gaitopt.sim.recovery import KINDS
+
+            kinds = self.recovery
+            if (isinstance(kinds, str) or not isinstance(kinds, (tuple, list)) or not kinds
+                    or any(k not in KINDS for k in kinds)):
+                raise InputError("recovery", kinds, f"must be a non-empty list of "
+                                 f"{', '.join(KINDS)} (or None: all, in that order)", source)
         if self.limit_early_deg is not None and not (
                 math.isfinite(self.limit_early_deg) and 0 <= self.limit_early_deg < 90):
             raise InputError("limit_early_deg", self.limit_early_deg, "must be in [0, 90) deg",
@@ -432,10 +446,17 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
             on_violation=config.on_violation,
             limit_early_deg=early, a5_contract=bool(config.a5_contract))
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
+        params = spec_params(config.controller, int(config.M), N, config.spec_params)
+        recovery = None
+        if config.on_violation == "recover":
+            from gaitopt.sim.recovery import KINDS, Recovery
+            from gaitopt.spec import load
+
+            recovery = Recovery(load(config.controller, params),
+                                tuple(config.recovery or KINDS))
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
-                      monitor=_monitor(config.controller, spec_params(
-                          config.controller, int(config.M), N, config.spec_params)),
-                      env_override=env_override, collision_tol=tol)
+                      monitor=_monitor(config.controller, params),
+                      env_override=env_override, collision_tol=tol, recovery=recovery)
         ex.run()
     finally:
         plant.close()

@@ -36,7 +36,10 @@ system's ``p_i`` (and, for the planners, ``tau_r``, ``tau_l``, ``flag``, ``t``))
    there is none, the environment broke an assumption: the violation is recorded (with the
    clause a :class:`gaitopt_verify.monitor.Monitor` names, when the monitor is available) and
    the run stops, since the strategy has no answer; or, with ``on_violation="resync"``, goes on
-   from a node agreeing with the measured state (the violation stays in the record).
+   from a node agreeing with the measured state (the violation stays in the record); or, with
+   ``on_violation="recover"``, climbs :mod:`gaitopt.sim.recovery`'s ladder (resync to a
+   winning node, re-synthesis from the measured state, a local patch, a weakened assumption)
+   and goes on from the strategy and node it returns (kind and latency in the record).
 
 Sectors: ``t = floor((phi - phi0) / w + 1/2) mod N`` with ``w = 2 pi / N``: sector 0 is centred
 on the start angle ``phi0`` (the paper's "begins in t0"), so plant noise at the start cannot
@@ -139,8 +142,11 @@ class ExecutorSettings:
     a limit); ``alternations``: Gait Planner 2 stops after this many t1 -> t3 -> t1 rounds;
     ``drift_bound_m``: drop threshold on the object centre; ``mu_deg``: friction angle for the
     FC check of drops; ``N``: sectors (planners); ``on_violation``: ``"stop"`` the run at an
-    assumption violation, or ``"resync"``: record it and go on from a strategy node that agrees
-    with the measured state (:meth:`Executor._resync`); ``limit_early_deg``: declare a planned
+    assumption violation, ``"resync"``: record it and go on from a strategy node that agrees
+    with the measured state (:meth:`Executor._resync`), or ``"recover"``: the escalating
+    recovery of :mod:`gaitopt.sim.recovery` (the executor's ``recovery``; a Grasp Select that
+    cannot keep the A5 contract then plans without it, the recovery answering the break);
+    ``limit_early_deg``: declare a planned
     limit this much object rotation before the plan reaches it (the paper's "about to
     collide / approaches a singularity"; the run API uses 1.5 deg on both plants: in pybullet
     the last degrees before a nearly straight finger are the hardest to track, and at the exact
@@ -207,7 +213,7 @@ class ExecutorSettings:
 
 
 #: what the executor does at an assumption violation (:attr:`ExecutorSettings.on_violation`)
-ON_VIOLATION = ("stop", "resync")
+ON_VIOLATION = ("stop", "resync", "recover")
 
 
 def _is_int(v: Any) -> bool:
@@ -298,14 +304,15 @@ class Executor:
     ``strategy``: :class:`StrategyTable`; ``mapping``: :class:`Mapping`; ``plant``: a reset
     :class:`~gaitopt.sim.plant.Plant`; ``prims``: a :class:`PrimitiveSet`; ``monitor``: optional
     ``gaitopt_verify.monitor.Monitor`` fed the abstracted trace; ``env_override(step, env,
-    state) -> env``: a scripted environment (tests inject limits with it).
+    state) -> env``: a scripted environment (tests inject limits with it); ``recovery``: a
+    :class:`gaitopt.sim.recovery.Recovery` for ``on_violation="recover"``.
     """
 
     def __init__(self, hand: Any, shape: Any, strategy: StrategyTable, mapping: Mapping,
                  plant: Plant, prims: PrimitiveSet, settings: ExecutorSettings,
                  record: RunRecord, monitor: Any = None,
                  env_override: EnvOverride | None = None,
-                 collision_tol: float = 1e-6) -> None:
+                 collision_tol: float = 1e-6, recovery: Any = None) -> None:
         settings.validate("ExecutorSettings")
         self.hand, self.shape = hand, shape
         self.strat, self.mapping = strategy, mapping
@@ -314,6 +321,10 @@ class Executor:
         self.monitor = monitor
         self.env_override = env_override
         self.collision_tol = collision_tol
+        if settings.on_violation == "recover" and recovery is None:
+            raise InputError("recovery", None, 'on_violation="recover" needs a Recovery',
+                             "Executor")
+        self.recovery = recovery
         self.M = hand.M
         if strategy.M != self.M:
             raise InputError("strategy", strategy.source,
@@ -713,6 +724,15 @@ class Executor:
             if not succ:
                 self._record_step(step, run, rule, st0, st, env, t_meas, notes)
                 self._violation(step, st, env, run)
+                if cfg.on_violation == "recover":
+                    from gaitopt.sim.recovery import on_violation
+
+                    nxt_rec = on_violation(self, step, st, env, run, t_meas)
+                    if nxt_rec is None:
+                        self.rec.stop_reason = "assumption violation"
+                        return self._end(st)
+                    run.node = nxt_rec
+                    continue
                 nxt_r = self._resync(env, st, t_meas) if cfg.on_violation == "resync" else None
                 if nxt_r is None:
                     self.rec.stop_reason = "assumption violation"
@@ -882,6 +902,18 @@ class Executor:
     # ------------------------------------------------------------------ the A5 contract
     def _grasp_select(self, run: _Run, hs: HandState, stay: int, aux: int,
                       release: int) -> GraspChoice | GraspFailure:
+        """:meth:`_grasp_select_a5`; under ``on_violation="recover"`` a ``short_rotation``
+        failure (the A5 contract cannot be kept) plans again without the requirement: A5 may
+        then break, and the recovery answers it."""
+        got = self._grasp_select_a5(run, hs, stay, aux, release)
+        if (isinstance(got, GraspFailure) and got.reason == "short_rotation"
+                and self.cfg.on_violation == "recover"):
+            return self.prims.grasp_select(hs, stay, aux, release,
+                                           run.contract_direction or run.direction)
+        return got
+
+    def _grasp_select_a5(self, run: _Run, hs: HandState, stay: int, aux: int,
+                         release: int) -> GraspChoice | GraspFailure:
         """The primitive set's Grasp Select, with the A5 requirement of the gait under way
         (``min_rotation``, in the direction of the flag node's torque) when there is one.
 

@@ -98,6 +98,9 @@ class RunRecord:
     phi: float = 0.0
     grasp_switches: int = 0
     resyncs: int = 0
+    #: one entry per recovery attempt (``on_violation="recover"``): ``{step, clause, kind,
+    #: latency_ms, attempts, ...}`` (:class:`gaitopt.sim.recovery.Outcome`)
+    recoveries: list[dict[str, Any]] = field(default_factory=list)
     dropped: bool = False
     drop_reason: str | None = None
     max_center_drift_m: float = 0.0
@@ -160,6 +163,8 @@ class RunRecord:
             "steps": len(self.steps),
             "alternations": self.alternations,
             "resyncs": self.resyncs,
+            "recoveries": self.recoveries,
+            "recovery_counts": _recovery_counts(self.recoveries),
             "visited_sectors": sorted(set(self.visited_sectors)),
             "stop_reason": self.stop_reason,
             "error": self.error,
@@ -172,3 +177,12 @@ class RunRecord:
         d["step_records"] = _clean([asdict(s) for s in self.steps])
         d["frames"] = _clean([asdict(f) for f in self.frames])
         return d
+
+
+def _recovery_counts(entries: list[dict[str, Any]]) -> dict[str, int]:
+    """``{kind: count}`` of the recoveries (``"failed"``: no kind recovered)."""
+    out: dict[str, int] = {}
+    for e in entries:
+        k = e.get("kind") or "failed"
+        out[k] = out.get(k, 0) + 1
+    return out

@@ -52,13 +52,18 @@ class StrategyTable:
                 raise InputError(f"nodes[{k}].id", nid, "duplicate node id", source)
             self.nodes[nid] = {"id": nid, "state": dict(n["state"]),
                                "initial": bool(n.get("initial", False)),
-                               "succ": [int(s) for s in n["succ"]]}
+                               "succ": [int(s) for s in n["succ"]],
+                               "goal": n.get("goal")}
         for nid, n in self.nodes.items():
             for s in n["succ"]:
                 if s not in self.nodes:
                     raise InputError(f"nodes[id={nid}].succ", s, "no node with this id", source)
         if not any(n["initial"] for n in self.nodes.values()):
             raise InputError("nodes", "no initial node", "some node must be initial", source)
+        #: a node's ``goal`` (the goal counter, when the file has it) is the spec goal
+        #: ``(goal + goal_offset) % goals``: a strategy synthesized with its goals rotated
+        #: (:mod:`gaitopt.sim.recovery`) sets the offset
+        self.goal_offset = 0
         self._by_env: dict[int, dict[tuple[Value, ...], list[int]]] = {}
         for nid, n in self.nodes.items():
             table: dict[tuple[Value, ...], list[int]] = {}
@@ -122,3 +127,9 @@ class StrategyTable:
 
     def state(self, node: int) -> dict[str, Any]:
         return self.nodes[node]["state"]
+
+    def goal(self, node: int, goals: int) -> int | None:
+        """The spec goal (index among ``goals`` liveness clauses) ``node`` pursues, or None
+        when the file carries no goal counters."""
+        g = self.nodes[node].get("goal")
+        return None if g is None else (int(g) + self.goal_offset) % goals
