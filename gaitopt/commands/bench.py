@@ -23,6 +23,9 @@ BENCHES: dict[str, tuple[str, str]] = {
     "gait": ("gaitopt.bench.gait",
              "Benchmark closed-loop gaiting: wall time per 360 deg of net rotation, all "
              "planning included."),
+    "recover": ("gaitopt.bench.recover",
+                "Recovery from assumption violations: median and p95 latency per kind, patch "
+                "size against re-synthesis."),
     "campaign": ("gaitopt.bench.campaign",
                  "Campaign throughput: runs per second with 2 local workers against 1, measured "
                  "in one go."),

@@ -69,13 +69,15 @@ class Recovery:
     ``kinds``: the kinds to try, in order (a subset of :data:`KINDS`); ``max_radius``: the
     largest neighbourhood a patch may use (sectors either side of the broken one);
     ``compare``: also re-synthesize the relaxed spec after a patch, to report the nodes a full
-    re-synthesis changes (adds its time to the record, not to the latency). The spec is
+    re-synthesis changes (adds its time to the record, not to the latency); ``drop_check``:
+    when the weakening is vacuous, also report whether the spec without the clause at all is
+    realizable, with its minimal core if not (not part of the latency either). The spec is
     solved once here (before the run: not part of any latency), for the winning region and
     the unminimized strategy the patches start from.
     """
 
     def __init__(self, spec: Spec, kinds: Sequence[str] = KINDS, max_radius: int = 3,
-                 compare: bool = True) -> None:
+                 compare: bool = True, drop_check: bool = True) -> None:
         if not isinstance(spec, Spec):
             raise InputError("spec", type(spec).__name__, "expected a gaitopt Spec", "Recovery")
         kinds = tuple(kinds)
@@ -87,7 +89,8 @@ class Recovery:
         from gaitopt.synth.solver import Game, solve
         from gaitopt.synth.strategy import extract_strategy
 
-        self.spec, self.kinds, self.max_radius, self.compare = spec, kinds, max_radius, compare
+        self.spec, self.kinds, self.max_radius = spec, kinds, max_radius
+        self.compare, self.drop_check = compare, drop_check
         self.enc = Encoding.build(spec)
         self.game = Game.from_encoding(self.enc)
         self.sol = solve(self.game, early_stop=False)
@@ -98,6 +101,10 @@ class Recovery:
         #: the broken moves seen so far: (full state, environment's next values)
         self.changes: list[tuple[dict[str, Any], dict[str, Any]]] = []
         self.names = [v.name for v in spec.vars]
+
+    def reset(self) -> None:
+        """Forget the broken moves seen (a new run)."""
+        self.changes = []
 
     # ------------------------------------------------------------------ helpers
     def winning(self, state: Mapping[str, Any]) -> bool:
@@ -137,15 +144,22 @@ class Recovery:
         ngoals = max(1, len(self.spec.of_kind("sys_liveness")))
         goal = table.goal(node, ngoals)
         info: dict[str, Any] = {"goal": goal}
+        def ms(since: float) -> float:
+            # wall time, without the reporting extras (comparison re-synthesis, drop check)
+            return 1000.0 * (time.perf_counter() - since - info.get("_extra_s", 0.0))
+
         for kind in self.kinds:
             ta = time.perf_counter()
+            info["_extra_s"] = 0.0
             try:
                 got = getattr(self, f"_{kind}")(table, node, measured, clause, info)
-                detail = "" if got is not None else "no consistent winning node"
+                detail = "" if got is not None else f"no {kind} answer"
             except GaitoptError as exc:
                 got, detail = None, f"{type(exc).__name__}: {exc}"
-            attempts.append({"kind": kind, "ok": got is not None,
-                             "ms": 1000.0 * (time.perf_counter() - ta), "detail": detail})
+            attempts.append({"kind": kind, "ok": got is not None, "ms": ms(ta),
+                             "detail": detail})
+            extra = info.pop("_extra_s", 0.0)
+            t0 += extra  # the total latency excludes the extras too
             if got is not None:
                 new_table, new_node = got
                 return Outcome(kind, new_table, new_node,
@@ -216,7 +230,8 @@ class Recovery:
                     if full.strategy is not None:
                         info["patch"]["resynth_nodes_changed"] = nodes_changed(
                             self.base, full.strategy)
-                        info["patch"]["resynth_ms"] = 1000.0 * (time.perf_counter() - tc)
+                    info["patch"]["resynth_ms"] = 1000.0 * (time.perf_counter() - tc)
+                    info["_extra_s"] = info.get("_extra_s", 0.0) + time.perf_counter() - tc
                 return new, succ[0]
         return None
 
@@ -235,6 +250,17 @@ class Recovery:
         info["weaken"] = {"clause": clause, "replaced_by": f"W_{clause}: GF !l_some",
                           "realizable": w.realizable, "core": w.core,
                           "vacuous": w.vacuous, "trapped_nodes": w.trapped}
+        if w.vacuous and self.drop_check:
+            # the stronger weakening: the clause dropped outright, from the measured state
+            from gaitopt.synth.api import synthesize
+            from gaitopt.synth.patch import from_state_spec
+
+            td = time.perf_counter()
+            d = synthesize(from_state_spec(self.spec.without([clause]), measured, SYS_FREE,
+                                           first), counterstrategy=False, core=True)
+            info["_extra_s"] = info.get("_extra_s", 0.0) + time.perf_counter() - td
+            info["weaken"]["dropped"] = {"realizable": d.realizable, "core": None if d.core
+                                         is None else [c.label for c in d.core]}
         if not w.realizable or w.strategy is None or w.vacuous:
             return None  # (a vacuous win would hold a limit for ever instead of gaiting)
         new = StrategyTable(w.strategy.to_json(), f"{self.spec.name} with {clause} weakened")
@@ -295,6 +321,35 @@ def lawful_move(spec: Spec, state: Mapping[str, Any]) -> dict[str, bool]:
     finger that stays on stays limited, every other finger is clear."""
     M = sum(1 for v in spec.env_vars)
     return {f"l{i}": bool(state.get(f"l{i}")) and bool(state.get(f"p{i}")) for i in range(M)}
+
+
+def scripted_breaks(spec: Spec, strategy: Any) -> list[tuple[str, dict[str, Any],
+                                                               dict[str, bool]]]:
+    """Every single-step break of A4 and A5 from the nodes of ``strategy`` (a
+    :class:`gaitopt.synth.strategy.Strategy`): ``(clause, state, env_next)`` for A5, a limit on
+    a grasping finger right after a gait (a node with the flag and a torque); for A4, a new
+    limit on an unlimited finger in contact while a limit is present (never all fingers, so A3
+    holds). Distinct (clause, state, move) only, in node order."""
+    out: list[tuple[str, dict[str, Any], dict[str, bool]]] = []
+    seen: set[Any] = set()
+    M = len(spec.env_vars)
+    for n in strategy.nodes:
+        s = dict(n.state)
+        on = [i for i in range(M) if s[f"p{i}"]]
+        lawful = lawful_move(spec, s)
+        cands = []
+        if s.get("flag") and (s.get("tau_r") or s.get("tau_l")):
+            cands += [("A5", f) for f in on]
+        if any(s[f"l{i}"] for i in range(M)):
+            cands += [("A4", f) for f in on
+                      if not lawful[f"l{f}"] and sum(lawful.values()) + 1 < M]
+        for clause, f in cands:
+            e = dict(lawful, **{f"l{f}": True})
+            key = (clause, tuple(sorted(s.items())), tuple(sorted(e.items())))
+            if key not in seen:
+                seen.add(key)
+                out.append((clause, s, e))
+    return out
 
 
 def discrete_run(spec: Spec, table: StrategyTable, env: EnvScript, steps: int,

@@ -1,0 +1,175 @@
+"""Recovery from assumption violations (``on_violation="recover"``): the paper's Gait Planner 2
+failure with a scripted environment, local patching against re-synthesis, weakening, and the
+closed loop on the kinematic plant."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+from gaitopt_verify.checker import check_strategy
+
+from gaitopt.errors import InputError
+from gaitopt.sim.api import RunConfig, strategy_table
+from gaitopt.sim.recovery import (
+    KINDS,
+    Recovery,
+    discrete_run,
+    paper_failure_env,
+    scripted_breaks,
+)
+from gaitopt.spec import load
+from gaitopt.synth.api import synthesize
+from gaitopt.synth.patch import nodes_changed, patch_strategy, relax_spec, weaken
+
+P2 = {"M": 3, "N": 8}
+
+
+@functools.cache
+def _spec():  # type: ignore[no-untyped-def]
+    return load("gait_planner_2", P2)
+
+
+@functools.cache
+def _recovery(kinds: tuple[str, ...] = KINDS) -> Recovery:
+    return Recovery(_spec(), kinds, compare=False, drop_check=False)
+
+
+def _table():  # type: ignore[no-untyped-def]
+    return strategy_table("gait_planner_2", M=3, N=8)
+
+
+def test_paper_failure_with_stop_stalls_at_t2_on_A5():
+    """The scripted environment reproduces the paper's run: t0 -> t3, back to t1, towards t3
+    again, and a limit right after a gait in t2: the strategy has no move (A5 broken) and the
+    run stalls there."""
+    spec = _spec()
+    r = discrete_run(spec, _table(), paper_failure_env(spec), 500)
+    assert r.stop_reason == "assumption violation"
+    assert [v["clause"] for v in r.violations] == ["A5"]
+    ts = [s["t"] for s in r.trace]
+    assert ts[-1] == 2 and r.trace[-1]["flag"] and r.trace[-1]["tau_r"]
+    first3, back1 = ts.index(3), len(ts) - 1 - ts[::-1].index(1)
+    assert first3 < back1 < len(ts) - 1 and 4 not in ts  # t0 -> t3 -> t1 -> t2, never t4
+    assert r.alternations == 1
+
+
+@pytest.mark.parametrize("persistent", [True, False])
+def test_paper_failure_with_recover_completes_10_alternations(persistent):
+    """With the recovery ladder the run reaches both goals again after every recovery and
+    completes 10 alternations; every violation names A5 and the recovery used, with its
+    latency."""
+    spec = _spec()
+    rec = _recovery()
+    rec.reset()
+    r = discrete_run(spec, _table(), paper_failure_env(spec, persistent), 4000, rec,
+                     alternations=10)
+    assert r.stop_reason == "alternations done" and r.alternations == 10
+    assert r.violations and all(v["clause"] == "A5" for v in r.violations)
+    assert len(r.violations) == (9 if persistent else 1)
+    assert all(v["recovery"] in ("resync", "resynth") and v["recovery_ms"] > 0
+               for v in r.violations)
+    ts = [s["t"] for s in r.trace]
+    for v in r.violations:
+        after = ts[v["step"] + 1:]
+        assert 3 in after and 1 in after[after.index(3):], v  # both goals again
+    # P1 on every step, the recovered ones too
+    assert all(sum(s[f"p{i}"] for i in range(3)) >= 2 for s in r.trace)
+
+
+@pytest.mark.parametrize("kinds", [("resynth",), ("patch",)])
+def test_each_synthesis_kind_alone_recovers_the_paper_failure(kinds):
+    spec = _spec()
+    rec = Recovery(spec, kinds, compare=True, drop_check=False)
+    r = discrete_run(spec, _table(), paper_failure_env(spec, persistent=False), 4000, rec,
+                     alternations=10)
+    assert r.alternations == 10 and [v["recovery"] for v in r.violations] == [kinds[0]]
+    if kinds == ("patch",):
+        info = r.recoveries[0]["patch"]
+        assert info["relaxed"] == ["A5"]
+        assert info["nodes_changed"] < info["resynth_nodes_changed"]
+
+
+def test_resync_alone_does_not_recover_the_paper_failure():
+    """No node of the strategy carries the state after the break (a limit on a grasping
+    finger in t2 with that grasp), so resync alone stalls like `stop`: the ladder needs the
+    synthesis kinds."""
+    spec = _spec()
+    rec = Recovery(spec, ("resync",), compare=False, drop_check=False)
+    r = discrete_run(spec, _table(), paper_failure_env(spec), 4000, rec, alternations=10)
+    assert r.stop_reason == "assumption violation" and r.alternations == 1
+    assert r.recoveries[0]["kind"] is None
+    assert r.recoveries[0]["attempts"][0]["kind"] == "resync"
+
+
+def _patch_cases(every: int):  # type: ignore[no-untyped-def]
+    rec = _recovery()
+    return rec, scripted_breaks(_spec(), rec.base)[::every]
+
+
+def _check_patch_cases(every: int) -> None:
+    rec, cases = _patch_cases(every)
+    spec = _spec()
+    assert {c for c, _, _ in cases} == {"A4", "A5"}
+    sizes = []
+    for _clause, s, e in cases:
+        relaxed, labels = relax_spec(spec, [(s, e)])
+        assert labels == [_clause]
+        pr = patch_strategy(rec.base, rec.game, rec.sol, relaxed, [(s, e)], radius=1,
+                            max_radius=3)
+        got = check_strategy(pr.strategy.to_json(), relaxed)
+        assert got.ok, (got.clause, s, e)
+        # the original is not a strategy for the relaxed spec (the broken move is unanswered)
+        assert not check_strategy(rec.base.to_json(), relaxed).ok
+        full = synthesize(relaxed, counterstrategy=False, core=False, minimize=False)
+        assert full.strategy is not None
+        sizes.append((pr.nodes_changed, nodes_changed(rec.base, full.strategy)))
+    assert all(a <= b for a, b in sizes), sizes
+    assert sum(a < b for a, b in sizes) >= 0.9 * len(sizes), sizes
+
+
+def test_patch_changes_fewer_nodes_than_resynthesis_and_passes_the_checker():
+    """A sample of the scripted single A4 / A5 breaks (every 8th of 96 at N = 8): the patched
+    strategy passes the checker against the relaxed spec it was patched for, and changes no
+    more nodes than a full re-synthesis of that spec (fewer in at least 90 % of the cases;
+    ``gaitopt bench recover`` prints the figures over all of them)."""
+    _check_patch_cases(8)
+
+
+@pytest.mark.slow
+def test_patch_on_every_scripted_break():
+    _check_patch_cases(1)
+
+
+def test_weakening_a5_by_limits_clear_eventually_is_realizable_but_vacuous():
+    """A5 replaced by GF !l_some: realizable, but the strategy can keep a limited finger on
+    (A1 keeps it limited) and so falsify the environment's new liveness: a vacuous win, which
+    the recovery reports and does not use. Dropping A5 outright is unrealizable, with a core."""
+    spec = _spec()
+    w = weaken(spec, "A5")
+    assert w.realizable and w.vacuous and w.trapped > 0
+    assert "W_A5" in w.spec.labels and "A5" not in w.spec.labels
+    rec = Recovery(spec, ("weaken",), compare=False, drop_check=True)
+    table = _table()
+    node = next(n for n in sorted(table.nodes) if table.state(n)["flag"]
+                and table.state(n)["tau_r"])
+    st = table.state(node)
+    on = [i for i in range(3) if st[f"p{i}"]]
+    env = {f"l{i}": i == on[0] for i in range(3)}
+    out = rec.recover(table, node, env, [bool(st[f"p{i}"]) for i in range(3)], st["t"], "A5")
+    assert out.kind is None
+    info = out.info["weaken"]
+    assert info["realizable"] is True and info["vacuous"] is True
+    assert info["dropped"]["realizable"] is False and info["dropped"]["core"]
+
+
+def test_recover_settings_are_validated():
+    with pytest.raises(InputError, match="recovery"):
+        RunConfig(controller="gait_planner_2", on_violation="recover",
+                  recovery=("resync", "bogus")).validate()
+    with pytest.raises(InputError, match="on_violation"):
+        RunConfig(on_violation="retry").validate()
+    RunConfig(controller="gait_planner_2", on_violation="recover",
+              recovery=("patch", "resynth")).validate()
+    with pytest.raises(InputError, match="recovery"):
+        Recovery(_spec(), ("fix",))
