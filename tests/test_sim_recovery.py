@@ -173,3 +173,107 @@ def test_recover_settings_are_validated():
               recovery=("patch", "resynth")).validate()
     with pytest.raises(InputError, match="recovery"):
         Recovery(_spec(), ("fix",))
+
+
+# ---------------------------------------------------------------------------- closed loop
+
+
+def _scripted_run(on_violation: str, max_steps: int):  # type: ignore[no-untyped-def]
+    """Gait Planner 2 at N = 8 on the kinematic plant with the executor tests' scripted
+    primitives and the paper's executor (no A5 contract): a grasp here turns the object far
+    less than a 45 deg sector, so limits come right after gaits (A5), as in the paper."""
+    import numpy as np
+    from test_sim_executor import MU, SHAPE, ScriptedPrimitives, _spec_monitor
+
+    from gaitopt.core.hand import default_hand
+    from gaitopt.sim.executor import Executor, ExecutorSettings
+    from gaitopt.sim.mapping import load_mapping
+    from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
+    from gaitopt.sim.record import RunRecord
+    from gaitopt.sim.setup import initial_configuration
+
+    strat = _table()
+    hand = default_hand(SHAPE)
+    plant = make_plant("kinematic")
+    plant.reset(hand_geometry(hand), SHAPE, PlantConfig(mu_deg=MU),
+                initial_configuration(hand, SHAPE, MU, [0, 1]), np.zeros(3))
+    cfg = ExecutorSettings(mu_deg=MU, N=8, frames=False, max_steps=max_steps,
+                           a5_contract=False, on_violation=on_violation)
+    rec = RunRecord(config={})
+    recovery = Recovery(_spec(), compare=False) if on_violation == "recover" else None
+    Executor(hand, SHAPE, strat, load_mapping(), plant,
+             ScriptedPrimitives(hand, SHAPE, MU, False, False), cfg, rec,
+             monitor=_spec_monitor(strat), recovery=recovery).run()
+    return rec
+
+
+def test_executor_recovers_from_a5_and_the_record_names_each_recovery():
+    stop = _scripted_run("stop", 60)
+    assert stop.stop_reason == "assumption violation"
+    first = stop.assumption_violations[0]
+    assert first["clause"] == "A5" and "recovery" not in first
+    rec = _scripted_run("recover", 60)
+    assert rec.error is None and not rec.primitive_failures
+    assert rec.stop_reason == "max steps" and len(rec.steps) == 60
+    viol = rec.assumption_violations
+    assert len(viol) >= 2 and viol[0]["step"] == first["step"]
+    for v in viol:
+        # the monitor (resumed after each recovery) still names the clause
+        assert v["clause"] == "A5" and "env_safety clause A5 broken" in v["message"], v
+        assert v["recovery"] in KINDS and v["recovery_ms"] > 0
+    assert [(r["step"], r["kind"]) for r in rec.recoveries] == \
+        [(v["step"], v["recovery"]) for v in viol]
+    s = rec.summary()
+    assert sum(s["recovery_counts"].values()) == len(viol) and "failed" not in \
+        s["recovery_counts"]
+    assert not s["guarantee_violations"]
+    # after each recovery the executor follows the strategy it recovered to
+    assert all(st.p_measured.count(True) >= 2 for st in rec.steps)
+
+
+@pytest.mark.slow
+def test_executor_with_recover_completes_10_alternations_at_n8():
+    """The scripted-primitive run above, to the end: 10 alternations (784 steps, about 130
+    A5 breaks recovered, about 40 s)."""
+    rec = _scripted_run("recover", 1200)
+    s = rec.summary()
+    assert s["stop_reason"] == "alternations done" and s["alternations"] == 10
+    assert s["assumption_violations"] and "failed" not in s["recovery_counts"]
+
+
+@pytest.mark.slow
+def test_table2_row1_planner2_n8_kinematic_completes_10_alternations_with_recover():
+    """Kinematic Table II row 1 (our primitives), Gait Planner 2 at the paper's N = 8: with
+    ``recover`` it completes 10 alternations, the recoveries counted in the record (about
+    100 A5 breaks; about 90 s). With ``stop`` it stops at its first A5 (or, with the A5
+    contract, on Grasp Select's ``short_rotation``)."""
+    from gaitopt.sim.api import row_cells, run
+
+    c = row_cells("1.1")[0]
+    cfg = RunConfig(controller="gait_planner_2", a=c["a"], b=c["b"], mu_deg=c["mu_deg"],
+                    plant="kinematic", N=8, on_violation="recover", frames=False)
+    s = run(cfg).summary()
+    assert s["stop_reason"] == "alternations done" and s["alternations"] == 10
+    counts = s["recovery_counts"]
+    assert sum(counts.values()) == len(s["assumption_violations"]) > 0
+    assert "failed" not in counts
+
+
+def test_cli_on_violation_recover(capsys):  # type: ignore[no-untyped-def]
+    """``gaitopt run --on-violation recover``: the paper's executor at N = 8 breaks A5 within
+    a few steps; the run goes on and the JSON record names the recovery and its latency."""
+    import json
+
+    from gaitopt.cli import main
+
+    main(["run", "--plant", "kinematic", "--row", "1.1", "--controller", "gait_planner_2",
+          "--N", "8", "--no-a5-contract", "--on-violation", "recover", "--max-steps", "14",
+          "--json"])
+    out = json.loads(capsys.readouterr().out)
+    out = out[0] if isinstance(out, list) else out
+    assert out["config"]["on_violation"] == "recover" and out["config"]["a5_contract"] is False
+    assert out["steps"] == 14 and out["assumption_violations"]
+    v = out["assumption_violations"][0]
+    assert v["clause"] == "A5" and v["recovery"] in KINDS and v["recovery_ms"] > 0
+    assert out["recoveries"][0]["step"] == v["step"]
+    assert sum(out["recovery_counts"].values()) == len(out["assumption_violations"])

@@ -93,3 +93,24 @@ def test_monitor_bad_input():
         mon.step(ok, float("nan"))
     with pytest.raises(InputError, match="spec"):
         Monitor({"not": "a spec"})
+
+
+def test_resume_skips_the_step_into_the_resumed_state_only():
+    """After a recovery the trace goes on from a state of the controller's choosing: the step
+    into it is not checked (the break was recorded already), every later step is."""
+    spec = handmade.controller_spec(3)
+    trace = walk(handmade.figure3_strategy(3), [NONE, NONE])
+    mon = Monitor(spec)
+    for k, s in enumerate(trace):
+        mon.step(s, float(k))
+    # a jump that would break P1 as a step (two fingers lifted at once) is not checked ...
+    jump = {**trace[-1], "p0": False, "p1": False, "p2": True}
+    mon.resume(jump, 3.0)
+    assert mon.first is None and mon.steps == len(trace) + 1
+    # ... but the next step from there is, against the resumed state
+    got = mon.step({**jump, "p1": True}, 4.0)
+    assert got is None
+    got = mon.step({**jump, "p1": False, "p2": False, "p0": True}, 5.0)
+    assert got is not None and got.clause == "P1" and got.kind == "guarantee"
+    with pytest.raises(InputError):
+        mon.resume({"nope": 1}, 6.0)
