@@ -277,3 +277,21 @@ def test_cli_on_violation_recover(capsys):  # type: ignore[no-untyped-def]
     assert v["clause"] == "A5" and v["recovery"] in KINDS and v["recovery_ms"] > 0
     assert out["recoveries"][0]["step"] == v["step"]
     assert sum(out["recovery_counts"].values()) == len(out["assumption_violations"])
+
+
+@pytest.mark.slow
+def test_bench_recover_prints_latency_per_kind(capsys):  # type: ignore[no-untyped-def]
+    import json
+
+    from gaitopt.cli import main
+
+    assert main(["bench", "recover", "--quick", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["single"]) == set(KINDS)
+    for k in ("resync", "resynth", "patch"):
+        v = out["single"][k]
+        assert v["n"] > 0 and 0 < v["median_ms"] <= v["p95_ms"]
+    assert out["single"]["weaken"]["n"] == 0 and out["weaken"]["vacuous"] > 0
+    pv = out["patch_vs_resynth"]
+    assert pv["fewer"] + pv["equal"] == pv["cases"] > 0
+    assert out["paper_failure"]["alternations"] == 10

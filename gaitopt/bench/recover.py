@@ -13,8 +13,10 @@ Two sets of scripted cases on Gait Planner 2 (M = 3, ``--N``, default the paper'
 
 Printed per kind: cases tried, recovered, median and p95 latency (ms, wall clock, of the
 recoveries that succeeded; the comparison re-synthesis and the weakening's drop check are
-not part of it). For the patch: the nodes it changed against a full re-synthesis of the
-relaxed spec (:func:`gaitopt.synth.patch.nodes_changed`), and how often it changed fewer.
+not part of it). The weakening is counted as realizable and as vacuous (the strategy keeps
+the new liveness false itself), in which case it is not used and counts as not recovered.
+For the patch: the nodes it changed against a full re-synthesis of the relaxed spec
+(:func:`gaitopt.synth.patch.nodes_changed`), and how often it changed fewer.
 Timings are printed, never asserted.
 """
 
@@ -69,6 +71,7 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
     lat: dict[str, list[float]] = {k: [] for k in KINDS}
     tried = {k: 0 for k in KINDS}
     patch_sizes: list[tuple[int, int]] = []
+    weak = {"realizable": 0, "vacuous": 0}
     for clause, state, env in cases:
         node = by_state.get(tuple(state[n] for n in names))
         if node is None:
@@ -82,6 +85,10 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
                               state.get("t"), clause)
             if out.kind is not None:
                 lat[k].append(out.latency_ms)
+            winfo = out.info.get("weaken")
+            if k == "weaken" and winfo:
+                weak["realizable"] += bool(winfo.get("realizable"))
+                weak["vacuous"] += bool(winfo.get("vacuous"))
             pinfo = out.info.get("patch")
             if k == "patch" and out.kind and pinfo and "resynth_nodes_changed" in pinfo:
                 patch_sizes.append((int(pinfo["nodes_changed"]),
@@ -100,6 +107,7 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
     return {
         "N": N, "cases": len(cases), "setup_s": setup_s,
         "single": {k: {"tried": tried[k], **stats(lat[k])} for k in KINDS},
+        "weaken": weak,
         "patch_vs_resynth": {
             "cases": len(patch_sizes),
             "fewer": sum(a < b for a, b in patch_sizes),
@@ -129,6 +137,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"{'kind':<10}{'tried':>7}{'ok':>6}{'median ms':>12}{'p95 ms':>10}")
     for k, v in out["single"].items():
         print(f"{k:<10}{v['tried']:>7}{v['n']:>6}{fmt(v['median_ms']):>12}{fmt(v['p95_ms']):>10}")
+    wk = out["weaken"]
+    print(f"weaken (A4/A5 -> GF !l_some): realizable in {wk['realizable']} of "
+          f"{out['single']['weaken']['tried']}, won vacuously in {wk['vacuous']} (not used)")
     pv = out["patch_vs_resynth"]
     print(f"patch vs full re-synthesis, nodes changed: median {pv['median_patch']} vs "
           f"{pv['median_resynth']}; fewer in {pv['fewer']} of {pv['cases']}, equal in "
