@@ -178,9 +178,10 @@ def test_recover_settings_are_validated():
 # ---------------------------------------------------------------------------- closed loop
 
 
-def _scripted_run(on_violation: str, max_steps: int):  # type: ignore[no-untyped-def]
-    """Gait Planner 2 at N = 8 on the kinematic plant with the executor tests' scripted
-    primitives and the paper's executor (no A5 contract): a grasp here turns the object far
+def _scripted_run(on_violation: str, max_steps: int, N: int = 8,  # type: ignore[no-untyped-def]
+                  a5_contract: bool = False, env_override=None):
+    """Gait Planner 2 on the kinematic plant with the executor tests' scripted primitives.
+    At N = 8 with the paper's executor (no A5 contract) a grasp here turns the object far
     less than a 45 deg sector, so limits come right after gaits (A5), as in the paper."""
     import numpy as np
     from test_sim_executor import MU, SHAPE, ScriptedPrimitives, _spec_monitor
@@ -192,19 +193,66 @@ def _scripted_run(on_violation: str, max_steps: int):  # type: ignore[no-untyped
     from gaitopt.sim.record import RunRecord
     from gaitopt.sim.setup import initial_configuration
 
-    strat = _table()
+    strat = strategy_table("gait_planner_2", M=3, N=N)
     hand = default_hand(SHAPE)
     plant = make_plant("kinematic")
     plant.reset(hand_geometry(hand), SHAPE, PlantConfig(mu_deg=MU),
                 initial_configuration(hand, SHAPE, MU, [0, 1]), np.zeros(3))
-    cfg = ExecutorSettings(mu_deg=MU, N=8, frames=False, max_steps=max_steps,
-                           a5_contract=False, on_violation=on_violation)
+    cfg = ExecutorSettings(mu_deg=MU, N=N, frames=False, max_steps=max_steps,
+                           a5_contract=a5_contract, on_violation=on_violation)
     rec = RunRecord(config={})
-    recovery = Recovery(_spec(), compare=False) if on_violation == "recover" else None
-    Executor(hand, SHAPE, strat, load_mapping(), plant,
-             ScriptedPrimitives(hand, SHAPE, MU, False, False), cfg, rec,
-             monitor=_spec_monitor(strat), recovery=recovery).run()
+    recovery = (Recovery(load("gait_planner_2", dict(strat.params)), compare=False)
+                if on_violation == "recover" else None)
+    ex = Executor(hand, SHAPE, strat, load_mapping(), plant,
+                  ScriptedPrimitives(hand, SHAPE, MU, a5_contract, False), cfg, rec,
+                  monitor=_spec_monitor(strat), env_override=env_override, recovery=recovery)
+    if env_override is not None:
+        env_override.executor = ex
+    ex.run()
     return rec
+
+
+def _limit_after_a_gait_at_t2(N: int):  # type: ignore[no-untyped-def]
+    """A scripted environment over the measured one: the first time a gait ends in the paper's
+    t2 (sector 2N/8) with a torque towards t3, a limit arises on a grasping finger (A5)."""
+    t2 = 2 * N // 8
+    done = []
+
+    def env(step, measured, st):  # type: ignore[no-untyped-def]
+        out = dict(measured)
+        ex = env.executor  # type: ignore[attr-defined]
+        node = ex.strat.state(ex.node) if ex.node is not None else {}
+        if (not done and node.get("flag") and node.get("tau_r") and node.get("t") == t2
+                and not any(measured.values())):
+            out[f"l{next(i for i in range(3) if st.p[i])}"] = True
+            done.append(step)
+        return out
+
+    env.executor = None  # type: ignore[attr-defined]
+    env.done = done  # type: ignore[attr-defined]
+    return env
+
+
+def test_plant_level_limit_after_a_gait_at_t2_stalls_with_stop():
+    """On the kinematic plant, with the A5 contract kept (N = 64: no A5 break of its own), a
+    scripted limit right after a gait in t2: `stop` stalls there on A5."""
+    env = _limit_after_a_gait_at_t2(64)
+    rec = _scripted_run("stop", 400, N=64, a5_contract=True, env_override=env)
+    assert env.done and rec.stop_reason == "assumption violation"
+    assert [v["clause"] for v in rec.assumption_violations] == ["A5"]
+    assert rec.assumption_violations[0]["step"] == env.done[0] - 1
+    assert rec.steps[-1].state["t"] == 16 and rec.alternations == 0
+
+
+@pytest.mark.slow
+def test_plant_level_limit_after_a_gait_at_t2_recovers_and_completes_10_alternations():
+    """The same with `recover`: one recovery, then 10 alternations (1243 steps, about 70 s)."""
+    env = _limit_after_a_gait_at_t2(64)
+    rec = _scripted_run("recover", 1500, N=64, a5_contract=True, env_override=env)
+    s = rec.summary()
+    assert s["stop_reason"] == "alternations done" and s["alternations"] == 10
+    assert [(v["clause"], v["recovery"] is not None) for v in s["assumption_violations"]] \
+        == [("A5", True)]
 
 
 def test_executor_recovers_from_a5_and_the_record_names_each_recovery():
