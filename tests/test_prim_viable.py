@@ -50,7 +50,8 @@ def test_executor_stop_is_the_executors_truncation() -> None:
 
 
 def _brute(k: Any) -> tuple[set[tuple[int, ...]], dict[tuple[int, ...], float]]:
-    """Independent reference on the kernel's grids: python loops build every choice, the
+    """Independent reference on the kernel's grids: python loops build every choice (with
+    the other finger's successor too where the two rotations are within ``k.tie``), the
     kernel is the limit of S_{j+1} = {z in S_j : some choice has all successors in S_j}, and
     (not robust) the value of a non-viable state the longest path by memoized recursion."""
     n_u, n_phi = k.n_u, k.n_phi
@@ -80,6 +81,11 @@ def _brute(k: Any) -> tuple[set[tuple[int, ...]], dict[tuple[int, ...], float]]:
                                 cells = {int(np.rint(t))}
                             nxt = [(s, a, es, iu, (ip + c) % n_phi) if Ra <= Rs else
                                    (a, s, ea, ja, (ip + c) % n_phi) for c in sorted(cells)]
+                            if abs(Ra - Rs) <= k.tie:
+                                # either finger's limit may fire: both successors count
+                                nxt += [(a, s, ea, ja, (ip + c) % n_phi) if Ra <= Rs else
+                                        (s, a, es, iu, (ip + c) % n_phi)
+                                        for c in sorted(cells)]
                             lst.append((stop, nxt))
                     choices[(s, x, es, iu, ip)] = lst
     S = set(choices)
@@ -105,9 +111,10 @@ def _brute(k: Any) -> tuple[set[tuple[int, ...]], dict[tuple[int, ...], float]]:
     return S, W
 
 
-@pytest.mark.parametrize("robust", [False, True])
-def test_kernel_matches_a_brute_force_fixed_point(robust: bool) -> None:
-    k = viability_kernel(HAND, SHAPE, MU, 1, n_u=60, n_phi=120, n_db=60, robust=robust)
+@pytest.mark.parametrize(("robust", "tie"), [(False, 0.0), (True, 0.0), (True, 0.04)])
+def test_kernel_matches_a_brute_force_fixed_point(robust: bool, tie: float) -> None:
+    k = viability_kernel(HAND, SHAPE, MU, 1, n_u=60, n_phi=120, n_db=60, robust=robust,
+                         tie=tie)
     S, W = _brute(k)
     viable = {(s, x, es, iu, ip) for r, (s, x) in enumerate(ROLES) for es in (0, 1)
               for iu in range(k.n_u) for ip in range(k.n_phi) if np.isinf(k.value[r, es, iu, ip])}
@@ -126,7 +133,7 @@ def test_kernel_properties_on_the_table_ii_grid() -> None:
     k = viability_kernel(HAND, SHAPE, MU, 1)
     src, dst, adv = k.edges
     V = np.isinf(k.value.reshape(-1))
-    good = V[dst[0]] & V[dst[1]]
+    good = V[dst].all(axis=0)
     has_good = np.bincount(src[good], minlength=V.size) > 0
     # viable => some choice leads into the kernel; no choice into the kernel => not viable
     assert np.all(has_good[V])
@@ -223,3 +230,15 @@ def test_closed_loop_goes_past_the_myopic_stall() -> None:
     assert viable["works"] and viable["net_rotation_deg"] >= 120.0 - 1e-6
     assert viable["net_rotation_deg"] > myopic["net_rotation_deg"] + 30.0
     assert not viable["dropped"]
+
+
+def test_a_tie_between_the_limits_only_shrinks_the_kernel() -> None:
+    """Asking the successor of either limit to be viable where the fingers' rotations are
+    within ``tie`` is a stronger condition: the kernel with a tie is a subset of the one
+    without, strictly smaller on Table II row 1's grid (2 deg ties: 35 376 of its 35 502 viable
+    states stay), and not empty."""
+    k0 = viability_kernel(HAND, SHAPE, MU, 1)
+    k1 = viability_kernel(HAND, SHAPE, MU, 1, tie=math.radians(2.0))
+    V0, V1 = np.isinf(k0.value), np.isinf(k1.value)
+    assert not np.any(V1 & ~V0)
+    assert 0 < V1.sum() < V0.sum()

@@ -145,6 +145,7 @@ class ViabilityKernel:
     n_db: int = 180
     conservative: bool = False
     robust: bool = True
+    tie: float = 0.0
     us: Array = field(init=False, repr=False)
     phis: Array = field(init=False, repr=False)
     R: Array = field(init=False, repr=False)
@@ -153,7 +154,7 @@ class ViabilityKernel:
     value: Array = field(init=False, repr=False)
     layer: NDArray[np.int64] = field(init=False, repr=False)
     edges: tuple[NDArray[np.int64], NDArray[np.int64], Array] = field(init=False, repr=False)
-    #: (src (C,), dst (2, C), adv (C,) rad) of the choices
+    #: (src (C,), dst (4, C), adv (C,) rad) of the choices
     build_s: float = field(init=False, default=0.0)
     stats: dict[str, Any] = field(init=False, default_factory=dict)
 
@@ -216,7 +217,10 @@ class ViabilityKernel:
         return np.asarray((np.asarray(role) * (2 * self.n_u) + eu) * self.n_phi + ip)
 
     def _graph(self) -> tuple[NDArray[np.int64], NDArray[np.int64], Array]:
-        """Edges ``(src, dst, adv)``: flat state indices and the grid advance (rad)."""
+        """Edges ``(src, dst, adv)``: flat state indices and the grid advance (rad). ``dst``
+        (4, C): the successor at the two grid angles around the stop (equal when not robust),
+        for the finger the model says limits first and, where the two rotations until a limit
+        are within ``tie`` of each other, for the other one (else the same again)."""
         n_u, n_phi, d = self.n_u, self.n_phi, self.direction
         dphi = TWO_PI / n_phi
         n2 = 2 * n_u
@@ -224,6 +228,8 @@ class ViabilityKernel:
         srcs: list[NDArray[np.int64]] = []
         dsts: list[NDArray[np.int64]] = []
         dsts2: list[NDArray[np.int64]] = []
+        dsts3: list[NDArray[np.int64]] = []
+        dsts4: list[NDArray[np.int64]] = []
         advs: list[Array] = []
         # per angle only the few holdable stay rows and placeable aux columns matter (a finger
         # reaches a small arc of the boundary: about 5 % of the (elbow, u) cells)
@@ -257,38 +263,41 @@ class ViabilityKernel:
                 else:
                     c1 = c2 = np.rint(st / dphi).astype(np.int64)
                 aux_lim = Ra[0, jj] <= Rs[ii, 0]
+                # a limit physics may fire first instead: the other finger's, when the two
+                # rotations are within tie (its successor must be viable too)
+                alt = np.where(np.abs(Ra[0, jj] - Rs[ii, 0]) <= self.tie, ~aux_lim, aux_lim)
                 srcs.append(self.index(r0, rows[ii], np.full(ii.size, ip)))
-                for cc, out in ((c1, dsts), (c2, dsts2)):
+                for cc, out, lim in ((c1, dsts, aux_lim), (c2, dsts2, aux_lim),
+                                     (c1, dsts3, alt), (c2, dsts4, alt)):
                     ipn = (ip + d * cc) % n_phi
-                    out.append(np.where(aux_lim, self.index(r_same, rows[ii], ipn),
+                    out.append(np.where(lim, self.index(r_same, rows[ii], ipn),
                                         self.index(r_swap, cols[jj], ipn)))
                 advs.append(st)
         if not srcs:
             # no switch has a choice (e.g. no FC target anywhere at this friction): no edges,
             # so the kernel is empty and every state keeps only its own rotation
             empty = np.zeros(0, dtype=np.int64)
-            return empty, np.zeros((2, 0), dtype=np.int64), np.zeros(0)
+            return empty, np.zeros((4, 0), dtype=np.int64), np.zeros(0)
         src = np.concatenate(srcs)
-        dst = np.concatenate(dsts)
-        dst2 = np.concatenate(dsts2)
+        dst = np.stack([np.concatenate(x) for x in (dsts, dsts2, dsts3, dsts4)])
         adv = np.concatenate(advs)
         # merge duplicate choices (aux-limited choices share their successors)
-        _, first = np.unique(np.stack([src, dst, dst2]), axis=1, return_index=True)
-        return src[first], np.stack([dst[first], dst2[first]]), adv[first]
+        _, first = np.unique(np.vstack([src[None], dst]), axis=1, return_index=True)
+        return src[first], dst[:, first], adv[first]
 
     def _fixed_point(self, src: NDArray[np.int64], dst: NDArray[np.int64], adv: Array) -> None:
         """Greatest fixed point by layered removal, then the longest-path values.
 
-        ``src`` (C,) the state of each choice, ``dst`` (2, C) its two successor states (equal
-        when not robust), ``adv`` (C,) rad. A choice dies when either successor is removed; a
+        ``src`` (C,) the state of each choice, ``dst`` (K, C) its successor states
+        (:meth:`_graph`), ``adv`` (C,) rad. A choice dies when any successor is removed; a
         state is removed when its last choice dies."""
         nS = 6 * 2 * self.n_u * self.n_phi
         C = src.size
         cnt = np.bincount(src, minlength=nS)
         alive = np.ones(C, dtype=bool)
         # choices by successor state (each choice listed under both of its successors)
-        ch = np.concatenate([np.arange(C), np.arange(C)])
-        dd = np.concatenate([dst[0], dst[1]])
+        ch = np.tile(np.arange(C), dst.shape[0])
+        dd = dst.reshape(-1)
         order_d = ch[np.argsort(dd, kind="stable")]
         ptr_d = np.concatenate([[0], np.cumsum(np.bincount(dd, minlength=nS))])
         layer = np.full(nS, -1, dtype=np.int64)
@@ -335,7 +344,7 @@ class ViabilityKernel:
             idx = np.repeat(lo - np.cumsum(np.concatenate([[0], n_out[:-1]])), n_out) + \
                 np.arange(int(n_out.sum()))
             e = order_s[idx]
-            val = adv[e] + np.minimum(W[dst[0, e]], W[dst[1, e]])
+            val = adv[e] + W[dst[:, e]].min(axis=0)
             starts = np.concatenate([[0], np.cumsum(n_out)[:-1]])
             W[grp] = np.minimum(np.maximum.reduceat(val, starts), self.cap)
         self.value = W.reshape(6, 2, self.n_u, self.n_phi)
@@ -376,7 +385,10 @@ class ViabilityKernel:
         aux_lim = Ra <= float(R_stay)
         w_same = self.lookup(stay, aux, e_stay, u_stay, phin, robust)
         w_swap = self.lookup(aux, stay, np.asarray(e_aux), np.asarray(u_aux, float), phin, robust)
-        return stop, np.asarray(np.where(aux_lim, w_same, w_swap))
+        w = np.where(aux_lim, w_same, w_swap)
+        # within tie, either finger's limit may fire first: the worse successor counts
+        tied = np.abs(Ra - float(R_stay)) <= self.tie
+        return stop, np.asarray(np.where(tied, np.minimum(w_same, w_swap), w))
 
 
 _CACHE: dict[tuple[Any, ...], ViabilityKernel] = {}
@@ -388,14 +400,16 @@ def viability_kernel(hand: Hand, shape: Ellipse, mu_deg: float, direction: int,
                      n_u: int = 180, n_phi: int = 360, cap: float = 4 * math.pi,
                      center: tuple[float, float] = (0.0, 0.0),
                      n_db: int = 180, conservative: bool = False,
-                     robust: bool = True) -> ViabilityKernel:
+                     robust: bool = True, tie: float = 0.0) -> ViabilityKernel:
     """The process-wide cached :class:`ViabilityKernel` for these arguments (built on first
     request). ``mu_deg`` in degrees; ``direction`` +1 (ccw) / -1 (cw); ``early``, ``resample``,
     ``min_advance`` rad; ``clearance`` m; ``cap`` rad caps the values of non-viable states;
     ``n_db`` intervals of the grasp database whose target ranges are the choices (the
     selector's own, so that the kernel and the runtime see the same target sets);
     ``conservative``: cells instead of grid contacts; ``robust``: a choice needs both grid
-    angles around its successor's angle viable (module docstring)."""
+    angles around its successor's angle viable (module docstring); ``tie`` (rad): where the
+    two fingers' rotations until a limit are within ``tie``, a choice needs the successor of
+    either limit viable (a physical plant may fire the one the model does not expect)."""
     mu = check_mu_deg(mu_deg, _SRC)
     if direction not in (1, -1):
         raise InputError("direction", direction, "must be +1 or -1", _SRC)
@@ -405,18 +419,19 @@ def viability_kernel(hand: Hand, shape: Ellipse, mu_deg: float, direction: int,
         if int(v) != v or v < 8:
             raise InputError(name, v, "must be an integer >= 8", _SRC)
     for name, f in (("early", early), ("resample", resample), ("min_advance", min_advance),
-                    ("clearance", clearance), ("cap", cap)):
+                    ("clearance", clearance), ("cap", cap), ("tie", tie)):
         if not (math.isfinite(f) and f >= 0):
             raise InputError(name, f, "must be finite and >= 0", _SRC)
     key = (hand.bases.tobytes(), hand.len1, hand.len2, hand.theta_preset, hand.theta2_max,
            hand.link_radius, shape.a, shape.b, mu, int(direction), float(early), float(resample),
            float(min_advance), float(clearance), int(n_u), int(n_phi), float(cap),
-           tuple(float(c) for c in center), int(n_db), bool(conservative), bool(robust))
+           tuple(float(c) for c in center), int(n_db), bool(conservative), bool(robust),
+           float(tie))
     k = _CACHE.get(key)
     if k is None:
         k = ViabilityKernel(hand, shape, mu, int(direction), int(n_u), int(n_phi), float(early),
                             float(resample), float(min_advance), float(clearance), float(cap),
                             (float(center[0]), float(center[1])), int(n_db),
-                            bool(conservative), bool(robust)).build()
+                            bool(conservative), bool(robust), float(tie)).build()
         _CACHE[key] = k
     return k

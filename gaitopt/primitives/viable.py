@@ -90,7 +90,9 @@ class ViableGraspSelect:
     Options: ``kernel_mu_deg`` (deg) friction angle of the kernel's targets (default
     ``mu_deg``); ``limit_early``, ``resample``, ``min_advance`` (rad) of the executor model;
     ``n_u``, ``n_phi`` kernel grid; ``robust``: a choice needs both grid angles around its
-    successor's angle viable (kernel and lookup);
+    successor's angle viable (kernel and lookup); ``limit_tie`` (rad): where the two fingers'
+    rotations until a limit are within it, the successor of either limit must be viable
+    (:func:`~gaitopt.primitives.viability.viability_kernel`'s ``tie``; 0: the model's);
     ``fallback_tol`` (rad); ``N`` database intervals (selector and kernel); the rest goes to the
     inner :class:`OursGraspSelect`.
     """
@@ -100,17 +102,19 @@ class ViableGraspSelect:
                  resample: float = math.radians(0.5), min_advance: float = math.radians(1.0),
                  n_u: int = 180, n_phi: int = 360, robust: bool = True,
                  fallback_tol: float = math.radians(5.0), N: int = 180,
-                 **inner_options: Any) -> None:
+                 limit_tie: float = 0.0, **inner_options: Any) -> None:
         self.hand, self.shape = hand, shape
         self.mu_deg = check_mu_deg(mu_deg, _SRC)
         self.kernel_mu_deg = self.mu_deg if kernel_mu_deg is None else check_mu_deg(
             kernel_mu_deg, _SRC)
         for name, v in (("limit_early", limit_early), ("resample", resample),
-                        ("min_advance", min_advance), ("fallback_tol", fallback_tol)):
+                        ("min_advance", min_advance), ("fallback_tol", fallback_tol),
+                        ("limit_tie", limit_tie)):
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(name, v, "must be finite and >= 0 (rad)", _SRC)
         self.early, self.resample = float(limit_early), float(resample)
         self.min_advance, self.fallback_tol = float(min_advance), float(fallback_tol)
+        self.limit_tie = float(limit_tie)
         self.n_u, self.n_phi, self.robust, self.N = int(n_u), int(n_phi), bool(robust), int(N)
         self.inner = OursGraspSelect(hand, shape, self.mu_deg, N=self.N, **inner_options)
         self.db = self.inner.db
@@ -129,7 +133,7 @@ class ViableGraspSelect:
                                 early=self.early, resample=self.resample,
                                 min_advance=self.min_advance, clearance=self.clearance,
                                 n_u=self.n_u, n_phi=self.n_phi, n_db=self.N,
-                                robust=self.robust)
+                                robust=self.robust, tie=self.limit_tie)
 
     def successors(self, state: HandState, stay: int, aux: int, direction: int,
                    u: np.ndarray, elbow: np.ndarray,
