@@ -64,6 +64,11 @@ LIMIT_EARLY_FALLBACK_DEG = (0.5, 0.0)
 #: II row 1 in pybullet every drop of the 12-run batches with plan margin 0 happened on a grasp
 #: 1-3 deg inside the cone edge; with 5 deg none did
 PLAN_MARGIN_DEG = {"kinematic": 0.0, "pybullet": 5.0}
+#: default ``limit_tie_deg`` per plant (see :class:`RunConfig`): the kinematic plant fires the
+#: limit the model predicts; in pybullet the contacts sit a few tenths of a millimetre and
+#: half a degree of phi off the model's, enough to fire the other finger's limit first when
+#: the two are close (Table II 5.2: finger 1 at 7.1 deg where the model has finger 0 at 9.0)
+LIMIT_TIE_DEG = {"kinematic": 0.0, "pybullet": 2.0}
 #: sectors of a planner run when ``RunConfig.N`` is None. The planners' assumption A5 is a
 #: contract the executor and Grasp Select must keep (:mod:`gaitopt.sim.executor`, *The A5
 #: contract*): after a gait the grasp must turn the object past the next sector boundary,
@@ -122,9 +127,12 @@ class RunConfig:
     plant's default, :data:`PLAN_MARGIN_DEG`, capped at ``mu_deg / 2``; an explicit value in
     ``[0, mu_deg)`` is used as given; the paper's primitives always plan at ``mu_deg``, as
     printed). The record's config carries the margin used (``plan_margin_used_deg``).
-    ``seed``: the member of a seeded batch (:func:`run_batch`): the squeeze is perturbed by
-    ``seed * SEED_SQUEEZE_N`` (0: the unperturbed run), which in pybullet is enough to take
-    a chaotic run down another path; the kinematic plant has no forces and ignores it.
+    ``limit_tie_deg``: where the grasping fingers' rotations until a limit are within it,
+    the viability kernel asks the successor of either limit to be viable (None: the plant's
+    default, :data:`LIMIT_TIE_DEG`). ``seed``: the member of a seeded batch
+    (:func:`run_batch`): the squeeze is perturbed by ``seed * SEED_SQUEEZE_N`` (0: the
+    unperturbed run), which in pybullet is enough to take a chaotic run down another path;
+    the kinematic plant has no forces and ignores it.
     """
 
     controller: str = "gait_controller"
@@ -153,6 +161,7 @@ class RunConfig:
     hand: str = "default"
     a5_contract: bool = True
     seed: int = 0
+    limit_tie_deg: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -244,6 +253,12 @@ class RunConfig:
                              "plant's default)", source)
         if not isinstance(self.a5_contract, bool):
             raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
+        if self.limit_tie_deg is not None and not (
+                isinstance(self.limit_tie_deg, (int, float))
+                and not isinstance(self.limit_tie_deg, bool)
+                and math.isfinite(self.limit_tie_deg) and 0 <= self.limit_tie_deg < 90):
+            raise InputError("limit_tie_deg", self.limit_tie_deg,
+                             "must be in [0, 90) deg (or None: the plant's default)", source)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError("seed", self.seed, "must be an integer >= 0", source)
 
@@ -414,11 +429,13 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         d = LIMIT_EARLY_DEG[config.plant]
         earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
     margin = plan_margin_used(config)
+    tie = float(LIMIT_TIE_DEG[config.plant] if config.limit_tie_deg is None
+                else config.limit_tie_deg)
     for early in earlies:
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
-                                plan_margin_deg=margin)
+                                plan_margin_deg=margin, limit_tie_deg=tie)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
@@ -446,7 +463,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
 
         plant = PybulletPlant(client=client)
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
-                               "plan_margin_used_deg": margin},
+                               "plan_margin_used_deg": margin,
+                               "limit_tie_used_deg": tie},
                        jsonl_path=config.jsonl)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))

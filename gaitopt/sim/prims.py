@@ -83,7 +83,8 @@ class LibraryPrimitives(PrimitiveSet):
 
     def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float,
                  grasp_select: str | None = None, limit_early_deg: float | None = None,
-                 viable_options: dict[str, Any] | None = None) -> None:
+                 viable_options: dict[str, Any] | None = None,
+                 limit_tie_deg: float = 0.0) -> None:
         self.name = name
         if limit_early_deg is not None and not (math.isfinite(limit_early_deg)
                                                 and 0 <= limit_early_deg < 90):
@@ -96,6 +97,13 @@ class LibraryPrimitives(PrimitiveSet):
                 limit_early_deg < FINE_BELOW_DEG):
             viable_options = VIABLE_FINE
         self.viable_options = {**VIABLE_OPTIONS, **(viable_options or {})}
+        if not (math.isfinite(limit_tie_deg) and 0.0 <= limit_tie_deg < 90.0):
+            raise InputError("limit_tie_deg", limit_tie_deg, "must be in [0, 90) deg",
+                             "make_primitives")
+        if limit_tie_deg > 0.0:
+            # the kernel asks the successor of either finger's limit to be viable where the
+            # two are this close (the ``ours_viable`` selector's ``limit_tie``, rad)
+            self.viable_options.setdefault("limit_tie", math.radians(limit_tie_deg))
         #: the GRASP_SELECT registry name actually used (``grasp_select`` or the set's own)
         self.grasp_select_name = grasp_select or (
             OURS_DEFAULT_GRASP_SELECT if name == "ours" else name)
@@ -334,7 +342,7 @@ class MarginPrimitives(PrimitiveSet):
 def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
                     grasp_select: str | None = None, limit_early_deg: float | None = None,
                     viable_options: dict[str, Any] | None = None,
-                    plan_margin_deg: float = 0.0) -> PrimitiveSet:
+                    plan_margin_deg: float = 0.0, limit_tie_deg: float = 0.0) -> PrimitiveSet:
     """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
     ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
     (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them.
@@ -343,17 +351,21 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
     ``viable_options``: options of ``ours_viable`` over :data:`VIABLE_OPTIONS` (None:
     :data:`VIABLE_FINE` when ``limit_early_deg < FINE_BELOW_DEG``, else none; ``{}``: none).
     ``plan_margin_deg`` (deg, >= 0, below ``mu_deg``): plan at ``mu_deg - plan_margin_deg``
-    with a fallback to ``mu_deg`` (:class:`MarginPrimitives`); 0: plan at ``mu_deg``."""
+    with a fallback to ``mu_deg`` (:class:`MarginPrimitives`); 0: plan at ``mu_deg``.
+    ``limit_tie_deg`` (deg, >= 0): where the two grasping fingers' rotations until a limit
+    are within it, the ``ours_viable`` kernel asks the successor of either limit to be
+    viable (a physical plant may fire the other one first); 0: the model's limit only."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
     m = float(plan_margin_deg)
     if not (math.isfinite(m) and 0.0 <= m < float(mu_deg)):
         raise InputError("plan_margin_deg", plan_margin_deg,
                          f"must be in [0, mu_deg = {mu_deg}) deg", "make_primitives")
+    tie = float(limit_tie_deg)
     if m == 0.0:
         return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
-                                 viable_options)
+                                 viable_options, tie)
     primary = LibraryPrimitives(name, hand, shape, float(mu_deg) - m, grasp_select,
-                                limit_early_deg, viable_options)
+                                limit_early_deg, viable_options, tie)
     return MarginPrimitives(primary, lambda: LibraryPrimitives(
-        name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options), m)
+        name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options, tie), m)
