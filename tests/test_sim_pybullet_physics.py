@@ -252,3 +252,45 @@ def test_bullets_contact_normals_are_within_three_degrees_of_the_true_ones():
         assert max(errs) > 0.3, errs
     finally:
         plant.close()
+
+
+def test_the_three_finger_phase_load_transfer_and_lift_barely_move_the_object():
+    """A grasp switch on a disc, as a gait does it: fingers 0 and 1 hold (their squeeze line
+    30 deg off the normals), finger 2 lands from 5 mm out, the squeeze is blended from (0, 1)
+    to (0, 2), finger 1 lifts 5 mm off. The object moves less than 0.3 mm and 0.1 deg, and
+    the new pair holds it."""
+    u = np.array([0.3, 0.3 + 2.0 * math.pi / 3.0, 0.3 + 4.0 * math.pi / 3.0])
+    pts, nrm = DISC.point(u), DISC.normal(u)
+    bases = [g(*(p - 0.022 * n), math.atan2(n[1], n[0])) for p, n in zip(pts, nrm, strict=True)]
+    hand = Hand(np.stack(bases))
+    on = np.stack([hand.ik(p, i, elbow=1) for i, p in enumerate(pts)])
+    off = np.stack([hand.ik(p - 0.005 * n, i, elbow=1)
+                    for i, (p, n) in enumerate(zip(pts, nrm, strict=True))])
+    assert np.all(np.isfinite(on)) and np.all(np.isfinite(off))
+    theta = on.copy()
+    theta[2] = off[2]
+    plant = _plant(hand, theta)
+    try:
+        st0 = plant.execute(Segment(np.array([0.0, 0.1]), np.stack([theta, theta]),
+                                    squeeze=[(0, 1)]))
+        pose0 = st0.pose.copy()
+        # finger 2 lands (joint path from 5 mm out to the contact), the pair (0, 1) holding
+        path = np.repeat(st0.theta[None], 21, axis=0)
+        path[:, 2] = np.linspace(off[2], on[2], 21)
+        st = plant.execute(Segment(np.linspace(0.0, 0.1, 21), path, squeeze=[(0, 1)],
+                                   kind="finger_move_place"))
+        st = plant.execute(Segment(np.array([0.0, 0.05]), np.stack([st.theta, st.theta]),
+                                   squeeze=[(0, 2)], kind="settle"))
+        assert st.p.all()
+        # finger 1 lifts off, the pair (0, 2) holding
+        path = np.repeat(st.theta[None], 21, axis=0)
+        path[:, 1] = np.linspace(st.theta[1], off[1], 21)
+        st = plant.execute(Segment(np.linspace(0.0, 0.1, 21), path, squeeze=[(0, 2)],
+                                   kind="finger_move_lift"))
+        st = plant.execute(Segment(np.array([0.0, 0.1]), np.stack([st.theta, st.theta]),
+                                   squeeze=[(0, 2)]))
+        assert st.p.tolist() == [True, False, True]
+        assert float(np.hypot(*(st.pose[:2] - pose0[:2]))) < 3e-4
+        assert abs(math.degrees(float(st.pose[2] - pose0[2]))) < 0.1
+    finally:
+        plant.close()
