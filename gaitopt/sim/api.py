@@ -60,9 +60,8 @@ LIMIT_EARLY_DEG = {"kinematic": 1.5, "pybullet": 1.5}
 LIMIT_EARLY_FALLBACK_DEG = (0.5, 0.0)
 #: default ``plan_margin_deg`` per plant (see :class:`RunConfig`): the kinematic plant realizes
 #: any force-closure grasp exactly, pybullet needs the squeeze line inside the cone by a few
-#: degrees (Bullet's normals are ~2.5 deg off, the object impedance adds its wrench): on Table
-#: II row 1 in pybullet every drop of the 12-run batches with plan margin 0 happened on a grasp
-#: 1-3 deg inside the cone edge; with 5 deg none did
+#: degrees (Bullet's normals are up to about 3 deg off, the object impedance adds its wrench;
+#: ``docs/pybullet.md``)
 PLAN_MARGIN_DEG = {"kinematic": 0.0, "pybullet": 5.0}
 #: default ``limit_tie_deg`` per plant (see :class:`RunConfig`): the kinematic plant fires the
 #: limit the model predicts; in pybullet the contacts sit a few tenths of a millimetre and

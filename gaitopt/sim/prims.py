@@ -282,9 +282,10 @@ class MarginPrimitives(PrimitiveSet):
     true ``mu`` only for a Grasp Select that finds nothing with the margin.
 
     Why: the pybullet plant realizes contact forces only approximately (Bullet's contact
-    normals are up to ~2.5 deg off the smooth normal, contact points jump, the object impedance
+    normals are up to about 3 deg off the true ones, contact points jump, the object impedance
     adds a wrench on top of the squeeze), so a grasp whose squeeze line is within a few degrees
-    of the friction-cone edge slips at the first Manipulate (the drop study, issue 6). Planning
+    of the friction-cone edge slips under Manipulate (``docs/pybullet.md``: a disc turn keeps
+    grasps 7 deg inside the cone at five placements of five, 5 deg inside at none). Planning
     the whole set, viability kernel included, at ``mu - margin`` keeps every grasp that the
     margin allows at least ``margin`` inside the cone; the fallback keeps the run going where
     the model says only an edge grasp exists. ``primary`` (the margin set) does everything
