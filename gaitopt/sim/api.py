@@ -445,7 +445,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         hand, shape, config.mu_deg, on, direction,
         first_switch=None if check is None else (
             lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
-        early=math.radians(early))
+        early=math.radians(early), tie=math.radians(tie))
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:

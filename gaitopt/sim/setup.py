@@ -53,7 +53,7 @@ BACK_MARGIN = np.radians(3.0)
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                           direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
                           first_switch: FirstSwitchCheck | None = None,
-                          early: float = 0.0) -> np.ndarray:
+                          early: float = 0.0, tie: float = 0.0) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
     docstring) of the object at ``pose0``, the others parked.
 
@@ -61,7 +61,9 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     candidates are tried best score first (at most ``LOOKAHEAD`` of them) and the first one
     whose predicted first switch it accepts is taken (the prediction: the object turned until
     the first finger's limit, less ``early`` rad, fingers on the closed-form body-fixed
-    contacts, the auxiliary finger parked; ``stay`` the finger not limited). If it accepts
+    contacts, the auxiliary finger parked; ``stay`` the finger not limited; where the two
+    fingers' rotations until a limit are within ``tie`` rad, either may be limited first in a
+    physical plant, and the check must accept both). If it accepts
     none at one friction fraction, the next fraction's candidates are tried; if none at all,
     the best score of the first fraction with FC pairs is taken as without it."""
     if len(on) != 2:
@@ -130,7 +132,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             if not np.all(np.isfinite(th1)):
                 continue
             hs = HandState(th1, p, (float(center[0]), float(center[1]), phi1))
-            if first_switch(hs, on[1 - first], min(park)):
+            firsts = [first, 1 - first] if abs(float(ri[kk] - rj[mm])) <= tie else [first]
+            if all(first_switch(hs, on[1 - f1], min(park)) for f1 in firsts):
                 chosen = (int(kk), int(mm))
                 break
         if chosen is not None:
