@@ -168,3 +168,30 @@ def test_viable_kernel_models_the_runs_early_limit_and_options():
     assert (plain.n_u, plain.N, plain.early) == (180, 180, 0.0)
     with pytest.raises(InputError, match="limit_early_deg"):
         P.make_primitives("ours", hand, shape, 35.0, limit_early_deg=-1.0)
+
+
+def test_a_start_grasp_with_tied_limits_needs_a_first_switch_for_either_limit():
+    """Where the two fingers' rotations until a limit are within ``tie``, a physical plant may
+    limit either one first: the lookahead asks the check for both stay fingers, and a start
+    grasp is taken only when both pass; without a tie only the predicted stay is asked."""
+    asked: list[tuple[int, int]] = []
+
+    def spy(hs: HandState, stay: int, aux: int) -> bool:
+        asked.append((stay, aux))
+        return True
+
+    S.initial_configuration(HAND, SHAPE, MU, [0, 1], 1, first_switch=spy)
+    assert len(asked) == 1
+    asked.clear()
+    S.initial_configuration(HAND, SHAPE, MU, [0, 1], 1, first_switch=spy, tie=math.pi)
+    assert sorted(asked) == [(0, 2), (1, 2)]
+    # a check that refuses stay finger 1: with the tie no candidate passes (each is asked for
+    # both stays), so the lookahead walks through all of its candidates
+    asked.clear()
+
+    def refuse_1(hs: HandState, stay: int, aux: int) -> bool:
+        asked.append((stay, aux))
+        return stay != 1
+
+    S.initial_configuration(HAND, SHAPE, MU, [0, 1], 1, first_switch=refuse_1, tie=math.pi)
+    assert (1, 2) in asked and len(asked) > 2 * S.LOOKAHEAD - 2
