@@ -14,7 +14,9 @@ against an environment that keeps its assumptions satisfies the spec's guarantee
 3. **safety** -- every reachable transition whose environment part the assumptions allow
    satisfies every ``sys_safety`` clause;
 4. **liveness** -- for every ``sys_liveness`` clause ``g``: no reachable cycle that visits every
-   ``env_liveness`` set avoids ``g`` for ever. The check restricts the reachable graph to the
+   ``env_liveness`` set avoids ``g`` for ever. A goal over transitions (one that reads next
+   values) is met by a step, not a node: then every edge ``n -> m`` is subdivided by a node
+   standing for the step, where such a goal is evaluated on ``(state n, state m)``. The check restricts the reachable graph to the
    nodes where ``g`` is false and computes the strongly connected components of *that*
    subgraph (the Emerson-Lei decomposition for generalized Buechi emptiness): a non-trivial
    component meeting every ``env_liveness`` set carries a fair, goal-free cycle. Testing only
@@ -40,7 +42,7 @@ from typing import Any
 import networkx as nx
 
 from gaitopt.errors import InputError
-from gaitopt.spec.model import CLAUSE_KINDS, Clause, Spec, Var
+from gaitopt.spec.model import CLAUSE_KINDS, Clause, Spec, Var, refs
 
 from .evalc import Compiled, compile_expr
 
@@ -414,11 +416,23 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
 
     # 4. liveness: a fair cycle inside the goal-free subgraph refutes the goal
     env_live = [it[0] for it in cs.kinds["env_liveness"]]
-    env_sets = [{n for n in graph if cs.holds(it, st.states[n], None)}
-                for it in cs.kinds["env_liveness"]]
+    live = cs.kinds["env_liveness"] + cs.kinds["sys_liveness"]
+    if any(nx_ for it in live for _, nx_ in refs(it[0].formula)):
+        # goals over transitions: every edge n -> m becomes n -> (n, m) -> m, and a goal that
+        # reads next values holds at the edge node (n, m) when it holds on (state n, state m);
+        # cycles of the two graphs correspond, and so do their visits to each goal
+        graph = _subdivide(graph)
+
+    def holds_at(item: tuple[Clause, Compiled], x: NodeId) -> bool:
+        over_edge = any(nx_ for _, nx_ in refs(item[0].formula))
+        if isinstance(x, _Edge):
+            return over_edge and cs.holds(item, st.states[x.src], st.states[x.dst])
+        return not over_edge and cs.holds(item, st.states[x], None)
+
+    env_sets = [{n for n in graph if holds_at(it, n)} for it in cs.kinds["env_liveness"]]
     for goal_item in cs.kinds["sys_liveness"]:
         goal = goal_item[0]
-        free = [n for n in graph if not cs.holds(goal_item, st.states[n], None)]
+        free = [n for n in graph if not holds_at(goal_item, n)]
         sub = graph.subgraph(free)
         for comp in nx.strongly_connected_components(sub):
             if len(comp) == 1:
@@ -427,6 +441,9 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
                     continue  # a trivial component carries no cycle
             if all(comp & js for js in env_sets):
                 cycle = _fair_cycle(sub, comp, env_sets)
+                if any(isinstance(x, _Edge) for x in cycle):
+                    k = next(i for i, x in enumerate(cycle) if not isinstance(x, _Edge))
+                    cycle = [x for x in cycle[k:] + cycle[:k] if not isinstance(x, _Edge)]
                 prefix = _path(parent, cycle[0])[:-1]
                 return CheckResult(False, goal.label, _cx(
                     st, "liveness",
@@ -434,6 +451,24 @@ def check_strategy(strategy: Mapping[str, Any] | Strategy, spec: Spec) -> CheckR
                     f"({', '.join(c.label for c in env_live) or 'none'}) never reaches "
                     f"{goal.label}", prefix, cycle), stats)
     return CheckResult(True, None, None, stats)
+
+
+@dataclass(frozen=True)
+class _Edge:
+    """The node that stands for the transition ``src -> dst`` in a subdivided graph."""
+
+    src: NodeId
+    dst: NodeId
+
+
+def _subdivide(graph: nx.DiGraph) -> nx.DiGraph:
+    """``graph`` with every edge ``n -> m`` replaced by ``n -> _Edge(n, m) -> m``."""
+    out = nx.DiGraph()
+    out.add_nodes_from(graph.nodes)
+    for n, m in graph.edges:
+        out.add_edge(n, _Edge(n, m))
+        out.add_edge(_Edge(n, m), m)
+    return out
 
 
 def _fair_cycle(sub: nx.DiGraph, comp: set[NodeId], env_sets: list[set[NodeId]]) -> list[NodeId]:

@@ -1,4 +1,5 @@
-"""Well-formedness of ground GR(1) clauses: types, domains, and where ``next`` may appear.
+"""Well-formedness of ground GR(1) clauses: types, domains, and where ``next`` may appear; the
+reduction of goals over transitions to state goals (:func:`reduce_transition_goals`).
 
 The parser enforces all of this while it expands a spec (with source locations); the readers of
 other formats and anyone building a :class:`Spec` by hand use :func:`problems` / :func:`check`.
@@ -89,8 +90,10 @@ def placement_problem(
     """The GR(1) rule on *which* variables a clause of ``kind`` may read, applied to the
     ``(name, next)`` pairs it ``reads``: ``(message, offending pair)``, or ``None`` if allowed.
 
-    No ``next`` in initial conditions or goals; environment safety never reads the system's next
-    values (the environment moves first); environment init reads only environment variables.
+    No ``next`` in initial conditions; environment safety never reads the system's next values
+    (the environment moves first); environment init reads only environment variables. Goals may
+    read ``next`` (a goal over transitions, ``GF (a & next(b))``: see
+    :func:`reduce_transition_goals`).
     The one place these rules are written: the parser (which then locates the offending
     reference) and :func:`clause_problem` both use it.
     """
@@ -98,9 +101,6 @@ def placement_problem(
     primed = [k for k in rs if k[1]]
     if kind.endswith("_init") and primed:
         return f"next({primed[0][0]}) in an initial condition (outside GR(1))", primed[0]
-    if kind.endswith("_liveness") and primed:
-        return (f"next({primed[0][0]}) inside a GF goal: a goal is a state predicate "
-                f"(outside GR(1))", primed[0])
     if kind == "env_safety":
         bad = [k for k in primed if vars[k[0]].owner == "sys"]
         if bad:
@@ -156,3 +156,62 @@ def check(spec: Spec) -> Spec:
         c, msg = bad[0]
         raise SourceError(msg, c.loc.file, c.loc.line, c.loc.col, c.label)
     return spec
+
+
+# ----------------------------------------------------------------------------- transition goals
+
+#: suffix of the label of the clause that defines a transition goal's auxiliary variable
+AUX_SUFFIX = "~aux"
+
+
+def is_transition_goal(c: Clause) -> bool:
+    """Whether ``c`` is a goal over transitions (a liveness clause that reads ``next``)."""
+    return c.kind.endswith("_liveness") and any(nx for _, nx in refs(c.formula))
+
+
+def is_aux_definition(c: Clause) -> bool:
+    """Whether ``c`` is a clause :func:`reduce_transition_goals` added (never a user clause)."""
+    return c.label.endswith(AUX_SUFFIX)
+
+
+def reduce_transition_goals(spec: Spec) -> tuple[Spec, dict[str, str]]:
+    """``spec`` with every goal over transitions reduced to a state goal, and the map
+    ``{auxiliary variable: goal label}`` (empty, and ``spec`` itself, when there is none).
+
+    A goal ``GF phi(s, s')`` that reads next values becomes ``GF aux`` with one new boolean
+    *system* variable ``aux`` and the system safety clause ``G (next(aux) <-> phi(s, s'))``
+    (label ``LABEL~aux``): ``aux`` holds in a state exactly when the step into it satisfied
+    ``phi``, so a play visits ``aux`` infinitely often iff it takes infinitely many steps that
+    satisfy ``phi``. The definition constrains nothing but ``aux`` (the system can always meet
+    it), and ``aux`` is free initially (one state more or less in a goal does not change
+    ``GF``). The same works for an environment goal, which may read the system's next values:
+    the system only records whether the step met it, it cannot influence it. The reduction is
+    exact: realizability is the same, and the winning region of the reduced game does not depend
+    on ``aux`` (its projection is the original game's).
+    """
+    goals = [c for c in spec.clauses if is_transition_goal(c)]
+    if not goals:
+        return spec, {}
+    names = {v.name for v in spec.vars}
+    aux: dict[str, str] = {}
+    extra_vars: list[Var] = []
+    out: list[Clause] = []
+    for c in spec.clauses:
+        if not is_transition_goal(c):
+            out.append(c)
+            continue
+        base = "_aux_" + "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in c.label)
+        name, k = base, 1
+        while name in names:
+            k += 1
+            name = f"{base}_{k}"
+        names.add(name)
+        aux[name] = c.label
+        extra_vars.append(Var(name, "sys", "bool", 0, 1, c.loc))
+        out.append(Clause(c.label + AUX_SUFFIX, "sys_safety",
+                          Iff(Ref(name, True), c.formula), c.loc,
+                          f"defines {name}, the auxiliary variable of goal {c.label} over "
+                          "transitions", c.text))
+        out.append(Clause(c.label, c.kind, Ref(name), c.loc, c.note, c.text))
+    return Spec(spec.name, spec.vars + tuple(extra_vars), tuple(out), spec.params,
+                spec.file), aux

@@ -31,7 +31,13 @@ from typing import Any
 from gaitopt.errors import GaitoptError, InputError
 from gaitopt.synth.backend import Node
 from gaitopt.synth.solver import Game
-from gaitopt.synth.strategy import Strategy, StrategyNode, Value, minimize_machine
+from gaitopt.synth.strategy import (
+    Strategy,
+    StrategyNode,
+    Value,
+    minimize_machine,
+    project_out,
+)
 
 
 @dataclass
@@ -213,8 +219,10 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
            for k, (vals, mem, ini) in enumerate(order)]
     cs = CounterStrategy(spec.name, dict(spec.params), [v.name for v in evars],
                          [v.name for v in svars], raw)
+    cs = project_out(cs, enc.aux)
     if minimize:
         cs = minimize_machine(cs)
     cs.complete = complete
     cs.initial_env = enc.decode(e0, evars)
+    cs.transition_goals = {label: name for name, label in enc.aux.items()}
     return cs

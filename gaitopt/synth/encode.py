@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gaitopt.errors import InputError
+from gaitopt.spec.gr1 import reduce_transition_goals
 from gaitopt.spec.model import (
     And,
     Arith,
@@ -59,6 +60,11 @@ class Encoding:
     first); ``env_cur``/``sys_cur``/``env_next``/``sys_next`` the bit lists per player and step;
     ``dom``/``dom_env``/``dom_sys`` (current) and ``dom_env_next``/``dom_sys_next`` the domain
     constraints; ``clause_bdd[k]`` the BDD of ``spec.clauses[k]``.
+
+    ``spec`` is the spec the game is played on: the user's spec with its goals over transitions
+    reduced (:func:`gaitopt.spec.gr1.reduce_transition_goals`); ``user_spec`` is the spec as
+    given, ``aux`` maps each auxiliary system variable to the label of the goal it stands for
+    (empty, and ``spec is user_spec``, when no goal reads ``next``).
     """
 
     spec: Spec
@@ -69,6 +75,8 @@ class Encoding:
     env_next: list[str] = field(default_factory=list)
     sys_next: list[str] = field(default_factory=list)
     clause_bdd: list[Node] = field(default_factory=list)
+    user_spec: Spec | None = None
+    aux: dict[str, str] = field(default_factory=dict)
     _maps: dict[tuple[str, bool], dict[int, Node]] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ construction
@@ -83,12 +91,13 @@ class Encoding:
         mix booleans and integers, or read ``next`` where the clause kind forbids it.
         """
         validate(spec)  # before any BDD exists: no manager is left in a traceback
+        game_spec, aux = reduce_transition_goals(spec)
         be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
             else backend
-        enc = cls(spec=spec, backend=be)
+        enc = cls(spec=game_spec, backend=be, user_spec=spec, aux=aux)
         be.set_reordering(False)  # keep the interleaved order while building
         enc._declare()
-        enc.clause_bdd = [enc._clause(c) for c in spec.clauses]
+        enc.clause_bdd = [enc._clause(c) for c in enc.spec.clauses]
         be.set_reordering(reordering)
         return enc
 
@@ -321,7 +330,8 @@ def _where(spec: Spec, c: Clause) -> str:
 
 def validate(spec: Spec) -> None:
     """Check the clauses of ``spec`` without BDDs: declared variables, boolean/integer typing,
-    ``next`` only where the clause kind allows it, no modulo by a divisor that can be zero.
+    ``next`` only where the clause kind allows it (not in initial conditions; goals may read it),
+    no modulo by a divisor that can be zero.
 
     Raises :class:`~gaitopt.errors.InputError` naming the clause (label and file:line).
     """
@@ -415,7 +425,7 @@ def validate(spec: Spec) -> None:
 
         check(c.formula)
         nexts = {name for name, nx in refs(c.formula) if nx}
-        if c.kind in ("env_init", "sys_init", "env_liveness", "sys_liveness") and nexts:
+        if c.kind in ("env_init", "sys_init") and nexts:
             raise InputError("formula", sorted(nexts)[0],
                              f"next() is not allowed in a {c.kind} clause", where)
         if c.kind == "env_safety":

@@ -57,6 +57,9 @@ class Strategy:
     """An explicit Mealy strategy for the system (see the module docstring and the JSON format).
 
     ``env``/``sys`` list the variable names of each player (declaration order).
+    ``transition_goals`` maps the label of each goal over transitions to the auxiliary variable
+    the solver reduced it with (:func:`gaitopt.spec.gr1.reduce_transition_goals`); the nodes
+    speak only of the spec's own variables (the auxiliary ones are projected out).
     """
 
     spec: str
@@ -65,6 +68,7 @@ class Strategy:
     sys: list[str]
     nodes: list[StrategyNode]
     _index: dict[tuple[int, tuple[Value, ...]], int] = field(default_factory=dict, repr=False)
+    transition_goals: dict[str, str] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.nodes)
@@ -118,8 +122,10 @@ class Strategy:
 
     # ------------------------------------------------------------------ JSON
     def to_json(self) -> dict[str, Any]:
-        """The strategy-file dict (``docs/ARCHITECTURE.md``): spec, params, env, sys, nodes."""
-        return {
+        """The strategy-file dict (``docs/ARCHITECTURE.md``): spec, params, env, sys, nodes;
+        with goals over transitions also ``"transition_goals"`` and a ``"note"`` saying how
+        the solver reduced them."""
+        out: dict[str, Any] = {
             "spec": self.spec,
             "params": dict(self.params),
             "env": list(self.env),
@@ -130,6 +136,14 @@ class Strategy:
                 for n in self.nodes
             ],
         }
+        if self.transition_goals:
+            out["transition_goals"] = dict(self.transition_goals)
+            out["note"] = (
+                "goals over transitions (" + ", ".join(self.transition_goals) + ") were reduced "
+                "to state goals, each with one auxiliary system variable aux and the clause "
+                "G (next(aux) <-> goal); the auxiliary variables are projected out of the nodes, "
+                "which carry only the spec's variables")
+        return out
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any], source: str = "strategy") -> Self:
@@ -157,8 +171,14 @@ class Strategy:
             nodes.append(StrategyNode(int(nd["id"]), {n: _norm(nd["state"][n]) for n in names},
                                       int(nd["goal"]), bool(nd["initial"]),
                                       [int(s) for s in nd["succ"]]))
-        return cls(str(data["spec"]), dict(data["params"]), list(data["env"]), list(data["sys"]),
-                   nodes)
+        out = cls(str(data["spec"]), dict(data["params"]), list(data["env"]),
+                  list(data["sys"]), nodes)
+        tg = data.get("transition_goals", {})
+        if not isinstance(tg, Mapping) or not all(isinstance(k, str) and isinstance(v, str)
+                                                  for k, v in tg.items()):
+            raise InputError("transition_goals", tg, "must map goal labels to names", source)
+        out.transition_goals = dict(tg)
+        return out
 
 
 def _norm(v: Any) -> Value:
@@ -338,7 +358,25 @@ def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
            for k, (vals, j, ini) in enumerate(order)]
     strat = Strategy(spec.name, dict(spec.params), [v.name for v in evars],
                      [v.name for v in svars], raw)
-    return minimize_machine(strat) if minimize else renumber(strat)
+    strat = project_out(strat, enc.aux)
+    out = minimize_machine(strat) if minimize else renumber(strat)
+    out.transition_goals = {label: name for name, label in enc.aux.items()}
+    return out
+
+
+def project_out(strat: S, aux: Mapping[str, str]) -> S:
+    """``strat`` with the auxiliary variables ``aux`` (names) removed from every node.
+
+    Exact for the auxiliary variables of :func:`gaitopt.spec.gr1.reduce_transition_goals`: an
+    auxiliary variable's next value is a function of the step, so two successors of one node
+    never differ in it alone, and the projected machine answers every move exactly as before.
+    """
+    if not aux:
+        return strat
+    nodes = [StrategyNode(n.id, {k: v for k, v in n.state.items() if k not in aux}, n.goal,
+                          n.initial, list(n.succ)) for n in strat.nodes]
+    return type(strat)(strat.spec, strat.params, strat.env,
+                       [v for v in strat.sys if v not in aux], nodes)
 
 
 def minimize_machine(strat: S) -> S:
