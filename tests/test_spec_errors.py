@@ -31,7 +31,7 @@ CASES = {
     "env safety reads sys next": ("asm A1: G l[0] -> next(p[0]);", 24, "A1",
                                   "environment safety reads the system's next value next(p0)"),
     "next in init": ("gar ini I1: next(p[0]);", 18, "I1", "in an initial condition"),
-    "next in liveness": ("gar L1: GF next(p[0]);", 17, "L1", "inside a GF goal"),
+    "next next in liveness": ("gar L1: GF next(next(p[0]));", 17, "L1", "next inside next"),
     "eventually alone": ("gar L1: F p[0];", 9, "L1", "F (eventually) alone is outside GR(1)"),
     "env init reads sys": ("asm ini I1: p[0];", 13, "I1", "reads system variable p0"),
     "ini with G": ("gar ini I1: G p[0];", 13, "I1", "'ini' clause I1 cannot start with G"),
@@ -188,7 +188,6 @@ def test_gr1_check_and_parser_give_the_same_placement_messages():
     cases = [  # (clause text, label, kind, formula)
         ("asm A1: G l[0] -> next(p[0]);", "A1", "env_safety", "l[0] -> next(p[0])"),
         ("gar ini I1: next(p[0]);", "I1", "sys_init", "next(p[0])"),
-        ("gar L1: GF next(p[0]);", "L1", "sys_liveness", "next(p[0])"),
         ("asm ini I1: p[0];", "I1", "env_init", "p[0]"),
     ]
     for text, label, kind, formula in cases:

@@ -109,6 +109,13 @@ def omega_solve(spec: Spec, winning_region: bool = False, states: bool = True,
     enumeration of the winning initial states (benchmarks); ``transducer`` times omega's
     symbolic strategy construction (``make_streett_transducer``) when realizable.
     """
+    from gaitopt.spec.gr1 import is_transition_goal
+
+    over = [c.label for c in spec.clauses if is_transition_goal(c)]
+    if over:  # omega's goals are state predicates: the equivalent spec is written by hand
+        raise GaitoptError(f"omega_solve: goals over transitions ({', '.join(over)}) are not "
+                           "state predicates; give the oracle the spec with explicit "
+                           "auxiliary variables")
     try:
         from omega.games import gr1
         from omega.symbolic import temporal as trl
