@@ -62,10 +62,17 @@ from gaitopt.spec.model import (
     SourceLoc,
     Spec,
     Var,
+    children,
     evaluate,
     walk,
 )
-from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_SLUGS_CHARS, MAX_SLUGS_LINE
+from gaitopt.spec.parser import (
+    MAX_DEPTH,
+    MAX_DOMAIN,
+    MAX_NODES,
+    MAX_SLUGS_CHARS,
+    MAX_SLUGS_LINE,
+)
 
 #: structuredslugs section -> clause kind (INPUT/OUTPUT are declarations)
 SLUGS_SECTIONS: dict[str, ClauseKind] = {
@@ -97,7 +104,11 @@ MAX_LOWERING_CASES = 65536
 
 _LABEL = re.compile(r"#\s*([A-Za-z_][A-Za-z_0-9]*)\s*$")
 _META = re.compile(r"#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
-_DECL = re.compile(r"([A-Za-z_@][A-Za-z_0-9.@]*)\s*(?::\s*([0-9]+)\s*\.\.\.\s*([0-9]+))?\s*$")
+_DECL = re.compile(r"([A-Za-z_.][A-Za-z_0-9.]*)\s*(?::\s*(-?[0-9]{1,18})\s*\.\.\.\s*"
+                   r"(-?[0-9]{1,18}))?\s*$")
+#: a bit of an integer as slugs' compiler declares it: x@0.lo.hi (bit 0), x@i (the others)
+_BIT_DECL = re.compile(r"([A-Za-z_.][A-Za-z_0-9.]*)@([0-9]{1,6})(?:\.(-?[0-9]{1,18})\."
+                       r"(-?[0-9]{1,18}))?")
 
 
 # ----------------------------------------------------------------------------- writing
@@ -317,9 +328,27 @@ def _slugs_lark() -> Lark:
     return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
 
 
+def _bit_expr(v: Var, i: int, nxt: bool) -> Expr:
+    """Bit ``i`` (0 the least significant) of ``v - lo``: slugs' bit ``v@i`` as a formula."""
+    if v.kind == "bool":
+        return Ref(v.name, nxt)
+    offset: Expr = Ref(v.name, nxt) if v.lo == 0 else Arith("-", Ref(v.name, nxt), Const(v.lo))
+    return Cmp(">=", Arith("%", offset, Const(2 ** (i + 1))), Const(2 ** i))
+
+
+def _slugs_bits(v: Var) -> list[str]:
+    """The names slugs' compiler gives the bits of integer ``v`` (least significant first)."""
+    n = 0
+    while 2 ** n <= v.hi - v.lo:
+        n += 1
+    return [f"{v.name}@{i}" + (f".{v.lo}.{v.hi}" if i == 0 else "") for i in range(n)]
+
+
 class _FormulaReader:
-    def __init__(self, vars: dict[str, Var], file: str, line: int, label: str) -> None:
+    def __init__(self, vars: dict[str, Var], file: str, line: int, label: str,
+                 bits: dict[str, tuple[str, int]] | None = None) -> None:
         self.vars = vars
+        self.bits = bits or {}
         self.file = file
         self.line = line
         self.label = label
@@ -357,12 +386,21 @@ class _FormulaReader:
                 raise self.err(f"{name}' inside next(...)", ch[0])
             v = self.vars.get(name)
             if v is None:
+                bit = self.bits.get(name)
+                if bit is not None:
+                    return _bit_expr(self.vars[bit[0]], bit[1], primed or nxt), "bool"
                 raise self.err(f"undeclared name {name}", ch[0])
             return Ref(name, primed or nxt), v.kind
         if d == "next":
             if nxt:
                 raise self.err("next inside next", node)
-            return self.read(ch[0], True, depth + 1)
+            return self.read(ch[-1], True, depth + 1)
+        if d == "temporal":
+            raise self.err(f"temporal operator {str(ch[0])} inside a formula line: each "
+                           "section's formulas are propositional (with next) in GR(1); the "
+                           "section gives G or GF", ch[0])
+        if d == "until":
+            raise self.err(f"temporal operator {str(ch[1])} (until) is outside GR(1)", ch[1])
         if d == "not_":
             a, t = self.read(ch[1], nxt, depth + 1)
             self.want(t, "bool", node)
@@ -417,6 +455,137 @@ class _FormulaReader:
                            f", got {'a number' if got == 'int' else 'a formula'}", node)
 
 
+class _Frame:
+    __slots__ = ("args", "col", "need", "op")
+
+    def __init__(self, op: str, need: int, col: int) -> None:
+        self.op, self.need, self.col = op, need, col
+        self.args: list[Expr] = []
+
+
+_PREFIX_OPS = {"&", "|", "^", "!", "$", "?"}
+
+
+def _expanded_size(e: Expr, limit: int) -> int:
+    """The node count of ``e`` as a tree (shared sub-terms counted at every use), capped just
+    above ``limit``; linear in the number of distinct nodes."""
+    memo: dict[int, int] = {}
+    order: list[Expr] = []
+    stack = [e]
+    while stack:
+        node = stack.pop()
+        if id(node) in memo:
+            continue
+        memo[id(node)] = -1
+        order.append(node)
+        stack.extend(children(node))
+    for node in reversed(order):
+        memo[id(node)] = min(limit + 1, 1 + sum(memo[id(c)] for c in children(node)))
+    return memo[id(e)]
+
+
+def read_prefix(line: str, vars: dict[str, Var], bits: dict[str, tuple[str, int]]
+                ) -> tuple[Expr | None, str, int]:
+    """Read one formula line in slugs' prefix (Polish) notation, the ``.slugsin`` form.
+
+    Tokens, separated by blanks: ``& | ^`` (binary), ``!`` (unary), ``0``/``1`` (false/true),
+    a declared boolean variable or a bit of an integer one (``x@0.0.7``, ``x@1``), primed for
+    its next value (``a'``), and slugs' memory ``$ n f1 ... fn`` (the value of ``fn``, where
+    ``? k`` reads ``fk+1`` of the innermost ``$``). Returns ``(formula, "", 0)``, or ``(None,
+    reason, column)`` when the line is not a prefix formula (the caller then reads it as infix,
+    as slugs' compiler does).
+    """
+    toks = [(m.group(0), m.start() + 1) for m in re.finditer(r"\S+", line)]
+    frames = [_Frame("top", 1, 1)]
+    k = 0
+
+    def deliver(e: Expr) -> str | None:
+        while True:
+            top = frames[-1]
+            top.args.append(e)
+            if len(top.args) < top.need or top.op == "top":
+                return None
+            frames.pop()
+            if top.op == "!":
+                e = Not(top.args[0])
+            elif top.op == "&":
+                e = And((top.args[0], top.args[1]))
+            elif top.op == "|":
+                e = Or((top.args[0], top.args[1]))
+            elif top.op == "^":
+                e = Not(Iff(top.args[0], top.args[1]))
+            else:  # "$": the value of the last memory cell
+                e = top.args[-1]
+
+    while k < len(toks):
+        tok, col = toks[k]
+        if len(frames[0].args) == 1:
+            return None, f"text after a complete formula at {tok!r}", col
+        if tok in ("&", "|", "^"):
+            frames.append(_Frame(tok, 2, col))
+        elif tok == "!":
+            frames.append(_Frame("!", 1, col))
+        elif tok in ("$", "?"):
+            if k + 1 >= len(toks) or not toks[k + 1][0].isdigit():
+                return None, f"'{tok}' needs a number after it", col
+            n = int(toks[k + 1][0][:7])
+            k += 1
+            if tok == "$":
+                if n < 1:
+                    return None, "'$ 0' has no value", col
+                frames.append(_Frame("$", n, col))
+            else:
+                mem = next((f for f in reversed(frames) if f.op == "$"), None)
+                if mem is None or n >= len(mem.args):
+                    return None, f"'? {n}' reads a memory cell not computed yet", col
+                deliver(mem.args[n])
+        elif tok in ("0", "1"):
+            deliver(Const(tok == "1"))
+        else:
+            name, primed = (tok[:-1], True) if tok.endswith("'") else (tok, False)
+            v = vars.get(name)
+            if v is not None and v.kind == "bool":
+                deliver(Ref(name, primed))
+            elif name in bits and v is None:
+                base, i = bits[name]
+                deliver(_bit_expr(vars[base], i, primed))
+            else:
+                return None, f"{tok!r} is not an operator or a boolean variable or bit", col
+        k += 1
+    if len(frames[0].args) != 1 or len(frames) != 1:
+        col = frames[-1].col if len(frames) > 1 else 1
+        return None, f"operator at column {col} lacks operands", col
+    out = frames[0].args[0]
+    if _expanded_size(out, MAX_NODES) > MAX_NODES:
+        return None, f"formula expands to more than {MAX_NODES} nodes", 1
+    return out, "", 0
+
+
+def _check_bits(bit_decl: dict[str, set[int]], vars: dict[str, Var], file: str,
+                line: int) -> None:
+    """Every integer declared bit by bit has all its bits (checked before the first formula)."""
+    for base, seen in list(bit_decl.items()):
+        need = len(_slugs_bits(vars[base]))
+        if len(seen) != need:
+            missing = min(set(range(need)) - seen)
+            raise SourceError(f"integer {base} in {vars[base].lo}...{vars[base].hi} lacks the "
+                              f"declaration of its bit {base}@{missing}", file, line, 1)
+        del bit_decl[base]
+
+
+def _lark_problem(exc: UnexpectedInput, text: str) -> str:
+    """What lark found, in a few words (one line)."""
+    pos = int(getattr(exc, "pos_in_stream", 0) or 0)
+    tok = getattr(exc, "token", None)
+    if tok is not None and getattr(tok, "type", "") == "$END":
+        return "unexpected end of line"
+    if tok is not None:
+        return f"unexpected {str(tok)!r}"
+    if 0 <= pos < len(text):
+        return f"unexpected character {text[pos]!r}"
+    return "unexpected end of line"
+
+
 def _lines(text: str) -> Iterator[tuple[int, str]]:
     yield from enumerate(text.splitlines(), start=1)
 
@@ -442,6 +611,8 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
     counts: dict[str, int] = {}
     labels: set[str] = set()
     note: list[str] = []
+    bits: dict[str, tuple[str, int]] = {}
+    bit_decl: dict[str, set[int]] = {}
     for lineno, raw in _lines(text):
         stripped = raw.strip()
         if not stripped:
@@ -483,22 +654,57 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
             raise SourceError("text before the first [SECTION]", file, lineno, 1)
         col0 = len(raw) - len(raw.lstrip()) + 1
         if section in ("INPUT", "OUTPUT"):
+            owner: Literal["env", "sys"] = "env" if section == "INPUT" else "sys"
+            loc = SourceLoc(file, lineno, col0)
+            bm = _BIT_DECL.fullmatch(body.strip())
+            if bm is not None:  # a bit of an integer, as slugs' compiler declares it
+                base, idx = bm.group(1), int(bm.group(2))
+                if bm.group(3) is not None:
+                    if idx != 0:
+                        raise SourceError(f"bad bit declaration {body.strip()!r}: only bit 0 "
+                                          "carries the range (x@0.lo.hi)", file, lineno, col0)
+                    if base in vars:
+                        raise SourceError(f"variable {base} declared twice", file, lineno, col0)
+                    lo, hi = int(bm.group(3)), int(bm.group(4))
+                    if hi < lo:
+                        raise SourceError(f"empty domain {lo}...{hi} of {base}", file, lineno,
+                                          col0)
+                    vars[base] = Var(base, owner, "int", lo, hi, loc)
+                    decl_order.append(base)
+                    names = _slugs_bits(vars[base])
+                    for i, bname in enumerate(names):
+                        bits[bname] = (base, i)
+                    bit_decl[base] = {0}
+                    continue
+                v = vars.get(base)
+                if v is None or v.kind != "int" or base not in bit_decl or v.owner != owner:
+                    raise SourceError(f"bit {body.strip()} before {base}@0.LO.HI declares "
+                                      f"{base} in this section", file, lineno, col0)
+                if idx >= len(_slugs_bits(v)) or idx in bit_decl[base]:
+                    raise SourceError(f"bit {body.strip()} does not belong to {base} in "
+                                      f"{v.lo}...{v.hi} (bits {base}@0..{len(_slugs_bits(v)) - 1}"
+                                      ", each once)", file, lineno, col0)
+                bit_decl[base].add(idx)
+                continue
             dm = _DECL.fullmatch(body.strip())
             if dm is None:
-                raise SourceError(f"bad declaration {body.strip()!r} (a name, or name:lo...hi)",
-                                  file, lineno, col0)
+                raise SourceError(f"bad declaration {body.strip()!r} (a name, name:lo...hi, or "
+                                  "a bit name@i)", file, lineno, col0)
             vname = dm.group(1)
             if vname in vars:
                 raise SourceError(f"variable {vname} declared twice", file, lineno, col0)
-            owner: Literal["env", "sys"] = "env" if section == "INPUT" else "sys"
-            loc = SourceLoc(file, lineno, col0)
             if dm.group(2) is None:
                 vars[vname] = Var(vname, owner, "bool", 0, 1, loc)
             else:
                 lo, hi = int(dm.group(2)), int(dm.group(3))
                 if hi < lo:
                     raise SourceError(f"empty domain {lo}...{hi} of {vname}", file, lineno, col0)
+                if hi - lo + 1 > MAX_DOMAIN:
+                    raise SourceError(f"domain {lo}...{hi} of {vname} too wide (limit "
+                                      f"{MAX_DOMAIN} values)", file, lineno, col0)
                 vars[vname] = Var(vname, owner, "int", lo, hi, loc)
+                for i, bname in enumerate(_slugs_bits(vars[vname])):
+                    bits[bname] = (vname, i)
             decl_order.append(vname)
             continue
         kind = SLUGS_SECTIONS[section]
@@ -514,22 +720,27 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
         if len(body) > MAX_SLUGS_LINE:
             raise SourceError(f"formula line too long ({len(body)} characters; limit "
                               f"{MAX_SLUGS_LINE})", file, lineno, col0, label)
-        try:
-            tree = _slugs_lark().parse(body)
-        except UnexpectedInput as exc:
-            col = int(getattr(exc, "column", 0) or 0)
-            raise SourceError(f"syntax error in formula: {str(exc).splitlines()[0]}", file,
-                              lineno, col, label) from None
-        reader = _FormulaReader(vars, file, lineno, label)
-        formula, t = reader.read(tree)
-        if t != "bool":
-            raise SourceError("a number is not a formula", file, lineno, col0, label)
+        _check_bits(bit_decl, vars, file, lineno)
+        formula, why, why_col = read_prefix(body, vars, bits)
+        if formula is None:
+            try:
+                tree = _slugs_lark().parse(body)
+            except UnexpectedInput as exc:
+                col = int(getattr(exc, "column", 0) or 0)
+                raise SourceError(f"syntax error in formula: {_lark_problem(exc, body)}; nor is "
+                                  f"it a prefix-notation line ({why})", file, lineno, col,
+                                  label) from None
+            reader = _FormulaReader(vars, file, lineno, label, bits)
+            formula, t = reader.read(tree)
+            if t != "bool":
+                raise SourceError("a number is not a formula", file, lineno, col0, label)
         msg = gr1.clause_problem(kind, formula, vars)
         if msg:
             raise SourceError(msg, file, lineno, col0, label)
         clauses.append(Clause(label, kind, formula, SourceLoc(file, lineno, col0),
                               " ".join(note), body.strip()))
         note = []
+    _check_bits(bit_decl, vars, file, len(text.splitlines()))
     ordered = decl_order
     if order is not None and sorted(order) == sorted(decl_order):
         ordered = order
