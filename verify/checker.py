@@ -16,10 +16,10 @@ against an environment that keeps its assumptions satisfies the spec's guarantee
 4. **liveness** -- for every ``sys_liveness`` clause ``g``: no reachable cycle that visits every
    ``env_liveness`` set avoids ``g`` for ever. A goal over transitions (one that reads next
    values) is met by a step, not a node: then every edge ``n -> m`` is subdivided by a node
-   standing for the step, where such a goal is evaluated on ``(state n, state m)``. The check restricts the reachable graph to the
-   nodes where ``g`` is false and computes the strongly connected components of *that*
-   subgraph (the Emerson-Lei decomposition for generalized Buechi emptiness): a non-trivial
-   component meeting every ``env_liveness`` set carries a fair, goal-free cycle. Testing only
+   standing for the step, where such a goal is evaluated on ``(state n, state m)``. The check
+   restricts the reachable graph to the nodes where ``g`` is false and computes the strongly
+   connected components of *that* subgraph (the Emerson-Lei decomposition for generalized
+   Buechi emptiness): a non-trivial component meeting every ``env_liveness`` set carries a fair, goal-free cycle. Testing only
    "every fair SCC of the whole graph contains a goal node" would be wrong: a component can
    contain a goal node and still a fair cycle that never passes through it.
 

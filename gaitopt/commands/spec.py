@@ -4,8 +4,10 @@
   gaitopt spec gait_planner_1 --set N=64 --json     the same as JSON
   gaitopt spec gait_planner_2 --to structuredslugs  slugs / LTLMoP format (stdout or -o FILE)
   gaitopt spec my.structuredslugs --to spc          gr1c format
+  gaitopt spec gait_controller --to slugsin         slugs' own input (prefix notation, bits)
 
-SPEC is a path (.gr1 or .structuredslugs) or the name of a shipped spec (gait_controller,
+SPEC is a path (.gr1, .structuredslugs, .slugsin or gr1c's .spc; the format is read from the
+content, --from FORMAT forces it) or the name of a shipped spec (gait_controller,
 gait_planner_1, gait_planner_2, variants/...). Exit codes: 0 ok, 2 bad input (one line on
 stderr: FILE:LINE:COL: message (in clause LABEL)).
 """
@@ -19,17 +21,18 @@ from pathlib import Path
 from typing import Any
 
 from gaitopt.errors import InputError, UnknownNameError
-from gaitopt.spec import add_set_argument, cli_params, load
-from gaitopt.spec.interchange import to_spc, to_structuredslugs
+from gaitopt.spec import add_from_argument, add_set_argument, cli_params, load
+from gaitopt.spec.interchange import to_slugsin, to_spc, to_structuredslugs
 from gaitopt.spec.model import CLAUSE_KINDS, Spec, walk
 
-FORMATS = {"structuredslugs": to_structuredslugs, "spc": to_spc}
+FORMATS = {"structuredslugs": to_structuredslugs, "slugsin": to_slugsin, "spc": to_spc}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``gaitopt spec``."""
     parser.add_argument("spec", metavar="SPEC", help="spec path or shipped spec name")
     add_set_argument(parser)
+    add_from_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     # validated in main (not argparse ``choices``): an unknown format is the one-line
     # UnknownNameError listing the valid ones, like every other pick-by-name
@@ -80,7 +83,7 @@ def main(args: argparse.Namespace) -> int:
         raise UnknownNameError("format", args.to, list(FORMATS), "gaitopt spec --to")
     if args.output and not args.to:
         raise InputError("-o", args.output, "only with --to", "gaitopt spec")
-    spec = load(args.spec, cli_params(args) or None)
+    spec = load(args.spec, cli_params(args) or None, args.from_format)
     if args.to:
         out = FORMATS[args.to](spec)
         if args.output:

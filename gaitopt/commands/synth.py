@@ -1,9 +1,13 @@
 """Synthesize a GR(1) spec: realizability, strategy, counterstrategy and unrealizable core.
 
-Usage: gaitopt synth SPEC [--set K=V ...] [--out STRATEGY.json] [--dot FILE] [--png FILE]
-                          [--json] [--backend cudd|autoref]
+Usage: gaitopt synth SPEC [--set K=V ...] [--from FORMAT] [--out STRATEGY.json] [--dot FILE]
+                          [--png FILE] [--json] [--backend cudd|autoref]
 
 SPEC is a spec file or a shipped spec name (gait_controller, gait_planner_1, gait_planner_2).
+A file may be gaitopt's .gr1, slugs' .structuredslugs or .slugsin, or gr1c's .spc: the format
+is detected from the content, and --from FORMAT forces it. Goals over transitions (a goal that
+reads next values) are reduced with one auxiliary variable each; the strategy file says so
+("transition_goals", "note") and its nodes carry only the spec's own variables.
 When realizable, --out writes the strategy JSON (docs/ARCHITECTURE.md) and --dot/--png draw it
 (Figure 3 style). When unrealizable, the minimal unrealizable core (clause labels with file and
 line) is printed, and --out/--dot/--png write the environment's counterstrategy instead
@@ -24,7 +28,7 @@ import argparse
 import json
 import sys
 
-from gaitopt.spec import add_set_argument, cli_params, load
+from gaitopt.spec import add_from_argument, add_set_argument, cli_params, load
 from gaitopt.synth import BACKENDS, format_core, save_strategy, synthesize
 
 #: exit code of an unrealizable spec
@@ -35,6 +39,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Add the ``gaitopt synth`` options to ``parser``."""
     parser.add_argument("spec", metavar="SPEC", help="spec file or shipped spec name")
     add_set_argument(parser)
+    add_from_argument(parser)
     parser.add_argument("--out", metavar="STRATEGY.json",
                         help="write the strategy (or the counterstrategy) as JSON")
     parser.add_argument("--dot", metavar="FILE", help="write the strategy as DOT text")
@@ -48,7 +53,7 @@ def main(args: argparse.Namespace) -> int:
     """Run ``gaitopt synth``; returns 0 (realizable) or 3 (unrealizable)."""
     BACKENDS.get(args.backend, "--backend")
     params = cli_params(args)
-    spec = load(args.spec, params or None)
+    spec = load(args.spec, params or None, args.from_format)
     res = synthesize(spec, backend=args.backend)
     machine = res.strategy if res.realizable else res.counterstrategy
     if args.out and machine is not None:

@@ -1,8 +1,9 @@
 """Model-check a strategy file against a GR(1) spec (explicit-state, independent of synthesis).
 
-Usage: gaitopt verify STRATEGY.json SPEC [--set K=V ...] [--json]
+Usage: gaitopt verify STRATEGY.json SPEC [--set K=V ...] [--from FORMAT] [--json]
 
-SPEC is a spec file or a shipped spec name (gait_controller, gait_planner_1, gait_planner_2).
+SPEC is a spec file or a shipped spec name (gait_controller, gait_planner_1, gait_planner_2),
+in any format gaitopt reads (.gr1, .structuredslugs, .slugsin, .spc; --from FORMAT forces one).
 Without --set the spec is instantiated at the parameters recorded in the strategy file
 ("params"), so a strategy synthesized with --set N=16 is checked at N = 16. The check
 (gaitopt_verify.checker, see verify/README.md): every allowed initial environment valuation has
@@ -30,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitopt.errors import InputError
-from gaitopt.spec import add_set_argument, cli_params, load
+from gaitopt.spec import add_from_argument, add_set_argument, cli_params, load
 
 #: exit code of a strategy that breaks its spec
 EXIT_VIOLATION = 1
@@ -41,6 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("strategy", metavar="STRATEGY.json", help="strategy file (JSON)")
     parser.add_argument("spec", metavar="SPEC", help="spec file or shipped spec name")
     add_set_argument(parser)
+    add_from_argument(parser)
     parser.add_argument("--json", action="store_true",
                         help='print {"ok", "clause", "counterexample"} as JSON')
 
@@ -79,7 +81,7 @@ def main(args: argparse.Namespace) -> int:
             raise InputError("params", rec, "must map parameter names to integers",
                              args.strategy)
         params = dict(rec)
-    spec = load(args.spec, params or None)
+    spec = load(args.spec, params or None, args.from_format)
     strategy = load_strategy(data, spec, args.strategy)
     res = check_strategy(strategy, spec)
     if args.json:

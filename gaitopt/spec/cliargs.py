@@ -1,4 +1,5 @@
-"""The ``--set K=V`` command-line options shared by ``gaitopt spec``, ``synth`` and ``verify``.
+"""The ``--set K=V`` and ``--from FORMAT`` command-line options shared by ``gaitopt spec``,
+``synth`` and ``verify``.
 
 Usage in a command's ``configure(parser)`` and ``main(args)``::
 
@@ -56,3 +57,16 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
 def cli_params(args: argparse.Namespace) -> dict[str, int]:
     """The parameter overrides of a parsed command line (``args.set``), as ``{name: int}``."""
     return parse_set_args(getattr(args, "set", None))
+
+
+#: the formats ``--from`` accepts (those of :func:`gaitopt.spec.parser.load`)
+FROM_FORMATS = ("gr1", "structuredslugs", "slugsin", "spc")
+
+
+def add_from_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--from FORMAT`` (stored as ``args.from_format``): read the spec in that format
+    instead of the one its content shows."""
+    parser.add_argument(
+        "--from", dest="from_format", default=None, metavar="FORMAT",
+        help=f"read the spec as {', '.join(FROM_FORMATS)} (default: detected from the content)",
+    )

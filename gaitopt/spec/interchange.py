@@ -319,6 +319,116 @@ def to_spc(spec: Spec) -> str:
     return "\n".join(out)
 
 
+class _PrefixWriter:
+    """Ground formulas in slugs' prefix notation over slugs' bits (``.slugsin``)."""
+
+    def __init__(self, spec: Spec) -> None:
+        self.vars = {v.name: v for v in spec.vars}
+        self.bits = {v.name: _slugs_bits(v) for v in spec.vars if v.kind == "int"}
+
+    def eq(self, name: str, nxt: bool, value: int) -> list[str]:
+        v = self.vars[name]
+        code = value - v.lo
+        lits = [("" if (code >> i) & 1 else "! ") + b + ("'" if nxt else "")
+                for i, b in enumerate(self.bits[name])]
+        return self.chain("&", lits, "1")
+
+    @staticmethod
+    def chain(op: str, parts: list[str], empty: str) -> list[str]:
+        if not parts:
+            return [empty]
+        return [op] * (len(parts) - 1) + parts
+
+    def s(self, e: Expr) -> list[str]:
+        if isinstance(e, Const):
+            return ["1" if e.value else "0"]
+        if isinstance(e, Ref):
+            return [e.name + ("'" if e.next else "")]
+        if isinstance(e, Not):
+            return ["!", *self.s(e.arg)]
+        if isinstance(e, (And, Or)):
+            op = "&" if isinstance(e, And) else "|"
+            out = [op] * (len(e.args) - 1)
+            for a in e.args:
+                out += self.s(a)
+            return out
+        if isinstance(e, Implies):
+            return ["|", "!", *self.s(e.left), *self.s(e.right)]
+        if isinstance(e, Iff):
+            return ["!", "^", *self.s(e.left), *self.s(e.right)]
+        if isinstance(e, Cmp):
+            if gr1.expr_type(e.left, self.vars) == "bool":
+                xor = ["^", *self.s(e.left), *self.s(e.right)]
+                return ["!", *xor] if e.op == "=" else xor
+            low = _lower_cmp(e, self.vars, "slugsin")
+            if isinstance(low, Cmp):
+                r, c = (low.left, low.right) if isinstance(low.left, Ref) else (low.right,
+                                                                                low.left)
+                if isinstance(r, Ref) and isinstance(c, Const):
+                    return self.eq(r.name, r.next, int(c.value))
+            return self.s(low)
+        raise TypeError(f"not a formula node: {e!r}")
+
+    def domain(self, v: Var, nxt: bool) -> list[str]:
+        """``v - lo <= hi - lo`` over its bits (slugs' compiler adds the same constraint)."""
+        return self.s(disj_values(v, nxt))
+
+
+def disj_values(v: Var, nxt: bool) -> Expr:
+    """``v`` in its domain, as the disjunction of its values."""
+    return Or(tuple(Cmp("=", Ref(v.name, nxt), Const(k)) for k in range(v.lo, v.hi + 1)))
+
+
+def to_slugsin(spec: Spec) -> str:
+    """``spec`` in slugs' own input format (``.slugsin``, what slugs' compiler produces): boolean
+    variables and the bits of integers (``x@0.lo.hi``, ``x@1``, ... least significant first) in
+    ``[INPUT]``/``[OUTPUT]``, every clause in prefix notation over those bits, labels and the
+    spec's name, parameters and orders in comments (as :func:`to_structuredslugs`).
+
+    Integer comparisons are written as the disjunction of the value combinations that satisfy
+    them. An integer whose range is not a power of two gets the domain constraint slugs'
+    compiler adds (``LABEL`` ``x_domain`` in the player's init and trans sections). Raises
+    :class:`InputError` if a name cannot be written or a comparison needs more than
+    ``MAX_LOWERING_CASES`` cases.
+    """
+    gr1.check(spec)
+    _Writer(spec, "structuredslugs")  # the same name rules as structuredslugs
+    w = _PrefixWriter(spec)
+    for v in spec.vars:
+        if v.kind == "int" and v.lo == v.hi:
+            raise InputError("variable", v.name, f"domain {v.lo}..{v.hi} has one value; slugs "
+                             "gives such an integer no bits", "slugsin")
+    out = _header(spec)
+    out.append("")
+    for section, owner in (("INPUT", "env"), ("OUTPUT", "sys")):
+        out.append(f"[{section}]")
+        for v in spec.vars:
+            if v.owner == owner:
+                out += [v.name] if v.kind == "bool" else w.bits[v.name]
+        out.append("")
+    extra: dict[str, list[tuple[str, str]]] = {s: [] for s in SLUGS_SECTIONS}
+    for v in spec.vars:
+        if v.kind == "int" and (v.hi - v.lo + 1) != 2 ** len(w.bits[v.name]):
+            side = "ENV" if v.owner == "env" else "SYS"
+            extra[f"{side}_INIT"].append((f"{v.name}_domain", " ".join(w.domain(v, False))))
+            extra[f"{side}_TRANS"].append((f"{v.name}_domain", " ".join(w.domain(v, True))))
+    for section, kind in SLUGS_SECTIONS.items():
+        cl = spec.of_kind(kind)
+        if not cl and not extra[section]:
+            continue
+        out.append(f"[{section}]")
+        for c in cl:
+            out += _note_lines(c)
+            out.append(f"# {c.label}")
+            out.append(" ".join(w.s(c.formula)))
+        for label, line in extra[section]:
+            out.append("#   note: the domain constraint slugs' compiler adds")
+            out.append(f"# {label}")
+            out.append(line)
+        out.append("")
+    return "\n".join(out)
+
+
 # ----------------------------------------------------------------------------- reading
 
 
@@ -396,11 +506,11 @@ class _FormulaReader:
                 raise self.err("next inside next", node)
             return self.read(ch[-1], True, depth + 1)
         if d == "temporal":
-            raise self.err(f"temporal operator {str(ch[0])} inside a formula line: each "
+            raise self.err(f"temporal operator {ch[0]!s} inside a formula line: each "
                            "section's formulas are propositional (with next) in GR(1); the "
                            "section gives G or GF", ch[0])
         if d == "until":
-            raise self.err(f"temporal operator {str(ch[1])} (until) is outside GR(1)", ch[1])
+            raise self.err(f"temporal operator {ch[1]!s} (until) is outside GR(1)", ch[1])
         if d == "not_":
             a, t = self.read(ch[1], nxt, depth + 1)
             self.want(t, "bool", node)
@@ -721,7 +831,7 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
             raise SourceError(f"formula line too long ({len(body)} characters; limit "
                               f"{MAX_SLUGS_LINE})", file, lineno, col0, label)
         _check_bits(bit_decl, vars, file, lineno)
-        formula, why, why_col = read_prefix(body, vars, bits)
+        formula, why, _ = read_prefix(body, vars, bits)
         if formula is None:
             try:
                 tree = _slugs_lark().parse(body)
@@ -781,7 +891,9 @@ __all__ = [
     "SLUGS_SECTIONS",
     "SPC_SECTIONS",
     "normalize_bool_cmp",
+    "read_prefix",
     "read_structuredslugs",
+    "to_slugsin",
     "to_spc",
     "to_structuredslugs",
 ]

@@ -842,7 +842,7 @@ def resolve(path_or_name: str | Path) -> Path:
     if p.is_file():
         return p
     name = str(path_or_name)
-    looks_like_path = name.endswith((".gr1", ".structuredslugs")) or name.startswith((".", "/"))
+    looks_like_path = name.endswith(tuple(_EXT_FORMAT)) or name.startswith((".", "/"))
     if not looks_like_path:
         root = resources.files("gaitopt_specs")
         cand = root.joinpath(*f"{name}.gr1".split("/"))
@@ -850,21 +850,62 @@ def resolve(path_or_name: str | Path) -> Path:
             return Path(str(cand))
     if p.exists():  # a directory, a device, a FIFO: never read it as spec text
         what = "is a directory" if p.is_dir() else "is not a regular file"
-        raise InputError("spec", name, f"{what}; a spec is a .gr1 or .structuredslugs file "
-                         "or a shipped spec name", "spec path or name")
+        raise InputError("spec", name, f"{what}; a spec is a file (.gr1, .structuredslugs, "
+                         ".slugsin, .spc) or a shipped spec name", "spec path or name")
     if looks_like_path or (p.parent.is_dir() and str(p.parent) != "."):
         raise InputError("spec", name, "no such file (shipped specs: "
                          f"{', '.join(spec_names())})", "spec path or name")
     raise UnknownNameError("spec", name, spec_names(), "spec path or name")
 
 
-def load(path_or_name: str | Path, params: Mapping[str, int] | None = None) -> Spec:
-    """Load a spec by path (``.gr1`` or ``.structuredslugs``) or by shipped name.
+#: the spec formats :func:`load` reads, by the name ``--from`` takes
+FORMATS = ("gr1", "structuredslugs", "slugsin", "spc")
+_EXT_FORMAT = {".gr1": "gr1", ".structuredslugs": "structuredslugs", ".slugsin": "slugsin",
+               ".spc": "spc"}
+_SLUGS_SECTION = re.compile(r"\[[A-Za-z_]+\]\s*(#.*)?$")
+_SPC_SECTION = re.compile(r"(ENV|SYS|ENVINIT|SYSINIT|ENVTRANS|SYSTRANS|ENVGOAL|SYSGOAL):")
+_NATIVE_START = re.compile(r"(spec|param|env|sys|define|asm|gar)(?![A-Za-z_0-9])")
 
-    ``params`` overrides parameter defaults (``.gr1`` only). Raises
-    :class:`~gaitopt.errors.SourceError` for problems in the file, ``InputError`` for an unknown
-    name or an unreadable file.
+
+def detect_format(text: str, file: str = "<string>") -> str:
+    """The format of spec ``text`` by its content: ``[SECTION]`` lines are slugs'
+    (``structuredslugs``, whose reader also reads ``slugsin``), gr1c's ``ENV:``/``SYS:``/...
+    section heads ``spc``, anything else gaitopt's own language (``gr1``). The first line that
+    is neither blank nor a comment decides; a file with none goes by its extension."""
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith(("#", "//", "/*", "*")):
+            continue
+        if _SLUGS_SECTION.match(line):
+            return "slugsin" if file.endswith(".slugsin") else "structuredslugs"
+        if _SPC_SECTION.match(raw):
+            return "spc"
+        return "gr1"
+    return _EXT_FORMAT.get(Path(file).suffix, "gr1")
+
+
+def _first_construct(text: str) -> tuple[int, str]:
+    """The first line that is neither blank nor a comment, and its first word."""
+    for k, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if line and not line.startswith(("#", "//", "/*", "*")):
+            return k, line.split()[0][:40]
+    return 1, ""
+
+
+def load(path_or_name: str | Path, params: Mapping[str, int] | None = None,
+         fmt: str | None = None) -> Spec:
+    """Load a spec by path or by shipped name, in any format gaitopt reads (:data:`FORMATS`).
+
+    The format is detected from the content (:func:`detect_format`); ``fmt`` (``--from``)
+    forces one. ``params`` overrides parameter defaults of a ``.gr1`` spec; the other formats
+    are ground, so there ``params`` must be empty or equal to the parameters the file records
+    (a strategy file's ``params``). Raises :class:`~gaitopt.errors.SourceError` for problems in
+    the file (a file in no format gaitopt reads gets one line naming its first construct),
+    ``InputError`` for an unknown name or format, or an unreadable file.
     """
+    if fmt is not None and fmt not in FORMATS:
+        raise UnknownNameError("format", fmt, list(FORMATS), "--from")
     path = resolve(path_or_name)
     limit = MAX_SLUGS_CHARS * 4  # bytes: the longest text accepted, in 4-byte UTF-8
     try:
@@ -879,11 +920,35 @@ def load(path_or_name: str | Path, params: Mapping[str, int] | None = None) -> S
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise SourceError(f"not UTF-8 text (byte {exc.start})", str(path), 1, 1) from None
-    if path.suffix == ".structuredslugs":
+    return read_text(text, str(path), params, fmt)
+
+
+def read_text(text: str, file: str = "<string>", params: Mapping[str, int] | None = None,
+              fmt: str | None = None) -> Spec:
+    """Spec ``text`` in format ``fmt`` (detected when None) as a ground :class:`Spec`; see
+    :func:`load`."""
+    forced = fmt is not None
+    fmt = fmt or detect_format(text, file)
+    if fmt == "gr1":
+        try:
+            return parse(text, file=file, params=params)
+        except SourceError as exc:
+            line, word = _first_construct(text)
+            if forced or not exc.message.startswith("syntax error") or _NATIVE_START.match(word):
+                raise
+            raise SourceError(
+                f"not a spec format gaitopt reads: {word!r} starts no .gr1 item, and the file "
+                "has no slugs [SECTION] or gr1c ENV:/SYS: heads (formats: "
+                f"{', '.join(FORMATS)}; --from forces one)", file, line, 1) from None
+    if fmt == "spc":
+        from gaitopt.spec.spc import read_spc
+
+        spec = read_spc(text, file=file)
+    else:
         from gaitopt.spec.interchange import read_structuredslugs
 
-        if params:
-            raise InputError("params", dict(params), "a .structuredslugs file has no "
-                             "parameters", str(path))
-        return read_structuredslugs(text, file=str(path))
-    return parse(text, file=str(path), params=params)
+        spec = read_structuredslugs(text, file=file)
+    if params and dict(params) != dict(spec.params):
+        raise InputError("params", dict(params), f"a {fmt} file is ground: it has no "
+                         f"parameters to set (it records {dict(spec.params) or 'none'})", file)
+    return spec

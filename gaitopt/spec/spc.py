@@ -113,9 +113,8 @@ class _Reader:
         self.nodes += 1
         if self.nodes > MAX_NODES or depth > MAX_DEPTH:
             raise self.err("formula too large or nested too deeply", node, self.label)
-        if isinstance(node, Token):
+        if not isinstance(node, Tree):
             raise self.err(f"unexpected {str(node)!r}", node, self.label)
-        assert isinstance(node, Tree)
         d, ch = node.data, node.children
         if d == "true":
             return Const(True)
@@ -194,8 +193,8 @@ class _Reader:
                 return [ch[i] for i in range(0, len(ch), 2)]
             last_or = max(i for i, o in enumerate(ops) if o == "|")
             if all(o == "&" for o in ops[last_or + 1:]) and last_or + 1 < len(ops):
-                head = Tree("bin", ch[: 2 * last_or + 3], node.meta)
-                return [head] + [ch[2 * i + 2] for i in range(last_or + 1, len(ops))]
+                head: object = Tree("bin", ch[: 2 * last_or + 3], node.meta)
+                return [head, *(ch[2 * i + 2] for i in range(last_or + 1, len(ops)))]
         return [node]
 
 
@@ -261,15 +260,15 @@ def read_spc(text: str, file: str = "<string>") -> Spec:
                 "unexpected input"
         raise SourceError(f"syntax error: {what}", file, line, col) from None
     for sec in tree.children:
-        assert isinstance(sec, Tree)
+        if not isinstance(sec, Tree):
+            continue
         head = sec.children[0]
-        assert isinstance(head, Token)
         key = str(head).rstrip(":")
         if sec.data in ("envvars", "sysvars"):
             owner: Literal["env", "sys"] = "env" if sec.data == "envvars" else "sys"
             for d in sec.children[1:]:
-                assert isinstance(d, Tree)
-                r.decl(d, owner)
+                if isinstance(d, Tree):
+                    r.decl(d, owner)
             continue
         body = sec.children[1:]
         if sec.data == "init":
@@ -283,8 +282,7 @@ def read_spc(text: str, file: str = "<string>") -> Spec:
         if not body:
             continue
         items = body[0]
-        assert isinstance(items, Tree)
-        ch = items.children
+        ch = items.children if isinstance(items, Tree) else []
         for i in range(0, len(ch), 2):
             r.clause(key, ch[i + 1], ch[i + 1])
     ordered = r.order
