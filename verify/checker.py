@@ -20,8 +20,9 @@ against an environment that keeps its assumptions satisfies the spec's guarantee
    restricts the reachable graph to the nodes where ``g`` is false and computes the strongly
    connected components of *that* subgraph (the Emerson-Lei decomposition for generalized
    Buechi emptiness): a non-trivial component meeting every ``env_liveness`` set carries a
-   fair, goal-free cycle. Testing only "every fair SCC of the whole graph contains a goal node" would be wrong: a component can
-   contain a goal node and still a fair cycle that never passes through it.
+   fair, goal-free cycle. Testing only "every fair SCC of the whole graph contains a goal
+   node" would be wrong: a component can contain a goal node and still a fair cycle that never
+   passes through it.
 
 A failure carries a counterexample: a path of node ids from an initial node (``prefix``) and,
 for liveness, the ``cycle`` repeated for ever, together with the states of the nodes on them.
