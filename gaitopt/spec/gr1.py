@@ -200,7 +200,7 @@ def reduce_transition_goals(spec: Spec) -> tuple[Spec, dict[str, str]]:
         if not is_transition_goal(c):
             out.append(c)
             continue
-        base = "_aux_" + "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in c.label)
+        base = "aux_" + "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in c.label)
         name, k = base, 1
         while name in names:
             k += 1

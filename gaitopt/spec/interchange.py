@@ -37,6 +37,7 @@ from __future__ import annotations
 import itertools
 import re
 from collections.abc import Iterator
+from dataclasses import replace
 from functools import lru_cache
 from importlib import resources
 from typing import Literal
@@ -290,11 +291,23 @@ def to_spc(spec: Spec) -> str:
 
     gr1c reads SYSINIT under its default interpretation ALL_ENV_EXIST_SYS_INIT, which matches
     gaitopt's (for all env init, exists sys init) when SYSINIT reads only system variables.
+    A goal over transitions is written reduced (:func:`gaitopt.spec.gr1.reduce_transition_goals`:
+    one more system variable and one more system safety clause), since gr1c's goals are state
+    predicates; a comment says so.
     Raises :class:`InputError` if a name or domain cannot be expressed in the format.
     """
     gr1.check(spec)
+    reduced, aux = gr1.reduce_transition_goals(spec)
+    if aux:  # gr1c's goals are state predicates: write the reduced game, said in a comment
+        spec = reduced.with_clauses(
+            replace(c, label=c.label.replace(gr1.AUX_SUFFIX, "_aux"))
+            if gr1.is_aux_definition(c) else c for c in reduced.clauses)
     w = _Writer(spec, "spc")
     out = _header(spec)
+    for name, label in aux.items():
+        out.append(f"# goal {label} is over transitions: gr1c's goals are state predicates, so "
+                   f"it is written as []<>{name} with the system variable {name} and the clause "
+                   f"{label}_aux: [](next({name}) <-> goal)")
     for sec, owner in (("ENV", "env"), ("SYS", "sys")):
         decls = [v.name if v.kind == "bool" else f"{v.name} [0,{v.hi}]"
                  for v in spec.vars if v.owner == owner]
@@ -387,7 +400,8 @@ def to_slugsin(spec: Spec) -> str:
 
     Integer comparisons are written as the disjunction of the value combinations that satisfy
     them. An integer whose range is not a power of two gets the domain constraint slugs'
-    compiler adds (``LABEL`` ``x_domain`` in the player's init and trans sections). Raises
+    compiler adds (labels ``x_domain_init`` and ``x_domain_trans``, in the player's init and
+    trans sections). Raises
     :class:`InputError` if a name cannot be written or a comparison needs more than
     ``MAX_LOWERING_CASES`` cases.
     """
@@ -407,11 +421,23 @@ def to_slugsin(spec: Spec) -> str:
                 out += [v.name] if v.kind == "bool" else w.bits[v.name]
         out.append("")
     extra: dict[str, list[tuple[str, str]]] = {s: [] for s in SLUGS_SECTIONS}
+    taken = set(spec.labels)
+
+    def fresh(base: str) -> str:
+        label, k = base, 1
+        while label in taken:
+            k += 1
+            label = f"{base}_{k}"
+        taken.add(label)
+        return label
+
     for v in spec.vars:
         if v.kind == "int" and (v.hi - v.lo + 1) != 2 ** len(w.bits[v.name]):
             side = "ENV" if v.owner == "env" else "SYS"
-            extra[f"{side}_INIT"].append((f"{v.name}_domain", " ".join(w.domain(v, False))))
-            extra[f"{side}_TRANS"].append((f"{v.name}_domain", " ".join(w.domain(v, True))))
+            extra[f"{side}_INIT"].append((fresh(f"{v.name}_domain_init"),
+                                          " ".join(w.domain(v, False))))
+            extra[f"{side}_TRANS"].append((fresh(f"{v.name}_domain_trans"),
+                                           " ".join(w.domain(v, True))))
     for section, kind in SLUGS_SECTIONS.items():
         cl = spec.of_kind(kind)
         if not cl and not extra[section]:
