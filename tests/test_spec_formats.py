@@ -66,7 +66,8 @@ def _int_expr(owners: list[str], depth: int) -> st.SearchStrategy[str]:
     sub = _int_expr(owners, depth - 1)
     return st.one_of(
         atom,
-        st.tuples(sub, st.sampled_from(["+", "-", "*"]), sub).map(lambda t: f"({t[0]} {t[1]} {t[2]})"),
+        st.tuples(sub, st.sampled_from(["+", "-", "*"]), sub).map(
+            lambda t: f"({t[0]} {t[1]} {t[2]})"),
         st.tuples(sub, st.integers(2, 3)).map(lambda t: f"({t[0]} % {t[1]})"),
     )
 
@@ -351,3 +352,16 @@ def test_unreadable_input_fails_in_one_line(tmp_path, capsys, text, fmt, line, w
     assert _cli(*argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"{path}:{line}:" in err
+
+
+def test_monitor_sees_a_goal_over_transitions_at_the_step_that_meets_it():
+    from gaitopt_verify.monitor import Monitor
+
+    mon = Monitor(parse(GOAL_TEXT))
+    trace = [{"a": True, "b": False}, {"a": True, "b": True}, {"a": False, "b": False}]
+    for k, state in enumerate(trace):
+        assert mon.step(state, float(k)) is None
+    live = mon.liveness()
+    assert live["G1"]["last_seen"] == 1  # a & next(b) holds on the step 0 -> 1
+    assert live["G2"]["last_seen"] == 1  # !b & next(b) too
+    assert live["A1"]["last_seen"] == 2  # a & next(!a) on the step 1 -> 2

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from gaitopt.errors import InputError
-from gaitopt.spec.model import Spec
+from gaitopt.spec.model import Spec, refs
 
 from .checker import CompiledSpec, normalize_state
 
@@ -80,6 +80,7 @@ class Monitor:
         self._cs = CompiledSpec.of(spec)
         self._live = [*self._cs.kinds["env_liveness"], *self._cs.kinds["sys_liveness"]]
         self._last_seen: dict[str, int | None] = {c.label: None for c, _ in self._live}
+        self._over_step = [any(nx for _, nx in refs(c.formula)) for c, _ in self._live]
 
     @property
     def first(self) -> Violation | None:
@@ -127,8 +128,11 @@ class Monitor:
                     f"step {k} (t = {time:.3f} s): {c.kind} clause {c.label} broken"
                     + (f" [{c.text}]" if c.text else ""),
                     kind, c.kind, excused and kind == "guarantee"))
-        for item in self._live:
-            if self._cs.holds(item, cur, None):
+        for item, over_step in zip(self._live, self._over_step, strict=True):
+            if over_step:  # a goal over transitions holds at a step, read on (previous, this)
+                if prev is not None and self._cs.holds(item, prev, cur):
+                    self._last_seen[item[0].label] = k
+            elif self._cs.holds(item, cur, None):
                 self._last_seen[item[0].label] = k
         self.violations.extend(found)
         self._prev = cur
