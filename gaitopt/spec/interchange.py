@@ -1,11 +1,18 @@
-"""Interchange with other GR(1) tools: slugs' ``.structuredslugs`` (read and write) and gr1c's
-``.spc`` (write).
+"""Interchange with other GR(1) tools: slugs' ``.structuredslugs`` and ``.slugsin`` (read and
+write) and gr1c's ``.spc`` (write here; read by :mod:`gaitopt.spec.spc`).
 
 ``.structuredslugs`` (slugs, LTLMoP): sections ``[INPUT]`` (environment variables), ``[OUTPUT]``
 (system variables), ``[ENV_INIT]``, ``[SYS_INIT]``, ``[ENV_TRANS]``, ``[SYS_TRANS]``,
 ``[ENV_LIVENESS]``, ``[SYS_LIVENESS]``; one formula per line, each line one conjunct (one
-clause); integer variables ``x:0...7``; primes ``x'`` for next values; ``!  &  |  ->  <->``,
-``= != < <= > >=``, ``+``; ``#`` comments.
+clause); integer variables ``x:0...7``; primes ``x'``, ``next(f)`` or ``X f`` for next values
+(goals included); ``! ~ & && /\\ | || \\/ ^ -> --> <-> <-->``, ``= != < <= > >=``, ``+ - *``;
+``#`` comments. A line that is a complete formula in slugs' prefix notation (``| ! a ! b'``,
+see :func:`read_prefix`) is read as one, as slugs' compiler passes such lines through.
+
+``.slugsin`` (slugs' own input, what its compiler produces) is the same sections with every
+formula in prefix notation and integers declared bit by bit (``x@0.0.7``, ``x@1``, ``x@2``);
+:func:`read_structuredslugs` reads it too (the integer comes back as ``x`` in ``0..7``), and
+:func:`to_slugsin` writes it.
 
 Labels, the spec name, the parameter values and the declaration order survive a round trip
 through comments that this module writes and reads back::
@@ -727,7 +734,7 @@ def _lines(text: str) -> Iterator[tuple[int, str]]:
 
 
 def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
-    """Read slugs' ``.structuredslugs`` text into a ground :class:`Spec`.
+    """Read slugs' ``.structuredslugs`` (or ``.slugsin``) text into a ground :class:`Spec`.
 
     Problems raise :class:`SourceError` ``FILE:LINE:COL: message (in clause LABEL)``. Comments
     written by :func:`to_structuredslugs` restore labels, name, params and declaration order.

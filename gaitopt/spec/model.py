@@ -260,7 +260,8 @@ def evaluate(e: Expr, cur: State, nxt: State | None = None) -> bool | int:
 class Clause:
     """One labelled clause (``A1``, ``P2``, ``GP5``...). ``formula`` is ground.
 
-    For ``*_liveness`` the formula is the GF-argument (a state predicate, no ``next``); for
+    For ``*_liveness`` the formula is the GF-argument (a state predicate, or a predicate over a
+    step when it reads ``next``: a goal over transitions); for
     ``*_safety`` it is the G-argument (may read next values); for ``*_init`` a state predicate.
     ``note`` carries the documented decision where the paper is ambiguous.
     """
