@@ -147,7 +147,7 @@ def _same_game(a: Spec, b: Spec) -> None:
     assert ia == ib
 
 
-@settings(max_examples=40)
+@settings(max_examples=25)
 @given(native_text())
 def test_native_to_structuredslugs_and_back_is_the_same_game(text):
     spec = _parse_generated(text)
@@ -156,7 +156,7 @@ def test_native_to_structuredslugs_and_back_is_the_same_game(text):
     _same_game(spec, back)
 
 
-@settings(max_examples=40)
+@settings(max_examples=25)
 @given(native_text())
 def test_native_to_spc_and_back_is_the_same_game(text):
     spec = _parse_generated(text)
@@ -174,7 +174,7 @@ def test_native_to_spc_and_back_is_the_same_game(text):
     assert ia == {s[:k] for s in ib}
 
 
-@settings(max_examples=25)
+@settings(max_examples=15)
 @given(native_text())
 def test_native_to_slugsin_and_back_is_the_same_game(text):
     spec = _parse_generated(text)

@@ -934,7 +934,9 @@ def read_text(text: str, file: str = "<string>", params: Mapping[str, int] | Non
             return parse(text, file=file, params=params)
         except SourceError as exc:
             line, word = _first_construct(text)
-            if forced or not exc.message.startswith("syntax error") or _NATIVE_START.match(word):
+            # a .gr1 file, or one that starts like gaitopt's language, gets the parser's error
+            if forced or file.endswith(".gr1") or not exc.message.startswith("syntax error") \
+                    or _NATIVE_START.match(word):
                 raise
             raise SourceError(
                 f"not a spec format gaitopt reads: {word!r} starts no .gr1 item, and the file "
