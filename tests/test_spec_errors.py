@@ -205,8 +205,8 @@ def test_gr1_check_and_parser_give_the_same_placement_messages():
 @pytest.mark.parametrize(
     "argv,needle",
     [
-        (["--to", "nonsense"], "gaitopt spec --to: format='nonsense': unknown format; valid: slugsin, "
-                               "spc, structuredslugs"),
+        (["--to", "nonsense"], "gaitopt spec --to: format='nonsense': unknown format; valid: "
+                               "slugsin, spc, structuredslugs"),
         (["--set", "M=abc"], "--set='M=abc': value of M must be an integer, got 'abc'"),
         (["--set", "M"], "--set='M': expected K=V"),
         (["--set", "N=99999999999999999999"], "value of N is too large"),

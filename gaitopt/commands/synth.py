@@ -12,7 +12,8 @@ When realizable, --out writes the strategy JSON (docs/ARCHITECTURE.md) and --dot
 (Figure 3 style). When unrealizable, the minimal unrealizable core (clause labels with file and
 line) is printed, and --out/--dot/--png write the environment's counterstrategy instead
 ("player": "env" in the JSON).
---json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} and,
+--json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} (plus
+"transition_goals" when the spec has goals over transitions) and,
 when unrealizable, "core": [labels] (plus "core_locations" and "counterstrategy_states").
 
 Exit codes:
@@ -76,6 +77,8 @@ def main(args: argparse.Namespace) -> int:
             "seconds": round(res.seconds, 6),
             "backend": res.backend,
         }
+        if res.strategy is not None and res.strategy.transition_goals:
+            out["transition_goals"] = dict(res.strategy.transition_goals)
         if not res.realizable:
             out["core"] = [c.label for c in res.core or []]
             out["core_locations"] = core
@@ -87,6 +90,10 @@ def main(args: argparse.Namespace) -> int:
         if res.realizable:
             print(f"{spec.name} ({ps}): realizable; strategy with {res.strategy_states} states "
                   f"({res.seconds:.3f} s, backend {res.backend})")
+            if res.strategy is not None and res.strategy.transition_goals:
+                print("goals over transitions, each reduced with one auxiliary system variable "
+                      "(not in the strategy's states): " + ", ".join(
+                          f"{g} ({a})" for g, a in res.strategy.transition_goals.items()))
         else:
             print(f"{spec.name} ({ps}): UNREALIZABLE ({res.seconds:.3f} s, backend "
                   f"{res.backend})")
