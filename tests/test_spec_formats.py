@@ -365,3 +365,14 @@ def test_monitor_sees_a_goal_over_transitions_at_the_step_that_meets_it():
     assert live["G1"]["last_seen"] == 1  # a & next(b) holds on the step 0 -> 1
     assert live["G2"]["last_seen"] == 1  # !b & next(b) too
     assert live["A1"]["last_seen"] == 2  # a & next(!a) on the step 1 -> 2
+
+
+def test_spec_without_environment_variables_synthesizes_quietly(caplog):
+    # slugs' examples often leave [INPUT] empty; strategy extraction then cofactors by an empty
+    # environment assignment, which dd used to log as "Call to BDD.let with no effect"
+    spec = read_text("[INPUT]\n\n[OUTPUT]\nx:0...3\n\n[SYS_LIVENESS]\nx' = 3 | x = 0\n",
+                     "noenv.structuredslugs")
+    with caplog.at_level("WARNING"):
+        res = synthesize(spec)
+    assert res.realizable and res.strategy is not None
+    assert not [r for r in caplog.records if "BDD.let" in r.getMessage()]

@@ -232,10 +232,11 @@ class _Cofactor:
         self.bdd = enc.backend.bdd
 
     def at(self, u: Node, bits: dict[str, bool]) -> Node:
-        return self.bdd.let(bits, u)
+        # a player without variables gives an empty assignment (dd warns on an empty let)
+        return self.bdd.let(bits, u) if bits else u
 
     def holds(self, u: Node, bits: dict[str, bool]) -> bool:
-        return self.bdd.let(bits, u) == self.bdd.true
+        return self.at(u, bits) == self.bdd.true
 
 
 def extract_strategy(game: Game, sol: Solution, minimize: bool = True,
