@@ -339,6 +339,7 @@ def test_cli_synth_and_verify_native_goal_over_transitions(tmp_path, capsys):
     ("ENV: a;\nSYSGOAL: [](a);\n", None, 2, "syntax error"),
     ("ENV: a;\nFOO: a;\n", None, 2, "unknown section FOO:"),
     ("ENV: a [1,3];\n", None, 1, "lower bound must be 0"),
+    ("ENV: a;\nSYSGOAL: []<>(a & <>a);\n", None, 2, "<> (eventually) inside a formula"),
     ("env boolean a;\n", "spc", 1, "syntax error"),
 ])
 def test_unreadable_input_fails_in_one_line(tmp_path, capsys, text, fmt, line, words):
@@ -375,4 +376,13 @@ def test_spec_without_environment_variables_synthesizes_quietly(caplog):
     with caplog.at_level("WARNING"):
         res = synthesize(spec)
     assert res.realizable and res.strategy is not None
+    assert not [r for r in caplog.records if "BDD.let" in r.getMessage()]
+
+
+def test_unrealizable_spec_without_environment_variables_quietly(caplog):
+    spec = read_text("[OUTPUT]\nx:0...3\n\n[SYS_TRANS]\nx' = x\n\n[SYS_INIT]\nx = 0\n\n"
+                     "[SYS_LIVENESS]\nx = 3\n", "noenv.structuredslugs")
+    with caplog.at_level("WARNING"):
+        res = synthesize(spec)
+    assert not res.realizable and res.counterstrategy is not None
     assert not [r for r in caplog.records if "BDD.let" in r.getMessage()]

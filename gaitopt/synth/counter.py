@@ -145,8 +145,12 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
     E = sol.E
     n_e = len(game.J_e)
 
+    def let(bits: dict[str, bool], u: Node) -> Node:
+        # a player without variables gives an empty assignment (dd warns on an empty let)
+        return bdd.let(bits, u) if bits else u
+
     def holds(u: Node, cur: dict[str, bool]) -> bool:
-        return bdd.let(cur, u) == bdd.true
+        return let(cur, u) == bdd.true
 
     def derive(cur: dict[str, bool]) -> tuple[int, int, int]:
         for L, level in enumerate(sol.levels):
@@ -181,7 +185,7 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
         queue.append(nodes[key])
         return nodes[key]
 
-    sys0 = bdd.let(e0, game.theta_s & enc.dom_sys)
+    sys0 = let(e0, game.theta_s & enc.dom_sys)
     for s0 in enc.backend.pick_iter(sys0, enc.sys_cur):
         add(enc.decode(e0, evars) | enc.decode(s0, svars), None, True)
 
@@ -201,15 +205,15 @@ def extract_counterstrategy(game: Game, W: Node, minimize: bool = True,
             if m is None:
                 raise GaitoptError("extract_counterstrategy: state outside X (bug)")
             target, mem = (Xr[m - 1] if m >= 1 else bdd.false), (L, j, i)
-        rho_s = bdd.let(cur, game.rho_s)
+        rho_s = let(cur, game.rho_s)
         escape = enc.backend.and_exists(rho_s, ~enc.prime(target), enc.sys_next)
-        moves = bdd.let(cur, game.rho_e) & ~escape
+        moves = let(cur, game.rho_e) & ~escape
         stay = bdd.cube(enc.assignment(vals, evars, nxt=True))
         pick_from = moves & stay if (moves & stay) != bdd.false else moves
         e1 = enc.backend.pick(pick_from, enc.env_next)
         if e1 is None:
             raise GaitoptError(f"extract_counterstrategy: no forcing move from {vals} (bug)")
-        answers = bdd.let(e1, rho_s)
+        answers = let(e1, rho_s)
         evals = enc.decode(e1, evars, True)
         for s1 in enc.backend.pick_iter(answers, enc.sys_next):
             nvals = evals | enc.decode(s1, svars, True)
