@@ -386,3 +386,16 @@ def test_unrealizable_spec_without_environment_variables_quietly(caplog):
         res = synthesize(spec)
     assert not res.realizable and res.counterstrategy is not None
     assert not [r for r in caplog.records if "BDD.let" in r.getMessage()]
+
+
+def test_long_prefix_conjunction_reads_flat_and_deep_nesting_is_refused():
+    # slugs' compiler writes a conjunction of n operands n levels deep (& & & a b c d)
+    n = 5000
+    line = "& " * (n - 1) + " ".join(["a", "b'"] * (n // 2))
+    spec = read_text(f"[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n{line}\n", "long.slugsin")
+    f = spec.clauses[0].formula
+    assert type(f).__name__ == "And" and len(f.args) == n
+    assert synthesize(spec, strategy=False, core=False, counterstrategy=False).realizable
+    deep = "| ! " * 400 + "a" + " b'" * 400
+    with pytest.raises(SourceError, match="nested more than 300 levels"):
+        read_text(f"[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n{deep}\n", "deep.slugsin")

@@ -77,6 +77,7 @@ from gaitopt.spec.model import (
 from gaitopt.spec.parser import (
     MAX_DEPTH,
     MAX_DOMAIN,
+    MAX_EXPANSION_DEPTH,
     MAX_NODES,
     MAX_SLUGS_CHARS,
     MAX_SLUGS_LINE,
@@ -701,7 +702,74 @@ def read_prefix(line: str, vars: dict[str, Var], bits: dict[str, tuple[str, int]
     out = frames[0].args[0]
     if _expanded_size(out, MAX_NODES) > MAX_NODES:
         return None, f"formula expands to more than {MAX_NODES} nodes", 1
+    out = _flatten_chains(out)
+    if _depth(out) > MAX_EXPANSION_DEPTH:
+        return None, f"formula nested more than {MAX_EXPANSION_DEPTH} levels deep", 1
     return out, "", 0
+
+
+def _chain_leaves(node: And | Or) -> list[Expr]:
+    """The operands of the maximal chain of ``node``'s operator below ``node`` (in order)."""
+    out: list[Expr] = []
+    stack: list[Expr] = [node]
+    while stack:
+        n = stack.pop()
+        if type(n) is type(node):
+            stack.extend(reversed(children(n)))
+        else:
+            out.append(n)
+    return out
+
+
+def _flatten_chains(root: Expr) -> Expr:
+    """``root`` with nested ``&`` (``|``) chains made one n-ary node: prefix notation nests a
+    conjunction of n operands n levels deep (``& & & a b c d``), which would otherwise make
+    deep trees of long, ordinary clauses. Iterative; linear in the expanded size."""
+    done: dict[int, Expr] = {}
+    stack = [root]
+    while stack:
+        n = stack[-1]
+        if id(n) in done:
+            stack.pop()
+            continue
+        if isinstance(n, (And, Or)):
+            parts = _chain_leaves(n)
+        elif isinstance(n, (Not, Iff)):
+            parts = list(children(n))
+        else:  # constants, variables, the comparisons that stand for integer bits
+            done[id(n)] = n
+            stack.pop()
+            continue
+        pending = [c for c in parts if id(c) not in done]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        new = [done[id(c)] for c in parts]
+        if isinstance(n, And):
+            done[id(n)] = And(tuple(new))
+        elif isinstance(n, Or):
+            done[id(n)] = Or(tuple(new))
+        elif isinstance(n, Not):
+            done[id(n)] = Not(new[0])
+        else:
+            done[id(n)] = Iff(new[0], new[1])
+    return done[id(root)]
+
+
+def _depth(root: Expr) -> int:
+    """The nesting depth of ``root`` (iterative)."""
+    best = 0
+    stack = [(root, 1)]
+    seen: dict[int, int] = {}
+    while stack:
+        n, d = stack.pop()
+        if seen.get(id(n), 0) >= d:
+            continue
+        seen[id(n)] = d
+        best = max(best, d)
+        stack.extend((c, d + 1) for c in children(n))
+    return best
 
 
 def _check_bits(bit_decl: dict[str, set[int]], vars: dict[str, Var], file: str,
@@ -812,6 +880,9 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
                     if hi < lo:
                         raise SourceError(f"empty domain {lo}...{hi} of {base}", file, lineno,
                                           col0)
+                    if hi - lo + 1 > MAX_DOMAIN:
+                        raise SourceError(f"domain {lo}...{hi} of {base} too wide (limit "
+                                          f"{MAX_DOMAIN} values)", file, lineno, col0)
                     vars[base] = Var(base, owner, "int", lo, hi, loc)
                     decl_order.append(base)
                     names = _slugs_bits(vars[base])
