@@ -391,7 +391,7 @@ def test_unrealizable_spec_without_environment_variables_quietly(caplog):
 def test_long_prefix_conjunction_reads_flat_and_deep_nesting_is_refused():
     # slugs' compiler writes a conjunction of n operands n levels deep (& & & a b c d)
     n = 5000
-    line = "& " * (n - 1) + " ".join(["a", "b'"] * (n // 2))
+    line = "& " * (n - 1) + " ".join(["b'"] * n)
     spec = read_text(f"[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n{line}\n", "long.slugsin")
     f = spec.clauses[0].formula
     assert type(f).__name__ == "And" and len(f.args) == n
