@@ -862,7 +862,7 @@ def resolve(path_or_name: str | Path) -> Path:
 FORMATS = ("gr1", "structuredslugs", "slugsin", "spc")
 _EXT_FORMAT = {".gr1": "gr1", ".structuredslugs": "structuredslugs", ".slugsin": "slugsin",
                ".spc": "spc"}
-_SLUGS_SECTION = re.compile(r"\[[A-Za-z_]+\]\s*(#.*)?$")
+_SLUGS_SECTION = re.compile(r"\[[A-Za-z_ ]+\]\s*(#.*)?$")
 _SPC_SECTION = re.compile(r"(ENV|SYS|ENVINIT|SYSINIT|ENVTRANS|SYSTRANS|ENVGOAL|SYSGOAL):")
 _NATIVE_START = re.compile(r"(spec|param|env|sys|define|asm|gar)(?![A-Za-z_0-9])")
 
