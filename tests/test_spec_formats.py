@@ -399,3 +399,14 @@ def test_long_prefix_conjunction_reads_flat_and_deep_nesting_is_refused():
     deep = "| ! " * 400 + "a" + " b'" * 400
     with pytest.raises(SourceError, match="nested more than 300 levels"):
         read_text(f"[INPUT]\na\n[OUTPUT]\nb\n[SYS_TRANS]\n{deep}\n", "deep.slugsin")
+
+
+@pytest.mark.parametrize("name", ["gait_controller", "gait_planner_1", "gait_planner_2"])
+def test_paper_specs_through_spc_and_slugsin_are_the_same_game(name):
+    spec = load(name)
+    for back in (read_spc(to_spc(spec), file=f"{name}.spc"),
+                 read_structuredslugs(to_slugsin(spec), file=f"{name}.slugsin")):
+        assert (back.name, dict(back.params)) == (spec.name, dict(spec.params))
+        labels = [c.label for c in spec.clauses]
+        assert [c.label for c in back.clauses][: len(labels)] == labels
+        _same_game(spec, back)
