@@ -1,14 +1,19 @@
 """Synthesize a GR(1) spec: realizability, strategy, counterstrategy and unrealizable core.
 
-Usage: gaitopt synth SPEC [--set K=V ...] [--out STRATEGY.json] [--dot FILE] [--png FILE]
-                          [--json] [--backend cudd|autoref]
+Usage: gaitopt synth SPEC [--set K=V ...] [--from FORMAT] [--out STRATEGY.json] [--dot FILE]
+                          [--png FILE] [--json] [--backend cudd|autoref]
 
 SPEC is a spec file or a shipped spec name (gait_controller, gait_planner_1, gait_planner_2).
+A file may be gaitopt's .gr1, slugs' .structuredslugs or .slugsin, or gr1c's .spc: the format
+is detected from the content, and --from FORMAT forces it. Goals over transitions (a goal that
+reads next values) are reduced with one auxiliary variable each; the strategy file says so
+("transition_goals", "note") and its nodes carry only the spec's own variables.
 When realizable, --out writes the strategy JSON (docs/ARCHITECTURE.md) and --dot/--png draw it
 (Figure 3 style). When unrealizable, the minimal unrealizable core (clause labels with file and
 line) is printed, and --out/--dot/--png write the environment's counterstrategy instead
 ("player": "env" in the JSON).
---json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} and,
+--json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} (plus
+"transition_goals" when the spec has goals over transitions) and,
 when unrealizable, "core": [labels] (plus "core_locations" and "counterstrategy_states").
 
 Exit codes:
@@ -24,7 +29,7 @@ import argparse
 import json
 import sys
 
-from gaitopt.spec import add_set_argument, cli_params, load
+from gaitopt.spec import add_from_argument, add_set_argument, cli_params, load
 from gaitopt.synth import BACKENDS, format_core, save_strategy, synthesize
 
 #: exit code of an unrealizable spec
@@ -35,6 +40,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Add the ``gaitopt synth`` options to ``parser``."""
     parser.add_argument("spec", metavar="SPEC", help="spec file or shipped spec name")
     add_set_argument(parser)
+    add_from_argument(parser)
     parser.add_argument("--out", metavar="STRATEGY.json",
                         help="write the strategy (or the counterstrategy) as JSON")
     parser.add_argument("--dot", metavar="FILE", help="write the strategy as DOT text")
@@ -48,7 +54,7 @@ def main(args: argparse.Namespace) -> int:
     """Run ``gaitopt synth``; returns 0 (realizable) or 3 (unrealizable)."""
     BACKENDS.get(args.backend, "--backend")
     params = cli_params(args)
-    spec = load(args.spec, params or None)
+    spec = load(args.spec, params or None, args.from_format)
     res = synthesize(spec, backend=args.backend)
     machine = res.strategy if res.realizable else res.counterstrategy
     if args.out and machine is not None:
@@ -71,6 +77,8 @@ def main(args: argparse.Namespace) -> int:
             "seconds": round(res.seconds, 6),
             "backend": res.backend,
         }
+        if res.strategy is not None and res.strategy.transition_goals:
+            out["transition_goals"] = dict(res.strategy.transition_goals)
         if not res.realizable:
             out["core"] = [c.label for c in res.core or []]
             out["core_locations"] = core
@@ -82,6 +90,10 @@ def main(args: argparse.Namespace) -> int:
         if res.realizable:
             print(f"{spec.name} ({ps}): realizable; strategy with {res.strategy_states} states "
                   f"({res.seconds:.3f} s, backend {res.backend})")
+            if res.strategy is not None and res.strategy.transition_goals:
+                print("goals over transitions, each reduced with one auxiliary system variable "
+                      "(not in the strategy's states): " + ", ".join(
+                          f"{g} ({a})" for g, a in res.strategy.transition_goals.items()))
         else:
             print(f"{spec.name} ({ps}): UNREALIZABLE ({res.seconds:.3f} s, backend "
                   f"{res.backend})")

@@ -1,11 +1,18 @@
-"""Interchange with other GR(1) tools: slugs' ``.structuredslugs`` (read and write) and gr1c's
-``.spc`` (write).
+"""Interchange with other GR(1) tools: slugs' ``.structuredslugs`` and ``.slugsin`` (read and
+write) and gr1c's ``.spc`` (write here; read by :mod:`gaitopt.spec.spc`).
 
 ``.structuredslugs`` (slugs, LTLMoP): sections ``[INPUT]`` (environment variables), ``[OUTPUT]``
 (system variables), ``[ENV_INIT]``, ``[SYS_INIT]``, ``[ENV_TRANS]``, ``[SYS_TRANS]``,
 ``[ENV_LIVENESS]``, ``[SYS_LIVENESS]``; one formula per line, each line one conjunct (one
-clause); integer variables ``x:0...7``; primes ``x'`` for next values; ``!  &  |  ->  <->``,
-``= != < <= > >=``, ``+``; ``#`` comments.
+clause); integer variables ``x:0...7``; primes ``x'``, ``next(f)`` or ``X f`` for next values
+(goals included); ``! ~ & && /\\ | || \\/ ^ -> --> <-> <-->``, ``= != < <= > >=``, ``+ - *``;
+``#`` comments. A line that is a complete formula in slugs' prefix notation (``| ! a ! b'``,
+see :func:`read_prefix`) is read as one, as slugs' compiler passes such lines through.
+
+``.slugsin`` (slugs' own input, what its compiler produces) is the same sections with every
+formula in prefix notation and integers declared bit by bit (``x@0.0.7``, ``x@1``, ``x@2``);
+:func:`read_structuredslugs` reads it too (the integer comes back as ``x`` in ``0..7``), and
+:func:`to_slugsin` writes it.
 
 Labels, the spec name, the parameter values and the declaration order survive a round trip
 through comments that this module writes and reads back::
@@ -37,6 +44,7 @@ from __future__ import annotations
 import itertools
 import re
 from collections.abc import Iterator
+from dataclasses import replace
 from functools import lru_cache
 from importlib import resources
 from typing import Literal
@@ -62,10 +70,18 @@ from gaitopt.spec.model import (
     SourceLoc,
     Spec,
     Var,
+    children,
     evaluate,
     walk,
 )
-from gaitopt.spec.parser import MAX_DEPTH, MAX_NODES, MAX_SLUGS_CHARS, MAX_SLUGS_LINE
+from gaitopt.spec.parser import (
+    MAX_DEPTH,
+    MAX_DOMAIN,
+    MAX_EXPANSION_DEPTH,
+    MAX_NODES,
+    MAX_SLUGS_CHARS,
+    MAX_SLUGS_LINE,
+)
 
 #: structuredslugs section -> clause kind (INPUT/OUTPUT are declarations)
 SLUGS_SECTIONS: dict[str, ClauseKind] = {
@@ -97,7 +113,11 @@ MAX_LOWERING_CASES = 65536
 
 _LABEL = re.compile(r"#\s*([A-Za-z_][A-Za-z_0-9]*)\s*$")
 _META = re.compile(r"#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
-_DECL = re.compile(r"([A-Za-z_@][A-Za-z_0-9.@]*)\s*(?::\s*([0-9]+)\s*\.\.\.\s*([0-9]+))?\s*$")
+_DECL = re.compile(r"([A-Za-z_.][A-Za-z_0-9.]*)\s*(?::\s*(-?[0-9]{1,18})\s*\.\.\.\s*"
+                   r"(-?[0-9]{1,18}))?\s*$")
+#: a bit of an integer as slugs' compiler declares it: x@0.lo.hi (bit 0), x@i (the others)
+_BIT_DECL = re.compile(r"([A-Za-z_.][A-Za-z_0-9.]*)@([0-9]{1,6})(?:\.(-?[0-9]{1,18})\."
+                       r"(-?[0-9]{1,18}))?")
 
 
 # ----------------------------------------------------------------------------- writing
@@ -279,11 +299,23 @@ def to_spc(spec: Spec) -> str:
 
     gr1c reads SYSINIT under its default interpretation ALL_ENV_EXIST_SYS_INIT, which matches
     gaitopt's (for all env init, exists sys init) when SYSINIT reads only system variables.
+    A goal over transitions is written reduced (:func:`gaitopt.spec.gr1.reduce_transition_goals`:
+    one more system variable and one more system safety clause), since gr1c's goals are state
+    predicates; a comment says so.
     Raises :class:`InputError` if a name or domain cannot be expressed in the format.
     """
     gr1.check(spec)
+    reduced, aux = gr1.reduce_transition_goals(spec)
+    if aux:  # gr1c's goals are state predicates: write the reduced game, said in a comment
+        spec = reduced.with_clauses(
+            replace(c, label=c.label.replace(gr1.AUX_SUFFIX, "_aux"))
+            if gr1.is_aux_definition(c) else c for c in reduced.clauses)
     w = _Writer(spec, "spc")
     out = _header(spec)
+    for name, label in aux.items():
+        out.append(f"# goal {label} is over transitions: gr1c's goals are state predicates, so "
+                   f"it is written as []<>{name} with the system variable {name} and the clause "
+                   f"{label}_aux: [](next({name}) <-> goal)")
     for sec, owner in (("ENV", "env"), ("SYS", "sys")):
         decls = [v.name if v.kind == "bool" else f"{v.name} [0,{v.hi}]"
                  for v in spec.vars if v.owner == owner]
@@ -308,6 +340,129 @@ def to_spc(spec: Spec) -> str:
     return "\n".join(out)
 
 
+class _PrefixWriter:
+    """Ground formulas in slugs' prefix notation over slugs' bits (``.slugsin``)."""
+
+    def __init__(self, spec: Spec) -> None:
+        self.vars = {v.name: v for v in spec.vars}
+        self.bits = {v.name: _slugs_bits(v) for v in spec.vars if v.kind == "int"}
+
+    def eq(self, name: str, nxt: bool, value: int) -> list[str]:
+        v = self.vars[name]
+        code = value - v.lo
+        lits = [("" if (code >> i) & 1 else "! ") + b + ("'" if nxt else "")
+                for i, b in enumerate(self.bits[name])]
+        return self.chain("&", lits, "1")
+
+    @staticmethod
+    def chain(op: str, parts: list[str], empty: str) -> list[str]:
+        if not parts:
+            return [empty]
+        return [op] * (len(parts) - 1) + parts
+
+    def s(self, e: Expr) -> list[str]:
+        if isinstance(e, Const):
+            return ["1" if e.value else "0"]
+        if isinstance(e, Ref):
+            return [e.name + ("'" if e.next else "")]
+        if isinstance(e, Not):
+            return ["!", *self.s(e.arg)]
+        if isinstance(e, (And, Or)):
+            op = "&" if isinstance(e, And) else "|"
+            out = [op] * (len(e.args) - 1)
+            for a in e.args:
+                out += self.s(a)
+            return out
+        if isinstance(e, Implies):
+            return ["|", "!", *self.s(e.left), *self.s(e.right)]
+        if isinstance(e, Iff):
+            return ["!", "^", *self.s(e.left), *self.s(e.right)]
+        if isinstance(e, Cmp):
+            if gr1.expr_type(e.left, self.vars) == "bool":
+                xor = ["^", *self.s(e.left), *self.s(e.right)]
+                return ["!", *xor] if e.op == "=" else xor
+            low = _lower_cmp(e, self.vars, "slugsin")
+            if isinstance(low, Cmp):
+                r, c = (low.left, low.right) if isinstance(low.left, Ref) else (low.right,
+                                                                                low.left)
+                if isinstance(r, Ref) and isinstance(c, Const):
+                    return self.eq(r.name, r.next, int(c.value))
+            return self.s(low)
+        raise TypeError(f"not a formula node: {e!r}")
+
+    def domain(self, v: Var, nxt: bool) -> list[str]:
+        """``v - lo <= hi - lo`` over its bits (slugs' compiler adds the same constraint)."""
+        return self.s(disj_values(v, nxt))
+
+
+def disj_values(v: Var, nxt: bool) -> Expr:
+    """``v`` in its domain, as the disjunction of its values."""
+    return Or(tuple(Cmp("=", Ref(v.name, nxt), Const(k)) for k in range(v.lo, v.hi + 1)))
+
+
+def to_slugsin(spec: Spec) -> str:
+    """``spec`` in slugs' own input format (``.slugsin``, what slugs' compiler produces): boolean
+    variables and the bits of integers (``x@0.lo.hi``, ``x@1``, ... least significant first) in
+    ``[INPUT]``/``[OUTPUT]``, every clause in prefix notation over those bits, labels and the
+    spec's name, parameters and orders in comments (as :func:`to_structuredslugs`).
+
+    Integer comparisons are written as the disjunction of the value combinations that satisfy
+    them. An integer whose range is not a power of two gets the domain constraint slugs'
+    compiler adds (labels ``x_domain_init`` and ``x_domain_trans``, in the player's init and
+    trans sections). Raises
+    :class:`InputError` if a name cannot be written or a comparison needs more than
+    ``MAX_LOWERING_CASES`` cases.
+    """
+    gr1.check(spec)
+    _Writer(spec, "structuredslugs")  # the same name rules as structuredslugs
+    w = _PrefixWriter(spec)
+    for v in spec.vars:
+        if v.kind == "int" and v.lo == v.hi:
+            raise InputError("variable", v.name, f"domain {v.lo}..{v.hi} has one value; slugs "
+                             "gives such an integer no bits", "slugsin")
+    out = _header(spec)
+    out.append("")
+    for section, owner in (("INPUT", "env"), ("OUTPUT", "sys")):
+        out.append(f"[{section}]")
+        for v in spec.vars:
+            if v.owner == owner:
+                out += [v.name] if v.kind == "bool" else w.bits[v.name]
+        out.append("")
+    extra: dict[str, list[tuple[str, str]]] = {s: [] for s in SLUGS_SECTIONS}
+    taken = set(spec.labels)
+
+    def fresh(base: str) -> str:
+        label, k = base, 1
+        while label in taken:
+            k += 1
+            label = f"{base}_{k}"
+        taken.add(label)
+        return label
+
+    for v in spec.vars:
+        if v.kind == "int" and (v.hi - v.lo + 1) != 2 ** len(w.bits[v.name]):
+            side = "ENV" if v.owner == "env" else "SYS"
+            extra[f"{side}_INIT"].append((fresh(f"{v.name}_domain_init"),
+                                          " ".join(w.domain(v, False))))
+            extra[f"{side}_TRANS"].append((fresh(f"{v.name}_domain_trans"),
+                                           " ".join(w.domain(v, True))))
+    for section, kind in SLUGS_SECTIONS.items():
+        cl = spec.of_kind(kind)
+        if not cl and not extra[section]:
+            continue
+        out.append(f"[{section}]")
+        for c in cl:
+            out += _note_lines(c)
+            out.append(f"# {c.label}")
+            out.append(" ".join(w.s(c.formula)))
+        for label, line in extra[section]:
+            out.append("#   note: the domain constraint slugs' compiler adds")
+            out.append(f"# {label}")
+            out.append(line)
+        out.append("")
+    return "\n".join(out)
+
+
 # ----------------------------------------------------------------------------- reading
 
 
@@ -317,9 +472,27 @@ def _slugs_lark() -> Lark:
     return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
 
 
+def _bit_expr(v: Var, i: int, nxt: bool) -> Expr:
+    """Bit ``i`` (0 the least significant) of ``v - lo``: slugs' bit ``v@i`` as a formula."""
+    if v.kind == "bool":
+        return Ref(v.name, nxt)
+    offset: Expr = Ref(v.name, nxt) if v.lo == 0 else Arith("-", Ref(v.name, nxt), Const(v.lo))
+    return Cmp(">=", Arith("%", offset, Const(2 ** (i + 1))), Const(2 ** i))
+
+
+def _slugs_bits(v: Var) -> list[str]:
+    """The names slugs' compiler gives the bits of integer ``v`` (least significant first)."""
+    n = 0
+    while 2 ** n <= v.hi - v.lo:
+        n += 1
+    return [f"{v.name}@{i}" + (f".{v.lo}.{v.hi}" if i == 0 else "") for i in range(n)]
+
+
 class _FormulaReader:
-    def __init__(self, vars: dict[str, Var], file: str, line: int, label: str) -> None:
+    def __init__(self, vars: dict[str, Var], file: str, line: int, label: str,
+                 bits: dict[str, tuple[str, int]] | None = None) -> None:
         self.vars = vars
+        self.bits = bits or {}
         self.file = file
         self.line = line
         self.label = label
@@ -357,12 +530,21 @@ class _FormulaReader:
                 raise self.err(f"{name}' inside next(...)", ch[0])
             v = self.vars.get(name)
             if v is None:
+                bit = self.bits.get(name)
+                if bit is not None:
+                    return _bit_expr(self.vars[bit[0]], bit[1], primed or nxt), "bool"
                 raise self.err(f"undeclared name {name}", ch[0])
             return Ref(name, primed or nxt), v.kind
         if d == "next":
             if nxt:
                 raise self.err("next inside next", node)
-            return self.read(ch[0], True, depth + 1)
+            return self.read(ch[-1], True, depth + 1)
+        if d == "temporal":
+            raise self.err(f"temporal operator {ch[0]!s} inside a formula line: each "
+                           "section's formulas are propositional (with next) in GR(1); the "
+                           "section gives G or GF", ch[0])
+        if d == "until":
+            raise self.err(f"temporal operator {ch[1]!s} (until) is outside GR(1)", ch[1])
         if d == "not_":
             a, t = self.read(ch[1], nxt, depth + 1)
             self.want(t, "bool", node)
@@ -417,12 +599,210 @@ class _FormulaReader:
                            f", got {'a number' if got == 'int' else 'a formula'}", node)
 
 
+class _Frame:
+    __slots__ = ("args", "col", "need", "op")
+
+    def __init__(self, op: str, need: int, col: int) -> None:
+        self.op, self.need, self.col = op, need, col
+        self.args: list[Expr] = []
+
+
+_PREFIX_OPS = {"&", "|", "^", "!", "$", "?"}
+
+
+def _expanded_size(e: Expr, limit: int) -> int:
+    """The node count of ``e`` as a tree (shared sub-terms counted at every use), capped just
+    above ``limit``; linear in the number of distinct nodes."""
+    memo: dict[int, int] = {}
+    order: list[Expr] = []
+    stack = [e]
+    while stack:
+        node = stack.pop()
+        if id(node) in memo:
+            continue
+        memo[id(node)] = -1
+        order.append(node)
+        stack.extend(children(node))
+    for node in reversed(order):
+        memo[id(node)] = min(limit + 1, 1 + sum(memo[id(c)] for c in children(node)))
+    return memo[id(e)]
+
+
+def read_prefix(line: str, vars: dict[str, Var], bits: dict[str, tuple[str, int]]
+                ) -> tuple[Expr | None, str, int]:
+    """Read one formula line in slugs' prefix (Polish) notation, the ``.slugsin`` form.
+
+    Tokens, separated by blanks: ``& | ^`` (binary), ``!`` (unary), ``0``/``1`` (false/true),
+    a declared boolean variable or a bit of an integer one (``x@0.0.7``, ``x@1``), primed for
+    its next value (``a'``), and slugs' memory ``$ n f1 ... fn`` (the value of ``fn``, where
+    ``? k`` reads ``fk+1`` of the innermost ``$``). Returns ``(formula, "", 0)``, or ``(None,
+    reason, column)`` when the line is not a prefix formula (the caller then reads it as infix,
+    as slugs' compiler does).
+    """
+    toks = [(m.group(0), m.start() + 1) for m in re.finditer(r"\S+", line)]
+    frames = [_Frame("top", 1, 1)]
+    k = 0
+
+    def deliver(e: Expr) -> str | None:
+        while True:
+            top = frames[-1]
+            top.args.append(e)
+            if len(top.args) < top.need or top.op == "top":
+                return None
+            frames.pop()
+            if top.op == "!":
+                e = Not(top.args[0])
+            elif top.op == "&":
+                e = And((top.args[0], top.args[1]))
+            elif top.op == "|":
+                e = Or((top.args[0], top.args[1]))
+            elif top.op == "^":
+                e = Not(Iff(top.args[0], top.args[1]))
+            else:  # "$": the value of the last memory cell
+                e = top.args[-1]
+
+    while k < len(toks):
+        tok, col = toks[k]
+        if len(frames[0].args) == 1:
+            return None, f"text after a complete formula at {tok!r}", col
+        if tok in ("&", "|", "^"):
+            frames.append(_Frame(tok, 2, col))
+        elif tok == "!":
+            frames.append(_Frame("!", 1, col))
+        elif tok in ("$", "?"):
+            if k + 1 >= len(toks) or not toks[k + 1][0].isdigit():
+                return None, f"'{tok}' needs a number after it", col
+            n = int(toks[k + 1][0][:7])
+            k += 1
+            if tok == "$":
+                if n < 1:
+                    return None, "'$ 0' has no value", col
+                frames.append(_Frame("$", n, col))
+            else:
+                mem = next((f for f in reversed(frames) if f.op == "$"), None)
+                if mem is None or n >= len(mem.args):
+                    return None, f"'? {n}' reads a memory cell not computed yet", col
+                deliver(mem.args[n])
+        elif tok in ("0", "1"):
+            deliver(Const(tok == "1"))
+        else:
+            name, primed = (tok[:-1], True) if tok.endswith("'") else (tok, False)
+            v = vars.get(name)
+            if v is not None and v.kind == "bool":
+                deliver(Ref(name, primed))
+            elif name in bits and v is None:
+                base, i = bits[name]
+                deliver(_bit_expr(vars[base], i, primed))
+            else:
+                return None, f"{tok!r} is not an operator or a boolean variable or bit", col
+        k += 1
+    if len(frames[0].args) != 1 or len(frames) != 1:
+        col = frames[-1].col if len(frames) > 1 else 1
+        return None, f"operator at column {col} lacks operands", col
+    out = frames[0].args[0]
+    if _expanded_size(out, MAX_NODES) > MAX_NODES:
+        return None, f"formula expands to more than {MAX_NODES} nodes", 1
+    out = _flatten_chains(out)
+    if _depth(out) > MAX_EXPANSION_DEPTH:
+        return None, f"formula nested more than {MAX_EXPANSION_DEPTH} levels deep", 1
+    return out, "", 0
+
+
+def _chain_leaves(node: And | Or) -> list[Expr]:
+    """The operands of the maximal chain of ``node``'s operator below ``node`` (in order)."""
+    out: list[Expr] = []
+    stack: list[Expr] = [node]
+    while stack:
+        n = stack.pop()
+        if type(n) is type(node):
+            stack.extend(reversed(children(n)))
+        else:
+            out.append(n)
+    return out
+
+
+def _flatten_chains(root: Expr) -> Expr:
+    """``root`` with nested ``&`` (``|``) chains made one n-ary node: prefix notation nests a
+    conjunction of n operands n levels deep (``& & & a b c d``), which would otherwise make
+    deep trees of long, ordinary clauses. Iterative; linear in the expanded size."""
+    done: dict[int, Expr] = {}
+    stack = [root]
+    while stack:
+        n = stack[-1]
+        if id(n) in done:
+            stack.pop()
+            continue
+        if isinstance(n, (And, Or)):
+            parts = _chain_leaves(n)
+        elif isinstance(n, (Not, Iff)):
+            parts = list(children(n))
+        else:  # constants, variables, the comparisons that stand for integer bits
+            done[id(n)] = n
+            stack.pop()
+            continue
+        pending = [c for c in parts if id(c) not in done]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        new = [done[id(c)] for c in parts]
+        if isinstance(n, And):
+            done[id(n)] = And(tuple(new))
+        elif isinstance(n, Or):
+            done[id(n)] = Or(tuple(new))
+        elif isinstance(n, Not):
+            done[id(n)] = Not(new[0])
+        else:
+            done[id(n)] = Iff(new[0], new[1])
+    return done[id(root)]
+
+
+def _depth(root: Expr) -> int:
+    """The nesting depth of ``root`` (iterative)."""
+    best = 0
+    stack = [(root, 1)]
+    seen: dict[int, int] = {}
+    while stack:
+        n, d = stack.pop()
+        if seen.get(id(n), 0) >= d:
+            continue
+        seen[id(n)] = d
+        best = max(best, d)
+        stack.extend((c, d + 1) for c in children(n))
+    return best
+
+
+def _check_bits(bit_decl: dict[str, set[int]], vars: dict[str, Var], file: str,
+                line: int) -> None:
+    """Every integer declared bit by bit has all its bits (checked before the first formula)."""
+    for base, seen in list(bit_decl.items()):
+        need = len(_slugs_bits(vars[base]))
+        if len(seen) != need:
+            missing = min(set(range(need)) - seen)
+            raise SourceError(f"integer {base} in {vars[base].lo}...{vars[base].hi} lacks the "
+                              f"declaration of its bit {base}@{missing}", file, line, 1)
+        del bit_decl[base]
+
+
+def _lark_problem(exc: UnexpectedInput, text: str) -> str:
+    """What lark found, in a few words (one line)."""
+    pos = int(getattr(exc, "pos_in_stream", 0) or 0)
+    tok = getattr(exc, "token", None)
+    if tok is not None and getattr(tok, "type", "") == "$END":
+        return "unexpected end of line"
+    if tok is not None:
+        return f"unexpected {str(tok)!r}"
+    if 0 <= pos < len(text):
+        return f"unexpected character {text[pos]!r}"
+    return "unexpected end of line"
+
+
 def _lines(text: str) -> Iterator[tuple[int, str]]:
     yield from enumerate(text.splitlines(), start=1)
 
 
 def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
-    """Read slugs' ``.structuredslugs`` text into a ground :class:`Spec`.
+    """Read slugs' ``.structuredslugs`` (or ``.slugsin``) text into a ground :class:`Spec`.
 
     Problems raise :class:`SourceError` ``FILE:LINE:COL: message (in clause LABEL)``. Comments
     written by :func:`to_structuredslugs` restore labels, name, params and declaration order.
@@ -442,6 +822,8 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
     counts: dict[str, int] = {}
     labels: set[str] = set()
     note: list[str] = []
+    bits: dict[str, tuple[str, int]] = {}
+    bit_decl: dict[str, set[int]] = {}
     for lineno, raw in _lines(text):
         stripped = raw.strip()
         if not stripped:
@@ -483,22 +865,60 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
             raise SourceError("text before the first [SECTION]", file, lineno, 1)
         col0 = len(raw) - len(raw.lstrip()) + 1
         if section in ("INPUT", "OUTPUT"):
+            owner: Literal["env", "sys"] = "env" if section == "INPUT" else "sys"
+            loc = SourceLoc(file, lineno, col0)
+            bm = _BIT_DECL.fullmatch(body.strip())
+            if bm is not None:  # a bit of an integer, as slugs' compiler declares it
+                base, idx = bm.group(1), int(bm.group(2))
+                if bm.group(3) is not None:
+                    if idx != 0:
+                        raise SourceError(f"bad bit declaration {body.strip()!r}: only bit 0 "
+                                          "carries the range (x@0.lo.hi)", file, lineno, col0)
+                    if base in vars:
+                        raise SourceError(f"variable {base} declared twice", file, lineno, col0)
+                    lo, hi = int(bm.group(3)), int(bm.group(4))
+                    if hi < lo:
+                        raise SourceError(f"empty domain {lo}...{hi} of {base}", file, lineno,
+                                          col0)
+                    if hi - lo + 1 > MAX_DOMAIN:
+                        raise SourceError(f"domain {lo}...{hi} of {base} too wide (limit "
+                                          f"{MAX_DOMAIN} values)", file, lineno, col0)
+                    vars[base] = Var(base, owner, "int", lo, hi, loc)
+                    decl_order.append(base)
+                    names = _slugs_bits(vars[base])
+                    for i, bname in enumerate(names):
+                        bits[bname] = (base, i)
+                    bit_decl[base] = {0}
+                    continue
+                v = vars.get(base)
+                if v is None or v.kind != "int" or base not in bit_decl or v.owner != owner:
+                    raise SourceError(f"bit {body.strip()} before {base}@0.LO.HI declares "
+                                      f"{base} in this section", file, lineno, col0)
+                if idx >= len(_slugs_bits(v)) or idx in bit_decl[base]:
+                    raise SourceError(f"bit {body.strip()} does not belong to {base} in "
+                                      f"{v.lo}...{v.hi} (bits {base}@0..{len(_slugs_bits(v)) - 1}"
+                                      ", each once)", file, lineno, col0)
+                bit_decl[base].add(idx)
+                continue
             dm = _DECL.fullmatch(body.strip())
             if dm is None:
-                raise SourceError(f"bad declaration {body.strip()!r} (a name, or name:lo...hi)",
-                                  file, lineno, col0)
+                raise SourceError(f"bad declaration {body.strip()!r} (a name, name:lo...hi, or "
+                                  "a bit name@i)", file, lineno, col0)
             vname = dm.group(1)
             if vname in vars:
                 raise SourceError(f"variable {vname} declared twice", file, lineno, col0)
-            owner: Literal["env", "sys"] = "env" if section == "INPUT" else "sys"
-            loc = SourceLoc(file, lineno, col0)
             if dm.group(2) is None:
                 vars[vname] = Var(vname, owner, "bool", 0, 1, loc)
             else:
                 lo, hi = int(dm.group(2)), int(dm.group(3))
                 if hi < lo:
                     raise SourceError(f"empty domain {lo}...{hi} of {vname}", file, lineno, col0)
+                if hi - lo + 1 > MAX_DOMAIN:
+                    raise SourceError(f"domain {lo}...{hi} of {vname} too wide (limit "
+                                      f"{MAX_DOMAIN} values)", file, lineno, col0)
                 vars[vname] = Var(vname, owner, "int", lo, hi, loc)
+                for i, bname in enumerate(_slugs_bits(vars[vname])):
+                    bits[bname] = (vname, i)
             decl_order.append(vname)
             continue
         kind = SLUGS_SECTIONS[section]
@@ -514,22 +934,27 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
         if len(body) > MAX_SLUGS_LINE:
             raise SourceError(f"formula line too long ({len(body)} characters; limit "
                               f"{MAX_SLUGS_LINE})", file, lineno, col0, label)
-        try:
-            tree = _slugs_lark().parse(body)
-        except UnexpectedInput as exc:
-            col = int(getattr(exc, "column", 0) or 0)
-            raise SourceError(f"syntax error in formula: {str(exc).splitlines()[0]}", file,
-                              lineno, col, label) from None
-        reader = _FormulaReader(vars, file, lineno, label)
-        formula, t = reader.read(tree)
-        if t != "bool":
-            raise SourceError("a number is not a formula", file, lineno, col0, label)
+        _check_bits(bit_decl, vars, file, lineno)
+        formula, why, _ = read_prefix(body, vars, bits)
+        if formula is None:
+            try:
+                tree = _slugs_lark().parse(body)
+            except UnexpectedInput as exc:
+                col = int(getattr(exc, "column", 0) or 0)
+                raise SourceError(f"syntax error in formula: {_lark_problem(exc, body)}; nor is "
+                                  f"it a prefix-notation line ({why})", file, lineno, col,
+                                  label) from None
+            reader = _FormulaReader(vars, file, lineno, label, bits)
+            formula, t = reader.read(tree)
+            if t != "bool":
+                raise SourceError("a number is not a formula", file, lineno, col0, label)
         msg = gr1.clause_problem(kind, formula, vars)
         if msg:
             raise SourceError(msg, file, lineno, col0, label)
         clauses.append(Clause(label, kind, formula, SourceLoc(file, lineno, col0),
                               " ".join(note), body.strip()))
         note = []
+    _check_bits(bit_decl, vars, file, len(text.splitlines()))
     ordered = decl_order
     if order is not None and sorted(order) == sorted(decl_order):
         ordered = order
@@ -570,7 +995,9 @@ __all__ = [
     "SLUGS_SECTIONS",
     "SPC_SECTIONS",
     "normalize_bool_cmp",
+    "read_prefix",
     "read_structuredslugs",
+    "to_slugsin",
     "to_spc",
     "to_structuredslugs",
 ]
