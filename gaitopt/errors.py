@@ -73,3 +73,15 @@ class PlanningFailure(GaitoptError):
     """
 
     exit_code = 4
+
+
+class NoStartGrasp(InputError):
+    """The hand has no start grasp on the object: a finger cannot reach it without a limit, or
+    the starting fingers have no reachable force-closure pair.
+
+    The input is well formed; this geometry and friction simply do not work with this hand, so
+    ``gaitopt run`` answers it as a run that does not work (exit 1, ``works: false`` and this
+    message in the record), not as bad input.
+    """
+
+    exit_code = 1

@@ -83,6 +83,16 @@ def _caption(k: int, fr: Frame, phi0: float) -> str:
     return f"({chr(ord('a') + k)}) {fr.label}\nphi = {net:.1f} deg, t = {fr.sim_time:.2f} s"
 
 
+def outcome(record: RunRecord) -> str:
+    """How the run ended, for a figure's title: ``works``, ``dropped (reason)`` or
+    ``does not work (stop reason)``."""
+    if record.dropped:
+        return f"dropped ({record.drop_reason})"
+    if record.works:
+        return "works"
+    return f"does not work ({record.stop_reason})"
+
+
 def draw_frames(record: RunRecord, path: str | Path) -> Path:
     """Write the Figure 4 style panel PNG of ``record`` to ``path`` (directories created)."""
     import matplotlib
@@ -103,8 +113,8 @@ def draw_frames(record: RunRecord, path: str | Path) -> Path:
             ax.axis("off")
     cfg = record.config
     fig.suptitle(f"{cfg['controller']}, a = {cfg['a']} m, b = {cfg['b']} m, mu = "
-                 f"{cfg['mu_deg']} deg, {cfg['plant']}, primitives {cfg['primitives']}",
-                 fontsize=9)
+                 f"{cfg['mu_deg']} deg, {cfg['plant']}, primitives {cfg['primitives']}: "
+                 f"{outcome(record)}", fontsize=9)
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -22,10 +22,11 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
-from gaitopt.errors import GaitoptError, InputError
+from gaitopt.errors import GaitoptError, InputError, NoStartGrasp
 
 DEFAULT_FRAMES = "out/gait_frames.png"
 
@@ -73,8 +74,34 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="every Table II cell, paper's primitives and ours side by side")
 
 
+def _check_args(args: argparse.Namespace) -> None:
+    """The checks that need no closed loop, done before it is imported (which takes seconds):
+    a bad argument is answered at once. The rest (--hand, --grasp-select names) is checked by
+    ``RunConfig.validate`` before anything runs."""
+    src = "gaitopt run"
+    for flag, v in (("--a", args.a), ("--b", args.b)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise InputError(flag, v, "must be a positive finite length (m)", src)
+    if args.mu is not None and not (math.isfinite(args.mu) and 0 < args.mu < 90):
+        raise InputError("--mu", args.mu, "friction angle must be in (0, 90) deg", src)
+    if args.rotation is not None and not (math.isfinite(args.rotation) and args.rotation != 0):
+        raise InputError("--rotation", args.rotation, "must be finite and non-zero", src)
+    if args.M < 3:
+        raise InputError("--M", args.M, "must be an integer >= 3", src)
+    if args.N is not None and args.N < 3:
+        raise InputError("--N", args.N, "must be an integer >= 3", src)
+    if args.max_steps is not None and args.max_steps < 1:
+        raise InputError("--max-steps", args.max_steps, "must be an integer >= 1", src)
+    if args.alternations < 1:
+        raise InputError("--alternations", args.alternations, "must be an integer >= 1", src)
+    if args.strategy is not None and not Path(args.strategy).is_file():
+        raise InputError("--strategy", args.strategy, "no such file", src)
+    if not args.table2:
+        _cells(args)
+
+
 def _cells(args: argparse.Namespace) -> list[dict[str, Any]]:
-    from gaitopt.sim.api import row_cells
+    from gaitopt.sim.table2 import row_cells
 
     explicit = any(v is not None for v in (args.a, args.b, args.mu))
     if args.row is not None and explicit:
@@ -90,15 +117,57 @@ def _cells(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
-            rotation: float) -> Any:
+            rotation: float, frames: bool = False) -> Any:
+    """The run of ``cell``; ``frames``: record the frames (something will draw them)."""
     from gaitopt.sim.api import RunConfig
 
     return RunConfig(controller=args.controller, a=float(cell["a"]), b=float(cell["b"]),
                      mu_deg=float(cell["mu_deg"]), plant=args.plant, primitives=primitives,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
-                     frames=True, on_violation=args.on_violation,
+                     frames=frames, on_violation=args.on_violation,
                      grasp_select=args.grasp_select, hand=args.hand)
+
+
+def _sectors(visited: list[int]) -> str:
+    """Sector indices as ranges: ``[0, 1, 2, 5]`` -> ``0-2, 5`` (``N`` may be 256)."""
+    spans: list[list[int]] = []
+    for t in sorted(set(visited)):
+        if spans and t == spans[-1][1] + 1:
+            spans[-1][1] = t
+        else:
+            spans.append([t, t])
+    text = ", ".join(f"{lo}" if lo == hi else f"{lo}-{hi}" for lo, hi in spans)
+    return f"{len(set(visited))} ({text or 'none'})"
+
+
+class _Progress:
+    """A line on stderr per grasp switch (net rotation done and to go, wall time), so a run
+    of a minute is never silent; stdout keeps only the result (and stays JSON with --json)."""
+
+    def __init__(self, rotation_deg: float, controller: str) -> None:
+        self.goal = abs(rotation_deg) if controller == "gait_controller" else None
+        self.switches = 0
+        self.t0 = time.perf_counter()
+
+    def start(self, cfg: Any) -> None:
+        self.t0 = time.perf_counter()
+        print(f"gaitopt run: {cfg.controller} on a = {cfg.a} m, b = {cfg.b} m, mu = "
+              f"{cfg.mu_deg} deg, plant {cfg.plant}: preparing the strategy and the "
+              "primitives", file=sys.stderr, flush=True)
+
+    def __call__(self, rec: Any, step: Any) -> None:
+        if not rec.steps[:-1]:
+            print(f"  running: first strategy step after {time.perf_counter() - self.t0:.1f} s "
+                  "of preparation", file=sys.stderr, flush=True)
+        if rec.grasp_switches == self.switches:
+            return
+        self.switches = rec.grasp_switches
+        done = abs(rec.net_rotation_deg)
+        togo = f", {max(0.0, self.goal - done):.1f} to go" if self.goal is not None else ""
+        print(f"  step {step.step}: grasp switch {rec.grasp_switches}, rotation "
+              f"{done:.1f} deg{togo} ({time.perf_counter() - self.t0:.1f} s)",
+              file=sys.stderr, flush=True)
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
@@ -120,17 +189,17 @@ def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
            if s.get("contract_misses") else ""),
     ]
     if cfg["controller"] == "gait_planner_2":
-        lines.append(f"  alternations t1 -> t3 -> t1: {s['alternations']}; sectors visited "
-                     f"{s['visited_sectors']}")
+        lines.append(f"  alternations t1 -> t3 -> t1: {s['alternations']}; sectors visited: "
+                     f"{_sectors(s['visited_sectors'])}")
     if cfg["controller"] == "gait_planner_1":
-        lines.append(f"  sectors visited {s['visited_sectors']}")
+        lines.append(f"  sectors visited: {_sectors(s['visited_sectors'])}")
     for f in s["primitive_failures"]:
         lines.append(f"  primitive failure at step {f['step']}: {f['primitive']}: {f['detail']}")
     if s["error"]:
         lines.append(f"  error: {s['error']}")
     lines.append(f"  stop: {s['stop_reason']}; works: {'yes' if s['works'] else 'no'}")
     if frames:
-        lines.append(f"  frames: {frames}")
+        lines.append(f"  wrote: {frames}")
     return "\n".join(lines)
 
 
@@ -139,6 +208,11 @@ def _failed_cell(message: str) -> dict[str, Any]:
             "dropped": False, "max_center_drift_m": 0.0, "grasp_switches": 0,
             "stop_reason": "could not start", "assumption_violations": [],
             "primitive_failures": [], "error": message}
+
+
+def _no_start(cfg: Any, err: NoStartGrasp) -> dict[str, Any]:
+    """The record of a run that cannot start (no start grasp): it does not work, and why."""
+    return {**_failed_cell(str(err)), "stop_reason": "no start grasp", "config": cfg.to_dict()}
 
 
 def _table2(args: argparse.Namespace) -> int:
@@ -157,7 +231,10 @@ def _table2(args: argparse.Namespace) -> int:
                 key = (float(c["mu_deg"]), float(r["a"]), b, prim)
                 if key not in results:
                     try:
-                        results[key] = run(_config(args, cell, prim, rotation)).summary()
+                        cfg = _config(args, cell, prim, rotation)
+                        progress = _Progress(rotation, args.controller)
+                        progress.start(cfg)
+                        results[key] = run(cfg, progress=progress).summary()
                     except GaitoptError as exc:  # a cell that cannot start is reported
                         results[key] = _failed_cell(str(exc))
                     if not args.json:
@@ -199,39 +276,57 @@ def _table2(args: argparse.Namespace) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
+    _check_args(args)
     from gaitopt.sim.api import run
 
     if args.table2:
         return _table2(args)
     cells = _cells(args)
     rotation = args.rotation if args.rotation is not None else 360.0
-    if not math.isfinite(rotation) or rotation == 0:
-        raise InputError("--rotation", args.rotation, "must be finite and non-zero", "gaitopt run")
-    main_job = args.row is None and args.a is None and not args.json
+    # the main job (no object given, no other output asked for) writes the default frames
+    main_job = args.row is None and args.a is None and not args.json and not args.gif
     frames = args.frames if args.frames is not None else (DEFAULT_FRAMES if main_job else None)
+    configs = [_config(args, cell, args.primitives, rotation, bool(frames or args.gif))
+               for cell in cells]
+    for cfg in configs:  # every run's settings are checked before the first one starts
+        cfg.validate("gaitopt run")
     summaries = []
     all_ok = True
-    for k, cell in enumerate(cells):
-        rec = run(_config(args, cell, args.primitives, rotation))
+    for k, (cell, cfg) in enumerate(zip(cells, configs, strict=True)):
+        progress = _Progress(rotation, args.controller)
+        progress.start(cfg)
+        try:
+            rec = run(cfg, progress=progress)
+        except NoStartGrasp as err:
+            all_ok = False
+            s = _no_start(cfg, err)
+            if args.json:
+                summaries.append({**s, "table2": {"row": cell.get("row"),
+                                                  "cell": cell.get("cell")}})
+            else:
+                print(f"{cfg.controller} on a = {cfg.a} m, b = {cfg.b} m, mu = {cfg.mu_deg} "
+                      f"deg: cannot start: {err}\n  stop: no start grasp; works: no")
+            continue
         suffix = "" if len(cells) == 1 else f"_{k + 1}"
-        written = None
+        written = []
         if frames:
             from gaitopt.viz_run import draw_frames
 
             p = Path(frames)
-            written = str(draw_frames(rec, p.with_name(p.stem + suffix + p.suffix)))
+            written.append(str(draw_frames(rec, p.with_name(p.stem + suffix + p.suffix))))
         if args.gif:
             from gaitopt.viz_run import draw_gif
 
             p = Path(args.gif)
-            draw_gif(rec, p.with_name(p.stem + suffix + p.suffix))
+            written.append(str(draw_gif(rec, p.with_name(p.stem + suffix + p.suffix))))
         s = rec.summary()
         all_ok = all_ok and bool(s["works"])
         if args.json:
             s["table2"] = {"row": cell.get("row"), "cell": cell.get("cell")}
+            s["files"] = written
             summaries.append(s)
         else:
-            print(_human(rec, cell, written))
+            print(_human(rec, cell, ", ".join(written)))
     if args.json:
         print(json.dumps(summaries[0] if len(summaries) == 1 else summaries, indent=2))
     return 0 if all_ok else 1

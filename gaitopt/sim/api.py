@@ -29,8 +29,8 @@ import dataclasses
 import functools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -44,6 +44,7 @@ from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
 from gaitopt.sim.record import RunRecord
 from gaitopt.sim.setup import initial_configuration
 from gaitopt.sim.strategy import StrategyTable
+from gaitopt.sim.table2 import row_cells, table2  # noqa: F401 -- part of the run API
 
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 #: default ``limit_early_deg`` per plant (see :class:`RunConfig`). Not 0 in the kinematic plant
@@ -309,43 +310,6 @@ def _monitor(controller: str, params: dict[str, int]) -> Any:
     return Monitor(load(controller, params))
 
 
-# ---------------------------------------------------------------------------- Table II
-
-
-@functools.lru_cache(maxsize=1)
-def table2() -> list[dict[str, Any]]:
-    """The rows of ``gaitopt/sim/table2.json`` (see its ``doc``)."""
-    data = json.loads(resources.files("gaitopt.sim").joinpath("table2.json").read_text())
-    return list(data["rows"])
-
-
-def row_cells(row: str) -> list[dict[str, Any]]:
-    """The cells of ``--row K`` (every friction angle of row K) or ``--row K.J`` (the J-th):
-    ``[{"row", "cell", "a", "b", "mu_deg", "paper": {...}}]``."""
-    text = str(row).strip()
-    k_s, _, j_s = text.partition(".")
-    rows = table2()
-    try:
-        k = int(k_s)
-        j = int(j_s) if j_s else None
-    except ValueError:
-        raise InputError("--row", row, "must be K or K.J (integers)", "gaitopt run") from None
-    if not 1 <= k <= len(rows):
-        raise InputError("--row", row, f"Table II has rows 1..{len(rows)}", "gaitopt run")
-    r = rows[k - 1]
-    cells = r["cells"]
-    if j is not None and not 1 <= j <= len(cells):
-        raise InputError("--row", row, f"row {k} has friction cells 1..{len(cells)}",
-                         "gaitopt run")
-    out = []
-    for n, c in enumerate(cells, start=1):
-        if j is not None and n != j:
-            continue
-        out.append({"row": k, "cell": n, "a": r["a"], "b": round(r["a"] * r["b_over_a"], 6),
-                    "mu_deg": float(c["mu_deg"]), "paper": c})
-    return out
-
-
 # ---------------------------------------------------------------------------- running
 
 
@@ -360,13 +324,16 @@ def plan_margin_used(config: RunConfig) -> float:
     return float(config.plan_margin_deg)
 
 
-def run(config: RunConfig, env_override: Any = None, client: int | None = None) -> RunRecord:
+def run(config: RunConfig, env_override: Any = None, client: int | None = None,
+        progress: Callable[[RunRecord, Any], None] | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
-    :class:`InputError` before anything runs.
+    :class:`InputError` before anything runs; a geometry where the fingers find no start
+    grasp raises :class:`~gaitopt.errors.NoStartGrasp`.
 
     ``client``: a connected pybullet DIRECT client id for the pybullet plant to build its
     world in (a campaign worker's long-lived one), or None for a fresh client; pybullet only.
+    ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``).
     """
     config.validate()
     if client is not None and config.plant != "pybullet":
@@ -421,7 +388,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         plant = PybulletPlant(client=client)
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
                                "plan_margin_used_deg": margin},
-                       jsonl_path=config.jsonl)
+                       jsonl_path=config.jsonl, on_step=progress)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
         settings = ExecutorSettings(

@@ -1138,7 +1138,8 @@ class Executor:
     def _end(self, st: PlantState) -> None:
         self.rec.phi = float(st.pose[2])
         self.rec.sim_seconds = st.time
-        self._frame("final configuration", st)
+        self._frame(f"dropped ({self.rec.drop_reason})" if self.rec.dropped
+                    else "final configuration", st)
 
 
 #: measured states the executor's caches remember (the loop revisits only the last few)

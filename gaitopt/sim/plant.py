@@ -250,9 +250,18 @@ PLANTS: Registry[Callable[[], Plant]] = Registry("plant")
 
 
 def make_plant(name: str, source: str | None = None) -> Plant:
-    """A new plant by registered name (``kinematic`` or ``pybullet``)."""
-    # importing registers the plants; done here so that importing this module stays light
-    from gaitopt.sim import kinematic as _k  # noqa: F401
-    from gaitopt.sim import pybullet_plant as _pb  # noqa: F401
+    """A new plant by registered name (``kinematic`` or ``pybullet``).
 
+    Importing a plant's module registers it. Only the module of the plant asked for is
+    imported: pybullet prints its build banner on import and takes a second to load, which a
+    kinematic run has no use for. An unknown name imports both and lists the valid ones."""
+    import importlib
+
+    module = _PLANT_MODULES.get(name)
+    for mod in [module] if module is not None else list(_PLANT_MODULES.values()):
+        importlib.import_module(mod)
     return PLANTS.get(name, source)()
+
+
+#: plant name -> the module that registers it (imported by :func:`make_plant` on demand)
+_PLANT_MODULES = {"kinematic": "gaitopt.sim.kinematic", "pybullet": "gaitopt.sim.pybullet_plant"}

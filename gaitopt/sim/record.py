@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -110,6 +111,9 @@ class RunRecord:
     visited_sectors: list[int] = field(default_factory=list)
     error: str | None = None
     jsonl_path: str | None = None
+    #: called after every step with the record and the step (a progress display); not data
+    on_step: Callable[[RunRecord, StepRecord], None] | None = field(
+        default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ writing
     def add_step(self, step: StepRecord) -> None:
@@ -118,6 +122,8 @@ class RunRecord:
         if self.jsonl_path:
             with Path(self.jsonl_path).open("a") as fh:
                 fh.write(json.dumps(_clean({"type": "step", **asdict(step)})) + "\n")
+        if self.on_step is not None:
+            self.on_step(self, step)
 
     def add_frame(self, frame: Frame) -> None:
         self.frames.append(frame)

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from gaitopt.core.fc import is_force_closure
-from gaitopt.errors import InputError
+from gaitopt.errors import InputError, NoStartGrasp
 from gaitopt.primitives.common import park_configuration
 from gaitopt.primitives.limits import finger_margins, rotation_until_limit
 from gaitopt.primitives.state import HandState
@@ -88,8 +88,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             ths.append(m.theta[ok])
             els.append(np.full(int(np.sum(ok)), elbow))
         if not us:
-            raise InputError("object", f"a={a}, b={b}", f"finger {i} cannot reach the object "
-                             "without a limit", "initial_configuration")
+            raise NoStartGrasp("object", f"a={a}, b={b}", f"finger {i} cannot reach the object "
+                               "without a limit", "initial_configuration")
         cands.append((np.concatenate(us), np.concatenate(rots), np.concatenate(ths),
                       np.concatenate(els)))
     (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
@@ -136,9 +136,9 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         if chosen is not None:
             break
     if fallback is None:
-        raise InputError("object", f"a={a}, b={b}, mu={mu_deg}",
-                         f"fingers {on} have no reachable force-closure grasp at the start",
-                         "initial_configuration")
+        raise NoStartGrasp("object", f"a={a}, b={b}, mu={mu_deg}",
+                           f"fingers {on} have no reachable force-closure grasp at the start",
+                           "initial_configuration")
     k, m_ = chosen if chosen is not None else fallback
     theta[on[0]], theta[on[1]] = thi[k], thj[m_]
     for i, t in park.items():
