@@ -31,8 +31,10 @@ A contract that cannot be evaluated because an earlier step failed is reported a
 ``b``, ``mu_deg``, ``psi0`` the hand placement, ``seed`` the sampled limit state, the primitive
 names, ``N``), so failures map the region where the discrete guarantees transfer.
 
-``python -m gaitopt_verify.contracts [--json] [--cases K] [--primitives ours|paper]`` runs the
-contracts over the geometries of the paper's Table II and prints which hold where.
+``python -m gaitopt_verify.contracts [--json] [--cases K] [--primitives ours|paper] [--N N]
+[--strict]`` runs the contracts over the geometries of the paper's Table II, prints which hold
+where, and ends with a summary of what holds, what does not and what that means for a run;
+exit 0, or with ``--strict`` 1 when any contract fails somewhere (2 for bad input).
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+import textwrap
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -49,7 +52,8 @@ import numpy as np
 
 from gaitopt.errors import GaitoptError, InputError
 
-__all__ = ["CONTRACTS", "TABLE_II", "ContractResult", "contract_case", "main", "table2_sweep"]
+__all__ = ["CONTRACTS", "TABLE_II", "ContractResult", "contract_case", "main", "summary_lines",
+           "table2_sweep"]
 
 CONTRACTS = ("GS_FC", "FM_place", "A4", "FM_lift", "A2", "A5")
 
@@ -203,14 +207,18 @@ def contract_case(a: float, b: float, mu_deg: float, seed: int = 0, psi0: float 
 
 
 def table2_sweep(cases: int = 3, primitives: str = "ours", N: int = 8,
-                 seed0: int = 0) -> dict[str, Any]:
+                 seed0: int = 0,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Every Table II geometry (each friction angle), ``cases`` sampled limit states and hand
-    placements each; returns ``{"rows": [...], "results": [...]}`` (JSON-ready)."""
+    placements each; returns ``{"rows": [...], "results": [...], "totals": {contract:
+    {"holds", "fails", "skipped"}}}`` (JSON-ready). ``progress(line)`` gets a line per
+    geometry done."""
     if isinstance(cases, bool) or not isinstance(cases, int) or cases < 1:
         raise InputError("cases", cases, "must be an integer >= 1", "table2_sweep")
     rows = []
     results = []
     rng = np.random.default_rng(seed0)
+    n_geom = sum(len(mus) for mus, _a, _r in TABLE_II)
     for mus, a, ratio in TABLE_II:
         for mu in mus:
             counts = {c: {"holds": 0, "fails": 0, "skipped": 0} for c in CONTRACTS}
@@ -221,7 +229,50 @@ def table2_sweep(cases: int = 3, primitives: str = "ours", N: int = 8,
                     counts[r.contract][r.status] += 1
                     results.append(asdict(r))
             rows.append({"mu_deg": mu, "a": a, "b": f"{ratio}a", "counts": counts})
-    return {"primitives": primitives, "N": N, "cases": cases, "rows": rows, "results": results}
+            if progress is not None:
+                fails = [c for c, v in counts.items() if v["fails"]]
+                progress(f"  geometry {len(rows)} of {n_geom} (mu = {mu:g}, a = {a}, b = "
+                         f"{ratio}a) checked: " + (f"fails {', '.join(fails)}" if fails
+                                                   else "nothing fails"))
+    totals = {c: {k: sum(r["counts"][c][k] for r in rows) for k in ("holds", "fails", "skipped")}
+              for c in CONTRACTS}
+    return {"primitives": primitives, "N": N, "cases": cases, "rows": rows, "results": results,
+            "totals": totals}
+
+
+#: what the sweep's figures mean for a run (printed after the table)
+MEANING = (
+    "What this means: each case is one grasp switch from a randomly sampled limit state, "
+    "with this primitive set's plain Grasp Select and no retries. A failing contract marks a "
+    "place where the primitives do not by themselves deliver an assumption of the discrete "
+    "model; there the synthesized guarantee rests on the executor, which `gaitopt run` backs "
+    "with early limit declaration, the viability-kernel Grasp Select (ours_viable) and the "
+    "online monitor (a broken assumption is named in the run record and the run does not "
+    "count as working). A5 is an assumption of the Gait Planners only (the Gait Controller's "
+    "spec has no A5); at N = {N} it asks one grasp for up to {w:g} deg, the closed-loop "
+    "planners run at N = 256 ({w256:.1f} deg sectors).")
+
+
+def summary_lines(rep: dict[str, Any]) -> list[str]:
+    """The closing summary of a sweep: per contract, in how many evaluated cases it holds,
+    and what that means (:data:`MEANING`)."""
+    tot = rep["totals"]
+    lines = ["summary (cases where the contract was evaluated; skipped: an earlier step failed):"]
+    for c in CONTRACTS:
+        t = tot[c]
+        n = t["holds"] + t["fails"]
+        verdict = ("holds in every case" if n and not t["fails"] else
+                   "never evaluated" if not n else f"FAILS in {t['fails']} of {n}")
+        lines.append(f"  {c:9} {verdict}" + (f" ({t['skipped']} skipped)" if t["skipped"]
+                                             else ""))
+    failing = [c for c in CONTRACTS if tot[c]["fails"]]
+    lines.append("holding everywhere evaluated: "
+                 + (", ".join(c for c in CONTRACTS if c not in failing
+                              and tot[c]["holds"]) or "none")
+                 + "; failing somewhere: " + (", ".join(failing) or "none"))
+    n_sec = int(rep["N"])
+    lines += textwrap.wrap(MEANING.format(N=n_sec, w=360.0 / n_sec, w256=360.0 / 256), 96)
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -233,15 +284,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--primitives", default="ours", help="ours | paper")
     ap.add_argument("--N", type=int, default=8, help="sectors (for A5)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--strict", action="store_true",
+                    help="exit 1 when any contract fails in any case (for scripts)")
     args = ap.parse_args(argv)
     try:
-        rep = table2_sweep(args.cases, args.primitives, args.N, args.seed)
+        rep = table2_sweep(args.cases, args.primitives, args.N, args.seed,
+                           progress=lambda line: print(line, file=sys.stderr, flush=True))
     except GaitoptError as err:
         print(f"gaitopt_verify.contracts: error: {err}", file=sys.stderr)
         return err.exit_code
+    rc = 1 if args.strict and any(t["fails"] for t in rep["totals"].values()) else 0
     if args.json:
         print(json.dumps(rep, indent=1, default=float))
-        return 0
+        return rc
     print(f"contracts with primitives={rep['primitives']}, N={rep['N']}, {rep['cases']} "
           "case(s) per row: holds/fails/skipped")
     print(f"{'mu':>4} {'a':>6} {'b':>6} " + " ".join(f"{c:>9}" for c in CONTRACTS))
@@ -254,7 +309,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             p = r["params"]
             print(f"  {r['contract']} fails at a={p['a']} b={p['b']:.4f} mu={p['mu_deg']} "
                   f"seed={p['seed']} psi0={p['psi0']:.3f}: {r['detail']}")
-    return 0
+    for line in summary_lines(rep):
+        print(line)
+    return rc
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ import json
 import random
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -200,10 +200,14 @@ def spec_mutants(strategy: dict[str, Any], spec: Spec, rng: random.Random,
 
 
 def score_mutants(mutants: Sequence[Mutant] | Iterator[Mutant], examples: int = 25,
-                  steps: int = 40, seed: int = 0) -> dict[str, Score]:
-    """Run every mutant through the oracle, the checker and the stateful machine."""
+                  steps: int = 40, seed: int = 0,
+                  on_mutant: Callable[[Mutant], None] | None = None) -> dict[str, Score]:
+    """Run every mutant through the oracle, the checker and the stateful machine;
+    ``on_mutant(m)`` is called before each (a progress display)."""
     scores: dict[str, Score] = {}
     for m in mutants:
+        if on_mutant is not None:
+            on_mutant(m)
         sc = scores.setdefault(m.kind, Score())
         sc.total += 1
         truth, _why = oracle_verdict(m.strategy, m.spec)
@@ -226,11 +230,39 @@ def score_mutants(mutants: Sequence[Mutant] | Iterator[Mutant], examples: int = 
 PAPER_SPECS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 
 
+class _Progress:
+    """Progress lines for a long campaign: one per spec and mutant kind scored, and one at most
+    every ``every_s`` seconds in between (a spec's weakenings are each synthesized)."""
+
+    def __init__(self, write: Callable[[str], None] | None, every_s: float = 5.0) -> None:
+        self.write = write
+        self.every_s = every_s
+        self.t0 = self.last = time.perf_counter()
+        self.count = 0
+
+    def mutant(self, m: Mutant) -> None:
+        self.count += 1
+        now = time.perf_counter()
+        if self.write is not None and now - self.last >= self.every_s:
+            self.last = now
+            self.write(f"  {m.spec.name}: {self.count} mutants scored, now {m.kind} "
+                       f"({now - self.t0:.0f} s)")
+
+    def done(self, spec: str, kind: str, sc: Score) -> None:
+        self.last = now = time.perf_counter()
+        if self.write is not None:
+            self.write(f"  {spec}: {kind}: {sc.total} mutants, {sc.breaking} spec-breaking, "
+                       f"{sc.caught} caught ({now - self.t0:.0f} s)")
+
+
 def run_campaign(seed: int = 0, per_kind: int = 30, examples: int = 25, steps: int = 40,
                  specs: Sequence[str] = PAPER_SPECS,
-                 params: dict[str, int] | None = None) -> dict[str, Any]:
+                 params: dict[str, int] | None = None,
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Mutate the synthesized strategies of ``specs`` (``gaitopt.spec.load`` names, at
-    ``params``, default M = 3, N = 8) and score every mutant. Returns the JSON report."""
+    ``params``, default M = 3, N = 8) and score every mutant. Returns the JSON report.
+    ``progress(line)`` receives a line per spec and mutant kind scored (and one every few
+    seconds in between)."""
     from gaitopt.spec import load
     from gaitopt.synth.api import synthesize
 
@@ -240,6 +272,7 @@ def run_campaign(seed: int = 0, per_kind: int = 30, examples: int = 25, steps: i
     rng = random.Random(seed)
     total: dict[str, Score] = {}
     per_spec: dict[str, dict[str, Any]] = {}
+    show = _Progress(progress)
     for name in specs:
         spec = load(name, params)
         res = synthesize(spec, counterstrategy=False, core=False)
@@ -252,8 +285,9 @@ def run_campaign(seed: int = 0, per_kind: int = 30, examples: int = 25, steps: i
                 spec_mutants(strat, spec, rng, per_kind)]
         scores: dict[str, Score] = {}
         for g in gens:
-            for kind, sc in score_mutants(g, examples, steps, seed).items():
+            for kind, sc in score_mutants(g, examples, steps, seed, show.mutant).items():
                 scores.setdefault(kind, Score()).add(sc)
+                show.done(name, kind, sc)
         for kind, sc in scores.items():
             total.setdefault(kind, Score()).add(sc)
         per_spec[name] = {k: _score_json(v) for k, v in scores.items()}
@@ -294,7 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         params = parse_set_args(args.set)
         rep = run_campaign(args.seed, args.per_kind, args.examples, args.steps,
-                           specs=args.spec or PAPER_SPECS, params=params or None)
+                           specs=args.spec or PAPER_SPECS, params=params or None,
+                           progress=lambda line: print(line, file=sys.stderr, flush=True))
     except GaitoptError as err:
         print(f"gaitopt_verify.mutation: error: {err}", file=sys.stderr)
         return err.exit_code
