@@ -143,8 +143,11 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     ax.set_xlim(min(xs) - (2.0 if layered else 3 * r), max(xs) + (2.0 if layered else 3 * r))
     ax.set_ylim(min(ys) - 3 * r, max(ys) + 4 * r)
     ax.set_title(title or f"{d['spec']} ({len(d['nodes'])} states)")
+    # the axes fill the figure (the limits above keep a margin round the nodes), so the PNG
+    # needs no bbox_inches="tight", which draws every patch twice (half the time of a drawing)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=1.0 - 0.5 / fig.get_figheight())
     try:
-        fig.savefig(str(path), dpi=90, bbox_inches="tight")
+        fig.savefig(str(path), dpi=90)
     except OSError as exc:
         raise InputError("path", str(path), f"cannot write: {exc.strerror}", "draw_png") from None
     finally:

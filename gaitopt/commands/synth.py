@@ -90,6 +90,8 @@ def main(args: argparse.Namespace) -> int:
                 print(f"  {line}")
             if res.counterstrategy is not None:
                 print(f"counterstrategy: {len(res.counterstrategy)} environment states")
-        if args.out and machine is not None:
-            print(f"wrote {args.out}", file=sys.stderr)
+    if machine is not None:
+        for path in (args.out, args.dot, args.png):
+            if path:
+                print(f"wrote {path}", file=sys.stderr)
     return 0 if res.realizable else EXIT_UNREALIZABLE

@@ -26,10 +26,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
-from gaitopt.errors import InputError
+from gaitopt.errors import InputError, SourceError
 from gaitopt.spec import add_set_argument, cli_params, load
 
 #: exit code of a strategy that breaks its spec
@@ -66,6 +67,14 @@ def _read(path: str) -> dict[str, Any]:
     return data
 
 
+def _spec_name(spec: str) -> str | None:
+    """The name a spec argument declares (``spec NAME``), or None when it does not load."""
+    try:
+        return load(spec).name
+    except (InputError, SourceError):
+        return None
+
+
 def main(args: argparse.Namespace) -> int:
     """Run ``gaitopt verify``; returns 0 (ok) or 1 (violation)."""
     from gaitopt_verify.checker import check_strategy, load_strategy
@@ -79,8 +88,21 @@ def main(args: argparse.Namespace) -> int:
             raise InputError("params", rec, "must map parameter names to integers",
                              args.strategy)
         params = dict(rec)
-    spec = load(args.spec, params or None)
-    strategy = load_strategy(data, spec, args.strategy)
+    made_for = data.get("spec") if isinstance(data.get("spec"), str) else None
+    try:
+        spec = load(args.spec, params or None)
+        strategy = load_strategy(data, spec, args.strategy)
+    except (InputError, SourceError) as err:
+        # a strategy made for another spec fails on its parameters or variables; say so
+        given = _spec_name(args.spec)
+        if made_for is None or given is None or given == made_for:
+            raise
+        raise InputError("STRATEGY.json", args.strategy, f"was made for spec {made_for!r}, "
+                         f"not {given!r}: the strategy's spec and the given spec differ "
+                         f"({err})", "gaitopt verify") from None
+    if made_for is not None and made_for != spec.name:
+        print(f"gaitopt verify: note: {args.strategy} was made for spec {made_for!r}; "
+              f"checking it against {spec.name!r}", file=sys.stderr)
     res = check_strategy(strategy, spec)
     if args.json:
         print(json.dumps(res.to_json(), indent=1, default=str))

@@ -365,6 +365,11 @@ class _Elaborator:
                 self.do_define(it)
             elif kind == "clause":
                 self.do_clause(it)
+        if not self.out_vars and not self.clauses:
+            # an empty (or comment-only) file is a mistake, not the trivial game it would
+            # elaborate to (realizable with one state)
+            raise SourceError("the spec declares no variables and no clauses (is the file "
+                              "empty?)", self.file, 1, 1)
         name = self.name or Path(self.file).stem or "spec"
         return Spec(name=name, vars=tuple(self.out_vars), clauses=tuple(self.clauses),
                     params=dict(self.params), file=self.file)
