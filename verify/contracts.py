@@ -275,8 +275,8 @@ def summary_lines(rep: dict[str, Any]) -> list[str]:
     return lines
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m gaitopt_verify.contracts``: the Table II contract sweep as a table."""
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m gaitopt_verify.contracts``."""
     ap = argparse.ArgumentParser(prog="python -m gaitopt_verify.contracts",
                                  description="Contracts of the abstraction over Table II.")
     ap.add_argument("--json", action="store_true")
@@ -286,7 +286,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--strict", action="store_true",
                     help="exit 1 when any contract fails in any case (for scripts)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m gaitopt_verify.contracts``: the Table II contract sweep as a table."""
+    args = build_parser().parse_args(argv)
     try:
         rep = table2_sweep(args.cases, args.primitives, args.N, args.seed,
                            progress=lambda line: print(line, file=sys.stderr, flush=True))

@@ -312,8 +312,8 @@ def _score_json(sc: Score) -> dict[str, Any]:
     return d
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m gaitopt_verify.mutation``: print the mutation figure (exit 1 below 95%)."""
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m gaitopt_verify.mutation``."""
     ap = argparse.ArgumentParser(prog="python -m gaitopt_verify.mutation",
                                  description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--json", action="store_true", help="print the full JSON report")
@@ -324,7 +324,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--spec", action="append", default=[], metavar="NAME",
                     help=f"spec to mutate (repeatable; default {', '.join(PAPER_SPECS)})")
     add_set_argument(ap)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m gaitopt_verify.mutation``: print the mutation figure (exit 1 below 95%)."""
+    args = build_parser().parse_args(argv)
     try:
         params = parse_set_args(args.set)
         rep = run_campaign(args.seed, args.per_kind, args.examples, args.steps,

@@ -701,8 +701,9 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     data = group(rows, params)
     present = {r["campaign"] for r in rows}
     md = [f"# Campaign report: {', '.join(sorted(present))}", "",
-          f"Database `{db}`: {len(rows)} runs, "
-          f"{sum(r['status'] != 'ok' for r in rows)} failed to finish."]
+          f"Database `{db}`: {len(rows)} runs, {sum(map(succeeded, rows))} of them worked "
+          f"(finished and reached the goal), {sum(r['status'] != 'ok' for r in rows)} failed "
+          "to finish."]
     for c in camps:
         if c["name"] in present:
             n_c = sum(r["campaign"] == c["name"] for r in rows)

@@ -13,8 +13,12 @@ only what is missing.
 stored); with the file's order = "shuffled" what is stored is then a uniform sample of the
 cells. The command says how many runs are still missing.
 
-Exit codes: 0 campaign done or stopped by --max-runs/--stop-after (individual runs may have
-failed: see the rows), 2 bad input.
+The first line says how many of the campaign's stored runs worked (finished, reached the
+goal, no assumption broken) and how many failed to finish (raised, crashed, timed out).
+
+Exit codes: 0 campaign done or stopped by --max-runs/--stop-after (individual runs may not
+have worked: see the first line and the rows), 1 with --fail-under FRACTION when fewer than
+that fraction of the stored runs worked, 2 bad input.
 """
 
 from __future__ import annotations
@@ -86,6 +90,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="list the runs and how many are already stored; run nothing")
     parser.add_argument("--json", action="store_true",
                         help='print {"rows": [...]}, one row per run (no progress bar)')
+    parser.add_argument("--fail-under", type=_fraction, metavar="FRACTION",
+                        help="exit 1 when fewer than this fraction (0..1) of the campaign's "
+                        "stored runs worked (for scripts)")
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--fail-under={text!r}: expected a number") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"--fail-under={text!r}: must be in [0, 1]")
+    return v
 
 
 def main(args: argparse.Namespace) -> int:
@@ -117,15 +134,22 @@ def main(args: argparse.Namespace) -> int:
         log.close()
     if args.export:
         export(summary.rows, args.export)
+    n_worked = sum(bool(r["works"]) for r in summary.rows)
+    n_stored = len(summary.rows)
+    below = (args.fail_under is not None
+             and (n_worked < args.fail_under * n_stored if n_stored else args.fail_under > 0))
+    rc = 1 if below else 0
     if args.json:
         json.dump({"rows": summary.rows, "summary": {
             "campaign": summary.name, "db": summary.db, "n_runs": summary.n_runs,
             "n_skipped": summary.n_skipped, "n_ran": summary.n_ran,
-            "n_failed": summary.n_failed, "n_missing": summary.n_missing}}, sys.stdout)
+            "n_failed": summary.n_failed, "n_missing": summary.n_missing,
+            "n_worked": n_worked, "n_stored": n_stored}}, sys.stdout)
         sys.stdout.write("\n")
-        return 0
-    print(f"campaign {summary.name}: {summary.n_runs} runs ({summary.n_skipped} already stored,"
-          f" {summary.n_ran} run now, {summary.n_failed} of them failed); db {summary.db}")
+        return rc
+    print(f"campaign {summary.name}: {n_worked} of {n_stored} stored runs worked; "
+          f"{summary.n_runs} runs ({summary.n_skipped} already stored, {summary.n_ran} run now, "
+          f"{summary.n_failed} of them failed to finish); db {summary.db}")
     if summary.n_missing:
         print(f"  {summary.n_missing} runs still missing: rerun the same command to run them")
     works: dict[str, list[int]] = defaultdict(lambda: [0, 0])
@@ -137,7 +161,10 @@ def main(args: argparse.Namespace) -> int:
         print(f"  primitives={name}: works in {ok}/{n} runs")
     if args.export:
         print(f"  rows exported to {args.export}")
-    return 0
+    if below:
+        print(f"  {n_worked} of {n_stored} runs worked, under --fail-under {args.fail_under:g}: "
+              "exit 1")
+    return rc
 
 
 def _dry_run(spec: CampaignSpec, db: Path, as_json: bool) -> int:
