@@ -234,8 +234,9 @@ def table2_sweep(cases: int = 3, primitives: str = "ours", N: int = 8,
                 progress(f"  geometry {len(rows)} of {n_geom} (mu = {mu:g}, a = {a}, b = "
                          f"{ratio}a) checked: " + (f"fails {', '.join(fails)}" if fails
                                                    else "nothing fails"))
-    totals = {c: {k: sum(r["counts"][c][k] for r in rows) for k in ("holds", "fails", "skipped")}
-              for c in CONTRACTS}
+    totals = {c: {k: 0 for k in ("holds", "fails", "skipped")} for c in CONTRACTS}
+    for res in results:
+        totals[res["contract"]][res["status"]] += 1
     return {"primitives": primitives, "N": N, "cases": cases, "rows": rows, "results": results,
             "totals": totals}
 

@@ -702,8 +702,8 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     present = {r["campaign"] for r in rows}
     md = [f"# Campaign report: {', '.join(sorted(present))}", "",
           f"Database `{db}`: {len(rows)} runs, {sum(map(succeeded, rows))} of them worked "
-          f"(finished and reached the goal), {sum(r['status'] != 'ok' for r in rows)} failed "
-          "to finish."]
+          "(goal reached, nothing dropped, no assumption broken), "
+          f"{sum(r['status'] != 'ok' for r in rows)} failed to finish."]
     for c in camps:
         if c["name"] in present:
             n_c = sum(r["campaign"] == c["name"] for r in rows)

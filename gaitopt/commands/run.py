@@ -12,8 +12,16 @@ columns (row 3 repeats two cells of row 2, as printed in the paper).
 
 ``--json`` prints the run record summary (a list for several runs): ``works``,
 ``net_rotation_deg``, ``grasp_switches``, ``dropped``, ``max_center_drift_m``,
-``wall_seconds``, ``sim_seconds``, ``assumption_violations`` and more. Exit codes: 0 every run
-works, 1 some run did not work (goal not reached, dropped, an assumption broken), 2 bad input.
+``wall_seconds``, ``sim_seconds``, ``assumption_violations`` and more, and ``files``, the
+figures written (``--frames``, ``--gif``; the recorded config's ``frames`` says whether frames
+were kept for them). While a run goes, a line per grasp switch (rotation done and to go) is
+written to stderr.
+
+A geometry where the hand has no start grasp (``--mu 22 --a 0.075 --b 0.08625``) is a valid
+question whose answer is "does not work": its record has ``works: false``, ``stop_reason: "no
+start grasp"`` and the reason in ``error``. Exit codes: 0 every run works, 1 some run did not
+work (goal not reached, dropped, an assumption broken, no start grasp), 2 bad input (checked
+before the closed loop is imported).
 """
 
 from __future__ import annotations
@@ -153,8 +161,12 @@ class _Progress:
     def start(self, cfg: Any) -> None:
         self.t0 = time.perf_counter()
         print(f"gaitopt run: {cfg.controller} on a = {cfg.a} m, b = {cfg.b} m, mu = "
-              f"{cfg.mu_deg} deg, plant {cfg.plant}: preparing the strategy and the "
-              "primitives", file=sys.stderr, flush=True)
+              f"{cfg.mu_deg} deg, plant {cfg.plant}, primitives {cfg.primitives}",
+              file=sys.stderr, flush=True)
+
+    def stage(self, what: str) -> None:
+        print(f"  preparing: {what} ({time.perf_counter() - self.t0:.1f} s)", file=sys.stderr,
+              flush=True)
 
     def __call__(self, rec: Any, step: Any) -> None:
         if not rec.steps[:-1]:
@@ -234,7 +246,8 @@ def _table2(args: argparse.Namespace) -> int:
                         cfg = _config(args, cell, prim, rotation)
                         progress = _Progress(rotation, args.controller)
                         progress.start(cfg)
-                        results[key] = run(cfg, progress=progress).summary()
+                        results[key] = run(cfg, progress=progress,
+                                           stage=progress.stage).summary()
                     except GaitoptError as exc:  # a cell that cannot start is reported
                         results[key] = _failed_cell(str(exc))
                     if not args.json:
@@ -296,7 +309,7 @@ def main(args: argparse.Namespace) -> int:
         progress = _Progress(rotation, args.controller)
         progress.start(cfg)
         try:
-            rec = run(cfg, progress=progress)
+            rec = run(cfg, progress=progress, stage=progress.stage)
         except NoStartGrasp as err:
             all_ok = False
             s = _no_start(cfg, err)

@@ -12,6 +12,7 @@ or, piece by piece (what :func:`run` does)::
     shape = Ellipse(a, b); hand = default_hand(shape)            # gaitopt.core
     strategy = strategy_table("gait_controller", M=3)            # synthesized, cached
     plant = make_plant("pybullet"); prims = make_primitives("ours", hand, shape, mu_deg)
+    say("start grasp")
     theta0 = initial_configuration(hand, shape, mu_deg, on=[0, 1])
     plant.reset(hand_geometry(hand), shape, PlantConfig(mu_deg=mu_deg), theta0, (0, 0, 0))
     record = Executor(hand, shape, strategy, load_mapping(), plant, prims, settings,
@@ -325,7 +326,8 @@ def plan_margin_used(config: RunConfig) -> float:
 
 
 def run(config: RunConfig, env_override: Any = None, client: int | None = None,
-        progress: Callable[[RunRecord, Any], None] | None = None) -> RunRecord:
+        progress: Callable[[RunRecord, Any], None] | None = None,
+        stage: Callable[[str], None] | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
     :class:`InputError` before anything runs; a geometry where the fingers find no start
@@ -333,8 +335,11 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
 
     ``client``: a connected pybullet DIRECT client id for the pybullet plant to build its
     world in (a campaign worker's long-lived one), or None for a fresh client; pybullet only.
-    ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``).
+    ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``);
+    ``stage(what)``: called as each part of the preparation starts (the strategy, the
+    primitives, the start grasp), which can take seconds before the first step.
     """
+    say = stage if stage is not None else (lambda _what: None)
     config.validate()
     if client is not None and config.plant != "pybullet":
         raise InputError("client", client, f"a pybullet client id is for the pybullet plant, "
@@ -345,6 +350,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     shape = Ellipse(config.a, config.b)
     hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
     N = int(config.N or PLANNER_N)
+    say("strategy: " + (config.strategy_file or f"synthesizing {config.controller}"))
     strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
                               config.spec_params)
     mapping = load_mapping()
@@ -358,6 +364,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
     margin = plan_margin_used(config)
     for early in earlies:
+        say(f"primitives {config.primitives} (limit declared {early:g} deg early)")
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
@@ -368,6 +375,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
     check = getattr(prims, "has_margin_target", None)
+    say("start grasp")
     theta0 = initial_configuration(
         hand, shape, config.mu_deg, on, direction,
         first_switch=None if check is None else (
