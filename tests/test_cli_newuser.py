@@ -288,3 +288,18 @@ def test_campaign_whose_runs_all_fail_says_so_and_fail_under_exits_1(tmp_path: P
     proc = _gaitopt(["report", str(tmp_path / "c.db"), "--out", "rep", "--no-plots"], tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "2 runs, 0 of them worked" in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_local_runs_tick_while_a_long_run_is_in_flight(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Item 2 for campaigns: the progress display gets a heartbeat while no run ends (a
+    terminal's bar keeps its elapsed time moving through a pybullet run of minutes)."""
+    from gaitopt.campaign.executors import run_local
+
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), *sys.path]))
+    monkeypatch.setenv("GAITOPT_FIXTURE_SLEEP", "1.0")
+    ticks: list[float] = []
+    out = list(run_local("test_campaign_fixtures:deterministic",
+                         [("k", {"mu_deg": 45.0, "plant": "kinematic"})],
+                         tick=lambda: ticks.append(1.0), tick_s=0.1))
+    assert [k for k, _o in out] == ["k"] and out[0][1].status == "ok"
+    assert len(ticks) >= 3  # a 1 s run, a tick every 0.1 s without an answer

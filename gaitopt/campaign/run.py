@@ -83,6 +83,13 @@ class _ProgressLines:
         self.stream.flush()
         self.written = True
 
+    def refresh(self) -> None:
+        """A line if :attr:`every_s` passed since the last one (runs in flight, none ended)."""
+        now = time.monotonic()
+        if now - self.last >= self.every_s:
+            self.last = now
+            self._line(now)
+
     def close(self) -> None:
         if self.written and self.n:
             self._line(time.monotonic())
@@ -157,13 +164,13 @@ def run_campaign(
             todo = todo[:max_runs]
         tasks = [(r.key, dict(r.params)) for r in todo]
         stream: Iterator[tuple[str, Outcome]]
+        bar = _progress(len(todo), progress if todo else False, spec.name)
         if scheduler is not None or dask_local is not None:
             stream = run_dask(path, tasks, limit, scheduler=scheduler, local_workers=dask_local,
                               cpu_limit_s=budget, stop=stop)
-        else:
+        else:  # the bar's elapsed time keeps moving while long runs are in flight
             stream = run_local(path, tasks, workers=workers, timeout_s=limit, log=log,
-                               cpu_limit_s=budget, stop=stop)
-        bar = _progress(len(todo), progress if todo else False, spec.name)
+                               cpu_limit_s=budget, stop=stop, tick=bar.refresh)
         try:
             for key, out in stream:
                 store.put(spec.name, by_key[key], out)
