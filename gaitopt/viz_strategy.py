@@ -78,6 +78,10 @@ def write_dot(strategy: Any, path: str | Path) -> None:
         raise InputError("path", str(path), f"cannot write: {exc.strerror}", "write_dot") from None
 
 
+#: points between an arrow's end and its node's centre
+SHRINK_PT = 14.0
+
+
 def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: int = 0) -> None:
     """Draw ``strategy`` to the PNG file ``path`` (matplotlib, Agg backend; no display needed).
 
@@ -88,6 +92,7 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import networkx as nx
+    import numpy as np
     from matplotlib.patches import FancyArrowPatch
 
     d = _strategy_dict(strategy)
@@ -120,19 +125,6 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     ax.set_axis_off()
     span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-9)
     r = (0.3 if layered else 0.035 * span) if count > 1 else 0.1
-    for u, v in g.edges():
-        if u == v:
-            x, y = pos[u]
-            loop = FancyArrowPatch((x - r * 0.5, y + r * 0.8), (x + r * 0.5, y + r * 0.8),
-                                   connectionstyle="arc3,rad=-2.2", arrowstyle="-|>",
-                                   mutation_scale=10, lw=0.8, color="0.3")
-            ax.add_patch(loop)
-            continue
-        arrow = FancyArrowPatch(pos[u], pos[v], arrowstyle="-|>", mutation_scale=10,
-                                lw=0.4 if layered else 0.7, color="0.45", shrinkA=14,
-                                shrinkB=14, connectionstyle="arc3,rad=0.08",
-                                alpha=0.6 if layered else 1.0)
-        ax.add_patch(arrow)
     fontsize = 7 if layered else 9 if count <= 30 else 7 if count <= 80 else 5
     for n in d["nodes"]:
         x, y = pos[n["id"]]
@@ -146,6 +138,31 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     # the axes fill the figure (the limits above keep a margin round the nodes), so the PNG
     # needs no bbox_inches="tight", which draws every patch twice (half the time of a drawing)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=1.0 - 0.5 / fig.get_figheight())
+    # edges last, once the limits and the axes' place are fixed: each arrow is shortened by
+    # SHRINK_PT at both ends here, in display coordinates, with numpy; matplotlib's own
+    # shrinkA/shrinkB clip every path with a bezier search (a quarter of a large drawing)
+    to_px = ax.transData
+    px = SHRINK_PT * fig.dpi / 72.0
+    for u, v in g.edges():
+        if u == v:
+            x, y = pos[u]
+            loop = FancyArrowPatch((x - r * 0.5, y + r * 0.8), (x + r * 0.5, y + r * 0.8),
+                                   connectionstyle="arc3,rad=-2.2", arrowstyle="-|>",
+                                   mutation_scale=10, lw=0.8, color="0.3", shrinkA=0,
+                                   shrinkB=0)
+            ax.add_patch(loop)
+            continue
+        a, b = to_px.transform([pos[u], pos[v]])
+        length = float(np.hypot(*(b - a)))
+        if length <= 2.0 * px:
+            continue  # the two boxes touch: no room for an arrow
+        step = (b - a) * (px / length)
+        start, end = to_px.inverted().transform([a + step, b - step])
+        arrow = FancyArrowPatch(tuple(start), tuple(end), arrowstyle="-|>", mutation_scale=10,
+                                lw=0.4 if layered else 0.7, color="0.45", shrinkA=0,
+                                shrinkB=0, connectionstyle="arc3,rad=0.08",
+                                alpha=0.6 if layered else 1.0)
+        ax.add_patch(arrow)
     try:
         fig.savefig(str(path), dpi=90)
     except OSError as exc:

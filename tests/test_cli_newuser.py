@@ -234,12 +234,15 @@ def test_contracts_summary_progress_and_strict(monkeypatch: pytest.MonkeyPatch,
     assert contracts.main(["--cases", "1"]) == 0
     out, err = capsys.readouterr()
     n_geom = sum(len(mus) for mus, _a, _r in contracts.TABLE_II)
-    assert len([ln for ln in err.splitlines() if ln.startswith("  geometry ")]) == n_geom
+    assert len([ln for ln in err.splitlines() if " checked: " in ln]) == n_geom
     summary = out.split("summary (", 1)[1]
     assert "A5        FAILS in 6 of 10" in summary  # the six Table II cells with mu < 40
     assert "GS_FC     holds in every case" in summary
     assert "failing somewhere: A5" in summary and "What this means" in summary
     assert contracts.main(["--cases", "1", "--strict"]) == 1
+    assert contracts.main(["--cases", "2"]) == 0  # a line per case as well
+    assert len([ln for ln in capsys.readouterr().err.splitlines()
+                if ln.endswith(": case 1 of 2")]) == n_geom
     monkeypatch.setattr(contracts, "contract_case", _fake_case(None))
     assert contracts.main(["--cases", "1", "--strict"]) == 0
     assert "failing somewhere: none" in capsys.readouterr().out

@@ -228,6 +228,8 @@ def table2_sweep(cases: int = 3, primitives: str = "ours", N: int = 8,
                                        primitives=primitives, N=N):
                     counts[r.contract][r.status] += 1
                     results.append(asdict(r))
+                if progress is not None and k + 1 < cases:
+                    progress(f"  geometry {len(rows) + 1} of {n_geom}: case {k + 1} of {cases}")
             rows.append({"mu_deg": mu, "a": a, "b": f"{ratio}a", "counts": counts})
             if progress is not None:
                 fails = [c for c, v in counts.items() if v["fails"]]
