@@ -215,7 +215,7 @@ def table2_sweep(cases: int = 3, primitives: str = "ours", N: int = 8,
     geometry done."""
     if isinstance(cases, bool) or not isinstance(cases, int) or cases < 1:
         raise InputError("cases", cases, "must be an integer >= 1", "table2_sweep")
-    rows = []
+    rows: list[dict[str, Any]] = []
     results = []
     rng = np.random.default_rng(seed0)
     n_geom = sum(len(mus) for mus, _a, _r in TABLE_II)
