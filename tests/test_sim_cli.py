@@ -60,7 +60,7 @@ def test_frames_png_is_written(tmp_path):
     (["run", "--row", "9"], "--row='9'"),
     (["run", "--row", "2.7"], "--row='2.7'"),
     (["run", "--a", "0.06"], "--a/--b/--mu"),
-    (["run", "--a", "0.06", "--b", "0.07", "--mu", "95", "--plant", "kinematic"], "mu_deg=95"),
+    (["run", "--a", "0.06", "--b", "0.07", "--mu", "95", "--plant", "kinematic"], "--mu=95"),
     (["run", "--row", "1", "--a", "0.06"], "either --row"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, needle, capsys):
