@@ -18,6 +18,7 @@ import json
 import os
 import resource
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -109,6 +110,8 @@ def main(args: argparse.Namespace) -> int:
         # a campaign down, so the fastest repeat is the closest to the machine's capacity
         for rep in range(args.repeat):
             for k in (1, 2):
+                print(f"  repeat {rep + 1} of {args.repeat}: {k} worker(s)", file=sys.stderr,
+                      flush=True)
                 ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
                 summary = run_campaign(spec, Path(tmp) / f"w{k}-{rep}.db", workers=k,

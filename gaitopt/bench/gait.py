@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -100,6 +101,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true")
 
 
+def _switch_lines(label: str, every: int = 5) -> Callable[[Any, Any], None]:
+    """A progress callback for ``api.run``: a stderr line every ``every`` grasp switches (a
+    pybullet run of 360 deg takes minutes); the per-step cost is one comparison."""
+    seen = [0]
+    print(f"  running {label}", file=sys.stderr, flush=True)
+
+    def show(rec: Any, _step: Any) -> None:
+        if rec.grasp_switches >= seen[0] + every:
+            seen[0] = rec.grasp_switches
+            print(f"  {label}: {rec.grasp_switches} grasp switches, "
+                  f"{abs(rec.net_rotation_deg):.0f} deg", file=sys.stderr, flush=True)
+
+    return show
+
+
 def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> dict[str, Any]:
     """One timed run (see the module docstring); the figures of one primitive set on one
     plant."""
@@ -113,7 +129,9 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> d
     t1 = time.perf_counter()
     try:
         with timing_proxies(clock):
-            s = run(cfg).summary()
+            s = run(cfg, progress=_switch_lines(f"{plant} {prim}"),
+                    stage=lambda what: print(f"    preparing: {what}", file=sys.stderr,
+                                             flush=True)).summary()
     except GaitoptError as exc:  # e.g. a primitive set that is not there
         return {"error": f"{type(exc).__name__}: {exc}"}
     wall = time.perf_counter() - t1

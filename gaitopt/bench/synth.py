@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import sys
 import time
 from typing import Any
 
@@ -119,6 +120,9 @@ def main(args: argparse.Namespace) -> int:
               f"{'g.strat':>7} {'states':>6} | {'o.build':>8} {'o.solve':>8} {'o.strat':>8} | "
               f"{'ratio':>7} {'ratio.s':>7}")
     for name, params in cases(args.quick):
+        # a case with omega at N = 256 takes seconds: say which one is running
+        print(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"),
+              file=sys.stderr, flush=True)
         g = run_gaitopt(name, params, args.backend, args.reordering, args.repeat)
         o = None if args.no_omega else run_omega(name, params, args.omega_timeout)
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": params.get("N"),
