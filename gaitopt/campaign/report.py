@@ -701,7 +701,8 @@ def write_report(db: str | Path, out_dir: str | Path, campaign: str | None = Non
     data = group(rows, params)
     present = {r["campaign"] for r in rows}
     md = [f"# Campaign report: {', '.join(sorted(present))}", "",
-          f"Database `{db}`: {len(rows)} runs, "
+          f"Database `{db}`: {len(rows)} runs, {sum(map(succeeded, rows))} of them worked "
+          "(goal reached, nothing dropped, no assumption broken), "
           f"{sum(r['status'] != 'ok' for r in rows)} failed to finish."]
     for c in camps:
         if c["name"] in present:

@@ -12,6 +12,7 @@ or, piece by piece (what :func:`run` does)::
     shape = Ellipse(a, b); hand = default_hand(shape)            # gaitopt.core
     strategy = strategy_table("gait_controller", M=3)            # synthesized, cached
     plant = make_plant("pybullet"); prims = make_primitives("ours", hand, shape, mu_deg)
+    say("start grasp")
     theta0 = initial_configuration(hand, shape, mu_deg, on=[0, 1])
     plant.reset(hand_geometry(hand), shape, PlantConfig(mu_deg=mu_deg), theta0, (0, 0, 0))
     record = Executor(hand, shape, strategy, load_mapping(), plant, prims, settings,
@@ -29,8 +30,8 @@ import dataclasses
 import functools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -44,6 +45,7 @@ from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
 from gaitopt.sim.record import RunRecord
 from gaitopt.sim.setup import initial_configuration
 from gaitopt.sim.strategy import StrategyTable
+from gaitopt.sim.table2 import row_cells, table2  # noqa: F401 -- part of the run API
 
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 #: default ``limit_early_deg`` per plant (see :class:`RunConfig`). Not 0 in the kinematic plant
@@ -347,43 +349,6 @@ def _monitor(controller: str, params: dict[str, int]) -> Any:
     return Monitor(load(controller, params))
 
 
-# ---------------------------------------------------------------------------- Table II
-
-
-@functools.lru_cache(maxsize=1)
-def table2() -> list[dict[str, Any]]:
-    """The rows of ``gaitopt/sim/table2.json`` (see its ``doc``)."""
-    data = json.loads(resources.files("gaitopt.sim").joinpath("table2.json").read_text())
-    return list(data["rows"])
-
-
-def row_cells(row: str) -> list[dict[str, Any]]:
-    """The cells of ``--row K`` (every friction angle of row K) or ``--row K.J`` (the J-th):
-    ``[{"row", "cell", "a", "b", "mu_deg", "paper": {...}}]``."""
-    text = str(row).strip()
-    k_s, _, j_s = text.partition(".")
-    rows = table2()
-    try:
-        k = int(k_s)
-        j = int(j_s) if j_s else None
-    except ValueError:
-        raise InputError("--row", row, "must be K or K.J (integers)", "gaitopt run") from None
-    if not 1 <= k <= len(rows):
-        raise InputError("--row", row, f"Table II has rows 1..{len(rows)}", "gaitopt run")
-    r = rows[k - 1]
-    cells = r["cells"]
-    if j is not None and not 1 <= j <= len(cells):
-        raise InputError("--row", row, f"row {k} has friction cells 1..{len(cells)}",
-                         "gaitopt run")
-    out = []
-    for n, c in enumerate(cells, start=1):
-        if j is not None and n != j:
-            continue
-        out.append({"row": k, "cell": n, "a": r["a"], "b": round(r["a"] * r["b_over_a"], 6),
-                    "mu_deg": float(c["mu_deg"]), "paper": c})
-    return out
-
-
 # ---------------------------------------------------------------------------- running
 
 
@@ -398,14 +363,21 @@ def plan_margin_used(config: RunConfig) -> float:
     return float(config.plan_margin_deg)
 
 
-def run(config: RunConfig, env_override: Any = None, client: int | None = None) -> RunRecord:
+def run(config: RunConfig, env_override: Any = None, client: int | None = None,
+        progress: Callable[[RunRecord, Any], None] | None = None,
+        stage: Callable[[str], None] | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
-    :class:`InputError` before anything runs.
+    :class:`InputError` before anything runs; a geometry where the fingers find no start
+    grasp raises :class:`~gaitopt.errors.NoStartGrasp`.
 
     ``client``: a connected pybullet DIRECT client id for the pybullet plant to build its
     world in (a campaign worker's long-lived one), or None for a fresh client; pybullet only.
+    ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``);
+    ``stage(what)``: called as each part of the preparation starts (the strategy, the
+    primitives, the start grasp), which can take seconds before the first step.
     """
+    say = stage if stage is not None else (lambda _what: None)
     config.validate()
     if client is not None and config.plant != "pybullet":
         raise InputError("client", client, f"a pybullet client id is for the pybullet plant, "
@@ -416,6 +388,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     shape = Ellipse(config.a, config.b)
     hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
     N = int(config.N or PLANNER_N)
+    say("strategy: " + (config.strategy_file or f"synthesizing {config.controller}"))
     strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
                               config.spec_params)
     mapping = load_mapping()
@@ -431,6 +404,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     tie = float(LIMIT_TIE_DEG[config.plant] if config.limit_tie_deg is None
                 else config.limit_tie_deg)
     for early in earlies:
+        say(f"primitives {config.primitives} (limit declared {early:g} deg early)")
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
@@ -441,6 +415,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
     check = getattr(prims, "has_margin_target", None)
+    say("start grasp")
     theta0 = initial_configuration(
         hand, shape, config.mu_deg, on, direction,
         first_switch=None if check is None else (
@@ -464,7 +439,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
                                "plan_margin_used_deg": margin,
                                "limit_tie_used_deg": tie},
-                       jsonl_path=config.jsonl)
+                       jsonl_path=config.jsonl, on_step=progress)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
         settings = ExecutorSettings(
