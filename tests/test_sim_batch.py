@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from typing import Any
 
 import pytest
@@ -66,3 +67,16 @@ def test_a_bad_batch_size_is_named(seeds):
 def test_a_bad_seed_is_named():
     with pytest.raises(InputError, match="seed"):
         dataclasses.replace(RunConfig(), seed=-1).validate()
+
+
+def test_gaitopt_run_seeds_prints_the_batch_and_its_verdict(capsys):
+    from gaitopt.cli import main
+
+    rc = main(["run", "--plant", "kinematic", "--a", "0.07", "--b", "0.077", "--mu", "40",
+               "--rotation", "5", "--seeds", "2", "--json"])
+    out = capsys.readouterr()
+    batch = json.loads(out.out)
+    assert rc == 0
+    assert batch["seeds"] == 2 and batch["works_runs"] == 2 and batch["works"] is True
+    assert [r["config"]["seed"] for r in batch["runs"]] == [0, 1]
+    assert "seed 1:" in out.err
