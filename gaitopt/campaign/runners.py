@@ -63,9 +63,10 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
     ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``). The
     simulator gets the semi-major axis ``b = a * b_over_a`` (metres) instead of ``b_over_a``,
     ``frames = False`` (campaigns draw no figures), and only the settings its ``RunConfig``
-    knows (the closed loop is deterministic per configuration and takes no ``seed``; the seed
-    still distinguishes run keys). A pybullet run builds its world in this worker process's
-    DIRECT client (connected once per process, see
+    knows, less ``seed``: the campaign's seed draws its samples and distinguishes run keys; it
+    is not the run's batch member (``RunConfig.seed``, a squeeze perturbation), so a campaign
+    reproduces its stored rows whatever its seed. A pybullet run builds its world in this
+    worker process's DIRECT client (connected once per process, see
     :func:`gaitopt.campaign.worker.pybullet_client`), not in a client of its own.
     """
     import dataclasses
@@ -80,6 +81,7 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
         known = {f.name for f in dataclasses.fields(run_cfg)}
         if "frames" in known:
             cfg.setdefault("frames", False)
+        cfg.pop("seed", None)
         cfg = {k: v for k, v in cfg.items() if k in known}
     client = None
     if cfg.get("plant") == "pybullet":
