@@ -17,9 +17,11 @@
   Nothing else is checked (in particular not WS_LIMIT at the target, nor the capsule radius):
   that is the heuristic whose 'suboptimal' grasps Section VI reports.
 * FINGER_MOVE (Algorithm 2): the Cartesian trajectory to the target (``place``) or from the
-  contact to the parking point (``lift``; the paper does not say where a lifted finger goes,
-  so it goes where ours parks it, :func:`gaitopt.primitives.common.park_configuration`). It is
-  returned whatever it hits, as the paper executes it; the fcl check of
+  contact to the parking point (``lift``; the paper does not say where a lifted finger goes:
+  ``park="clear"`` parks it where ours does, :func:`gaitopt.primitives.common.park_configuration`,
+  ``park="straight_line"`` where a straight line reaches it, :func:`straight_line_park`;
+  :class:`PaperSettings`). It is returned whatever it hits, as the paper executes it; the fcl
+  check of
   :mod:`gaitopt.primitives.verify` is run and reported in ``Trajectory.collision_free`` so the
   benchmark can count collisions.
 """
@@ -28,13 +30,14 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from gaitopt.core import se2
 from gaitopt.core.database import GraspDatabase
 from gaitopt.core.fc import check_mu_deg
-from gaitopt.core.hand import Hand
+from gaitopt.core.hand import BASE_GAP, Hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
 from gaitopt.primitives.collision import FclScene
@@ -47,17 +50,21 @@ from gaitopt.primitives.common import (
     park_configuration,
     target_ranges,
 )
+from gaitopt.primitives.limits import finger_margins
 from gaitopt.primitives.registry import FINGER_MOVE, GRASP_SELECT
 from gaitopt.primitives.state import GraspChoice, GraspFailure, HandState, MoveFailure, Trajectory
 from gaitopt.primitives.verify import verify_path
 
 __all__ = [
+    "PAPER_SETTINGS",
     "PaperFingerMove",
     "PaperGraspSelect",
+    "PaperSettings",
     "batch_cartesian_ik",
     "cartesian_trajectory",
     "lspb",
     "paper_stay",
+    "straight_line_park",
     "trajectory_collides",
 ]
 
@@ -143,20 +150,168 @@ def paper_stay(limits: np.ndarray, grasping: tuple[int, int]) -> int:
     return j if li else i
 
 
+#: grid step (m) of the candidate parking tips of :func:`straight_line_park`
+PARK_GRID_M = 0.001
+#: grid step (deg) of the contacts (``u`` and object angle) a parking tip must serve
+PARK_CONTACT_DEG = 6.0
+#: samples per straight line in :func:`straight_line_park`'s reach test
+PARK_LINE_SAMPLES = 25
+
+_PARK_CACHE: dict[tuple[object, ...], tuple[np.ndarray, float]] = {}
+
+
+def straight_line_park(hand: Hand, shape: Ellipse, finger: int, elbow: int,
+                       center: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, float]:
+    """A parking configuration (2,) rad of ``finger`` on elbow branch ``elbow`` (+1/-1) that
+    the paper's straight-line FINGER_MOVE can reach, and the fraction (0..1) of the finger's
+    holdable contacts it serves.
+
+    The paper's Finger Move is one Cartesian straight line on the finger's own elbow branch
+    (Corke's ``ctraj`` + ``ikine``), so a lift can only end where a straight line from the
+    contact stays inside the finger's reach annulus ``[|len1 - len2|, len1 + len2]`` about its
+    base, and the next placement starts there. The candidates are the tips on a
+    :data:`PARK_GRID_M` grid of the annulus (base frame ``S_i``) whose configuration on
+    ``elbow`` keeps every link point at least ``link_radius + BASE_GAP`` outside the disc
+    of radius ``r_max`` about ``center`` (m, P) that the turning object sweeps (the parked
+    finger is never touched, whatever the object angle). Each is scored by the fraction of the
+    finger's holdable contacts on that branch (a :data:`PARK_CONTACT_DEG` grid of body
+    parameter ``u`` and object angle, combined limit margin > 0,
+    :func:`gaitopt.primitives.limits.finger_margins`) whose straight line to it stays in the
+    annulus (:data:`PARK_LINE_SAMPLES` samples); the best fraction wins, ties going to the
+    candidate whose lines keep the most room to the annulus edges (the largest smallest
+    margin). Deterministic and object-generic; cached per (hand, object, finger, branch,
+    centre). Raises :class:`InputError` when no configuration is clear of the swept disc."""
+    e = 1 if int(elbow) >= 0 else -1
+    key = (hand.bases.tobytes(), hand.len1, hand.len2, hand.theta_preset, hand.theta2_max,
+           hand.link_radius, shape.a, shape.b, int(finger), e, float(center[0]),
+           float(center[1]))
+    if key in _PARK_CACHE:
+        th0, frac0 = _PARK_CACHE[key]
+        return th0.copy(), frac0
+    g = hand.bases[int(finger)]
+    c = np.asarray(center, float)
+    # holdable contacts of this branch, in the base frame S_i
+    grid = np.radians(np.arange(0.0, 360.0, PARK_CONTACT_DEG))
+    U, PH = np.meshgrid(grid, grid)
+    m = finger_margins(hand, int(finger), e, U, PH, shape.a, shape.b, c)
+    ok = m.total > 0.0
+    u, ph = U[ok], PH[ok]
+    xb, yb = shape.a * np.cos(u), shape.b * np.sin(u)
+    w = np.stack([c[0] + np.cos(ph) * xb - np.sin(ph) * yb,
+                  c[1] + np.sin(ph) * xb + np.cos(ph) * yb], axis=-1)
+    C = se2.transform(se2.g_inv(g), w)  # (K, 2)
+    # candidate tips of the annulus, clear of the swept disc on this branch
+    r_lo, r_hi = hand.reach_min, hand.reach_max
+    xs = np.arange(-r_hi, r_hi + 1e-12, PARK_GRID_M)
+    X, Y = np.meshgrid(xs, xs)
+    P = np.stack([X.ravel(), Y.ravel()], axis=-1)
+    rr = np.hypot(P[:, 0], P[:, 1])
+    P = P[(rr > r_lo + 1e-4) & (rr < r_hi - 1e-4)]
+    l1, l2 = hand.len1, hand.len2
+    c2 = (np.einsum("ij,ij->i", P, P) - l1**2 - l2**2) / (2.0 * l1 * l2)
+    t2 = e * np.arccos(np.clip(c2, -1.0, 1.0))
+    t1 = np.arctan2(P[:, 1], P[:, 0]) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    th = np.stack([np.arctan2(np.sin(t1), np.cos(t1)), t2], axis=-1)
+    pts = link_points_batch(hand, th, int(finger), 5)
+    clear = (np.linalg.norm(pts - c, axis=-1).min(axis=1)
+             >= shape.r_max + hand.link_radius + BASE_GAP)
+    if not np.any(clear):
+        raise InputError("hand", f"finger {finger}, elbow {e}", "no configuration keeps the "
+                         "links clear of the disc the turning object sweeps", "straight_line_park")
+    P, th = P[clear], th[clear]
+    if len(C) == 0:
+        k = 0
+        frac = 0.0
+    else:
+        t = np.linspace(0.0, 1.0, PARK_LINE_SAMPLES)
+        best_f, best_m, k = -1.0, -np.inf, 0
+        for j0 in range(0, len(P), 64):  # chunks bound the (chunk, K, samples) array
+            Pj = P[j0:j0 + 64]
+            L = C[None, :, None, :] + t[None, None, :, None] * (Pj[:, None, None, :]
+                                                                  - C[None, :, None, :])
+            d = np.linalg.norm(L, axis=-1)
+            marg = np.minimum(d.min(axis=-1) - r_lo, r_hi - d.max(axis=-1))  # (chunk, K)
+            f = (marg > 0.0).mean(axis=1)
+            mm = np.where(marg > 0.0, marg, np.inf).min(axis=1)
+            for q in range(len(Pj)):
+                if f[q] > best_f + 1e-12 or (abs(f[q] - best_f) <= 1e-12 and mm[q] > best_m):
+                    best_f, best_m, k = float(f[q]), float(mm[q]), j0 + q
+        frac = best_f
+    _PARK_CACHE[key] = (th[k].copy(), frac)
+    return th[k].copy(), frac
+
+
+@dataclass(frozen=True)
+class PaperSettings:
+    """How the paper's primitives fill in what Algorithms 2 and 3 leave open
+    (``docs/reproduction.md`` argues each value; :data:`PAPER_SETTINGS` names them).
+
+    * ``park``: where FINGER_MOVE's lift ends. ``"clear"``:
+      :func:`gaitopt.primitives.common.park_configuration` (the links farthest outside the
+      swept disc, where our Finger Move parks; a straight line from a contact to it passes
+      through the unreachable hole about the base). ``"straight_line"``:
+      :func:`straight_line_park` on the finger's elbow branch.
+    * ``fc_fractions``: fractions of ``mu`` Grasp Select plans with, in order (the first with
+      a feasible target wins). ``(0.7, 0.85, 1.0)`` is gaitopt's friction-margin cascade
+      (:data:`gaitopt.sim.prims.FC_MARGINS`); ``(1.0,)`` is Algorithm 3's database at ``mu``.
+    * ``get_feasible``: GET_FEASIBLE's "leftmost / rightmost". ``"palm_x"``: the palm-frame x
+      coordinate of the target. ``"finger_view"``: left and right as the auxiliary finger sees
+      them, looking from its base at the object centre (the same as ``palm_x`` for a finger
+      below the object; for every finger, "leftmost" at ``omega_dem > 0`` is then the target
+      the turning object carries longest across the finger's reach).
+    * ``database_N``: subintervals of the grasp database (Section II, step 3).
+    """
+
+    name: str
+    park: str = "clear"
+    fc_fractions: tuple[float, ...] = (0.7, 0.85, 1.0)
+    get_feasible: str = "palm_x"
+    database_N: int = 64
+
+    def __post_init__(self) -> None:
+        src = f"PaperSettings({self.name})"
+        if self.park not in ("clear", "straight_line"):
+            raise InputError("park", self.park, "valid: clear, straight_line", src)
+        if self.get_feasible not in ("palm_x", "finger_view"):
+            raise InputError("get_feasible", self.get_feasible, "valid: finger_view, palm_x", src)
+        fr = tuple(float(f) for f in self.fc_fractions)
+        if not fr or any(not (0.0 < f <= 1.0) for f in fr) or fr[-1] != 1.0:
+            raise InputError("fc_fractions", self.fc_fractions,
+                             "must be fractions in (0, 1] ending with 1.0", src)
+        if isinstance(self.database_N, bool) or int(self.database_N) != self.database_N or (
+                self.database_N < 4):
+            raise InputError("database_N", self.database_N, "must be an integer >= 4", src)
+
+
+#: the named settings of the paper's primitives (``RunConfig.paper_settings``): ``gaitopt``
+#: (the choices the paper set was first built with) and ``paper2012`` (the reproduction
+#: configuration, ``docs/reproduction.md``)
+PAPER_SETTINGS: dict[str, PaperSettings] = {
+    "gaitopt": PaperSettings("gaitopt"),
+    "paper2012": PaperSettings("paper2012", park="straight_line", fc_fractions=(1.0,),
+                               get_feasible="finger_view", database_N=64),
+}
+
+
 class PaperGraspSelect:
     """Algorithm 3 for one (hand, object, friction angle ``mu_deg`` in degrees).
     ``n_per_rad``: target discretization; ``n_traj``: samples per Cartesian trajectory."""
 
     def __init__(self, hand: Hand, shape: Ellipse, mu_deg: float, N: int = 64,
                  n_per_rad: float = 180.0 / math.pi, n_traj: int = 50,
-                 database: GraspDatabase | None = None, **_: object) -> None:
+                 database: GraspDatabase | None = None, get_feasible: str = "palm_x",
+                 **_: object) -> None:
         if not isinstance(shape, Ellipse):
             raise InputError("shape", shape, "must be an Ellipse", "GraspSelect(paper)")
+        if get_feasible not in ("palm_x", "finger_view"):
+            raise InputError("get_feasible", get_feasible, "valid: finger_view, palm_x",
+                             "GraspSelect(paper)")
         self.hand, self.shape = hand, shape
         self.mu_deg = check_mu_deg(mu_deg, "GraspSelect(paper)")
         self.db = database if database is not None else GraspDatabase(shape, self.mu_deg, N)
         self.n_per_rad = float(n_per_rad)
         self.n_traj = int(n_traj)
+        self.get_feasible = get_feasible
 
     def feasible_list(self, state: HandState, stay: int,
                       aux: int) -> list[tuple[float, np.ndarray, np.ndarray]]:
@@ -221,8 +376,15 @@ class PaperGraspSelect:
                                 f"empty feasible list for aux finger {aux} (stay {stay})",
                                 stay, aux)
         idx = np.nonzero(ok)[0]
-        xs = pts[idx, 0]
-        k = int(idx[int(np.argmin(xs)) if direction > 0 else int(np.argmax(xs))])
+        if self.get_feasible == "palm_x":
+            # leftmost = smallest palm-frame x
+            left = -pts[idx, 0]
+        else:
+            # left as seen from the aux finger's base looking at the object centre
+            v = np.asarray(state.pose[:2], float) - self.hand.bases[aux, :2, 2]
+            v = v / np.linalg.norm(v)
+            left = pts[idx] @ np.array([-v[1], v[0]])
+        k = int(idx[int(np.argmax(left)) if direction > 0 else int(np.argmin(left))])
         u, x = float(us[k]) % TWO_PI, pts[k]
         traj = cartesian_trajectory(self.hand, aux, np.asarray(state.theta[aux], float), x,
                                     self.n_traj)
@@ -243,12 +405,37 @@ class PaperFingerMove:
     ``margin`` (m) is the clearance the check uses (the same as ours, for comparison)."""
 
     def __init__(self, hand: Hand, shape: Ellipse, n_traj: int = 50, margin: float = 5e-4,
-                 **_: object) -> None:
+                 park: str = "clear", **_: object) -> None:
+        if park not in ("clear", "straight_line"):
+            raise InputError("park", park, "valid: clear, straight_line", "FingerMove(paper)")
         self.hand, self.shape = hand, shape
         self.n_traj = int(n_traj)
         self.margin = float(margin)
+        self.park_rule = park
         self.scene = FclScene(shape.a, shape.b, hand.link_radius)
-        self._park: dict[int, np.ndarray] = {}
+        self._park: dict[tuple[int, int], np.ndarray] = {}
+
+    def park(self, finger: int, elbow: int,
+             center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """The parking configuration (2,) rad of ``finger`` (elbow branch ``elbow``, used by
+        the ``straight_line`` rule only) for the object centred at ``center`` (m, P)."""
+        key = (int(finger), 1 if elbow >= 0 else -1)
+        if key not in self._park:
+            if self.park_rule == "clear":
+                self._park[key] = park_configuration(self.hand, self.shape, finger, center)
+            else:
+                self._park[key] = straight_line_park(self.hand, self.shape, finger, key[1],
+                                                     center)[0]
+        return self._park[key].copy()
+
+    def initial_park(self, finger: int, center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """Where ``finger`` is parked at the start of a run: for ``straight_line`` the branch
+        whose park serves more of the finger's contacts (ties: +1); it keeps that branch."""
+        if self.park_rule == "clear":
+            return self.park(finger, 1, center)
+        fr = {e: straight_line_park(self.hand, self.shape, finger, e, center)[1]
+              for e in (1, -1)}
+        return self.park(finger, 1 if fr[1] >= fr[-1] else -1, center)
 
     def _finish(self, state: HandState, finger: int, kind: str, traj: np.ndarray,
                 t0: float) -> Trajectory:
@@ -276,10 +463,9 @@ class PaperFingerMove:
     def lift(self, state: HandState, finger: int) -> Trajectory | MoveFailure:
         """Straight Cartesian line from the contact to the parking point."""
         t0 = time.perf_counter()
-        if finger not in self._park:
-            self._park[finger] = park_configuration(self.hand, self.shape, finger,
-                                                    (float(state.pose[0]), float(state.pose[1])))
-        x = self.hand.fk(self._park[finger], finger)
+        th_park = self.park(finger, elbow_of(np.asarray(state.theta[finger], float)),
+                            (float(state.pose[0]), float(state.pose[1])))
+        x = self.hand.fk(th_park, finger)
         traj = cartesian_trajectory(self.hand, finger, np.asarray(state.theta[finger]), x,
                                     self.n_traj)
         if traj is None:

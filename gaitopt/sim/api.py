@@ -114,6 +114,11 @@ class RunConfig:
     plant's default, :data:`PLAN_MARGIN_DEG`, capped at ``mu_deg / 2``; an explicit value in
     ``[0, mu_deg)`` is used as given; the paper's primitives always plan at ``mu_deg``, as
     printed). The record's config carries the margin used (``plan_margin_used_deg``).
+    ``paper_settings``: the named settings of the paper's primitives
+    (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`: park pose, friction fractions,
+    GET_FEASIBLE's left/right, database resolution); None: ``paper2012`` on the
+    ``paper2012`` hand (the reproduction configuration, ``docs/reproduction.md``), else
+    ``gaitopt``. The record's config carries the one used (``paper_settings_used``).
     """
 
     controller: str = "gait_controller"
@@ -140,6 +145,7 @@ class RunConfig:
     plan_margin_deg: float | None = None
     hand: str = "default"
     a5_contract: bool = True
+    paper_settings: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -222,6 +228,13 @@ class RunConfig:
                              "plant's default)", source)
         if not isinstance(self.a5_contract, bool):
             raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
+        from gaitopt.primitives.paper import PAPER_SETTINGS
+
+        if self.paper_settings is not None and (not isinstance(self.paper_settings, str)
+                                                or self.paper_settings not in PAPER_SETTINGS):
+            raise InputError("paper_settings", self.paper_settings,
+                             f"unknown paper settings; valid: {', '.join(sorted(PAPER_SETTINGS))}"
+                             " (or None: the hand's)", source)
 
 
     def resolved(self) -> RunConfig:
@@ -360,6 +373,15 @@ def plan_margin_used(config: RunConfig) -> float:
     return float(config.plan_margin_deg)
 
 
+def paper_settings_used(config: RunConfig) -> str:
+    """The :data:`gaitopt.primitives.paper.PAPER_SETTINGS` name a run of ``config`` gives the
+    paper's primitives: ``config.paper_settings``, else ``paper2012`` on the ``paper2012``
+    hand and ``gaitopt`` on any other."""
+    if config.paper_settings is not None:
+        return config.paper_settings
+    return "paper2012" if config.hand == "paper2012" else "gaitopt"
+
+
 def run(config: RunConfig, env_override: Any = None, client: int | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
@@ -390,11 +412,12 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         d = LIMIT_EARLY_DEG[config.plant]
         earlies = (d, *(e for e in LIMIT_EARLY_FALLBACK_DEG if e < d))
     margin = plan_margin_used(config)
+    paper_settings = paper_settings_used(config)
     for early in earlies:
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
-                                plan_margin_deg=margin)
+                                plan_margin_deg=margin, paper_settings=paper_settings)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
@@ -405,7 +428,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         hand, shape, config.mu_deg, on, direction,
         first_switch=None if check is None else (
             lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
-        early=math.radians(early))
+        early=math.radians(early),
+        park_of=lambda i: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0)))
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:
@@ -420,7 +444,10 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
 
         plant = PybulletPlant(client=client)
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
-                               "plan_margin_used_deg": margin},
+                               "plan_margin_used_deg": margin,
+                               "paper_settings_used": (paper_settings
+                                                       if config.primitives == "paper"
+                                                       else None)},
                        jsonl_path=config.jsonl)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))

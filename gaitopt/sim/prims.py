@@ -16,7 +16,9 @@ in pybullet such a grasp slips and flings the object at the first Manipulate aft
 (Table II row 1: the selected contact had its squeeze line 43.7 deg off the normal at mu = 45
 deg). So Grasp Select (both sets, the same for both plants) plans with a friction angle of
 ``FC_MARGINS[0] * mu`` first and, only when that admits no target (``no_fc_target`` /
-``none_reachable``), with the next fraction, down to the true ``mu``. The failure returned when
+``none_reachable``), with the next fraction, down to the true ``mu``. (The paper set's
+:class:`~gaitopt.primitives.paper.PaperSettings` name their own fractions: ``paper2012``
+plans at the true ``mu`` only, as Algorithm 3 does.) The failure returned when
 every fraction fails is that of the true ``mu``. Drops are still judged with the true ``mu``.
 
 Default Grasp Select of ``ours``: ``ours_viable``
@@ -83,8 +85,21 @@ class LibraryPrimitives(PrimitiveSet):
 
     def __init__(self, name: str, hand: Any, shape: Any, mu_deg: float,
                  grasp_select: str | None = None, limit_early_deg: float | None = None,
-                 viable_options: dict[str, Any] | None = None) -> None:
+                 viable_options: dict[str, Any] | None = None,
+                 paper_settings: str | None = None) -> None:
         self.name = name
+        from gaitopt.primitives.paper import PAPER_SETTINGS
+
+        #: the paper set's named settings (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`;
+        #: None: ``gaitopt``); ignored by ``ours``
+        ps_name = paper_settings or "gaitopt"
+        if ps_name not in PAPER_SETTINGS:
+            raise InputError("paper_settings", paper_settings,
+                             f"valid: {', '.join(sorted(PAPER_SETTINGS))}", "make_primitives")
+        self.paper_settings = PAPER_SETTINGS[ps_name] if name == "paper" else None
+        #: fractions of mu Grasp Select plans with, in order (module docstring)
+        self.fc_fractions: tuple[float, ...] = (
+            self.paper_settings.fc_fractions if self.paper_settings is not None else FC_MARGINS)
         if limit_early_deg is not None and not (math.isfinite(limit_early_deg)
                                                 and 0 <= limit_early_deg < 90):
             raise InputError("limit_early_deg", limit_early_deg, "must be in [0, 90) deg",
@@ -109,8 +124,11 @@ class LibraryPrimitives(PrimitiveSet):
                                             "--grasp-select" if grasp_select else "--primitives")
         # one selector (and grasp database) per friction fraction, built when first needed
         self._gs_by_margin: dict[float, Any] = {}
-        self._gs = self._selector(FC_MARGINS[0])
-        self._fm = FINGER_MOVE.get(name, "--primitives")(hand, shape)
+        self._gs = self._selector(self.fc_fractions[0])
+        fm_kw: dict[str, Any] = {}
+        if self.paper_settings is not None:
+            fm_kw["park"] = self.paper_settings.park
+        self._fm = FINGER_MOVE.get(name, "--primitives")(hand, shape, **fm_kw)
 
     def _selector(self, fraction: float) -> Any:
         if fraction not in self._gs_by_margin:
@@ -128,6 +146,9 @@ class LibraryPrimitives(PrimitiveSet):
                 kw.update(kernel_mu_deg=self.mu_deg, limit_early=math.radians(early),
                           resample=math.radians(RESAMPLE_DEG))
                 kw.update(self.viable_options)
+            if self.paper_settings is not None and self.grasp_select_name == "paper":
+                kw.update(N=self.paper_settings.database_N,
+                          get_feasible=self.paper_settings.get_feasible)
             self._gs_by_margin[fraction] = self._gs_factory(self.hand, self.shape,
                                                             fraction * self.mu_deg, **kw)
         return self._gs_by_margin[fraction]
@@ -205,7 +226,7 @@ class LibraryPrimitives(PrimitiveSet):
         got: GraspChoice | GraspFailure = GraspFailure("no_fc_target", "no fraction tried",
                                                        stay, aux)
         mode = "viable" if self.viable else None
-        for fraction in FC_MARGINS:
+        for fraction in self.fc_fractions:
             got = self._select_one(fraction, hs, stay, aux, direction, min_rotation, mode)
             if not isinstance(got, GraspFailure):
                 return got
@@ -213,8 +234,8 @@ class LibraryPrimitives(PrimitiveSet):
                 return got  # e.g. the stay finger is limited: a smaller cone does not help
         if self.viable and isinstance(got, GraspFailure) and got.reason == "not_viable":
             # nothing viable at any fraction: the longest-surviving targets at the true mu
-            got = self._select_one(FC_MARGINS[-1], hs, stay, aux, direction, min_rotation,
-                                   "fallback")
+            got = self._select_one(self.fc_fractions[-1], hs, stay, aux, direction,
+                                   min_rotation, "fallback")
         return got
 
     def kernel_viable_states(self, direction: int) -> int | None:
@@ -234,9 +255,16 @@ class LibraryPrimitives(PrimitiveSet):
         if self.viable:
             # the start grasp must lead to a viable first switch (any friction fraction)
             return any(isinstance(self._select_one(f, hs, stay, aux, direction, None, "viable"),
-                                  GraspChoice) for f in FC_MARGINS)
-        got = self._selector(FC_MARGINS[0]).select(hs, stay, aux, direction)
+                                  GraspChoice) for f in self.fc_fractions)
+        got = self._selector(self.fc_fractions[0]).select(hs, stay, aux, direction)
         return not isinstance(got, GraspFailure)
+
+    def initial_park(self, finger: int, center: tuple[float, float]) -> np.ndarray | None:
+        """Where Finger Move parks ``finger`` at the start of a run (joint angles (2,) rad),
+        or None when it parks where :func:`gaitopt.primitives.common.park_configuration`
+        does (the start grasp then parks it there)."""
+        fn = getattr(self._fm, "initial_park", None)
+        return None if fn is None else np.asarray(fn(finger, center), float)
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
         """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the
@@ -327,6 +355,9 @@ class MarginPrimitives(PrimitiveSet):
     def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
         return self.primary.lift(hs, finger)
 
+    def initial_park(self, finger: int, center: tuple[float, float]) -> np.ndarray | None:
+        return self.primary.initial_park(finger, center)
+
     def targets(self, hs: HandState, stay: int) -> np.ndarray:
         return self.primary.targets(hs, stay)
 
@@ -334,7 +365,8 @@ class MarginPrimitives(PrimitiveSet):
 def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
                     grasp_select: str | None = None, limit_early_deg: float | None = None,
                     viable_options: dict[str, Any] | None = None,
-                    plan_margin_deg: float = 0.0) -> PrimitiveSet:
+                    plan_margin_deg: float = 0.0,
+                    paper_settings: str | None = None) -> PrimitiveSet:
     """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
     ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
     (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them.
@@ -343,7 +375,9 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
     ``viable_options``: options of ``ours_viable`` over :data:`VIABLE_OPTIONS` (None:
     :data:`VIABLE_FINE` when ``limit_early_deg < FINE_BELOW_DEG``, else none; ``{}``: none).
     ``plan_margin_deg`` (deg, >= 0, below ``mu_deg``): plan at ``mu_deg - plan_margin_deg``
-    with a fallback to ``mu_deg`` (:class:`MarginPrimitives`); 0: plan at ``mu_deg``."""
+    with a fallback to ``mu_deg`` (:class:`MarginPrimitives`); 0: plan at ``mu_deg``.
+    ``paper_settings``: a :data:`gaitopt.primitives.paper.PAPER_SETTINGS` name for the
+    ``paper`` set (None: ``gaitopt``); its ``fc_fractions`` replace :data:`FC_MARGINS`."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
     m = float(plan_margin_deg)
@@ -352,8 +386,9 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
                          f"must be in [0, mu_deg = {mu_deg}) deg", "make_primitives")
     if m == 0.0:
         return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
-                                 viable_options)
+                                 viable_options, paper_settings)
     primary = LibraryPrimitives(name, hand, shape, float(mu_deg) - m, grasp_select,
-                                limit_early_deg, viable_options)
+                                limit_early_deg, viable_options, paper_settings)
     return MarginPrimitives(primary, lambda: LibraryPrimitives(
-        name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options), m)
+        name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options,
+        paper_settings), m)

@@ -53,7 +53,9 @@ BACK_MARGIN = np.radians(3.0)
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                           direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
                           first_switch: FirstSwitchCheck | None = None,
-                          early: float = 0.0) -> np.ndarray:
+                          early: float = 0.0,
+                          park_of: Callable[[int], np.ndarray | None] | None = None
+                          ) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
     docstring) of the object at ``pose0``, the others parked.
 
@@ -63,7 +65,11 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     the first finger's limit, less ``early`` rad, fingers on the closed-form body-fixed
     contacts, the auxiliary finger parked; ``stay`` the finger not limited). If it accepts
     none at one friction fraction, the next fraction's candidates are tried; if none at all,
-    the best score of the first fraction with FC pairs is taken as without it."""
+    the best score of the first fraction with FC pairs is taken as without it.
+
+    ``park_of(i)``, when given, is the parking configuration (2,) rad of free finger ``i``
+    (the primitive set's own, e.g. the paper set's straight-line park), or None for the
+    default :func:`~gaitopt.primitives.common.park_configuration`."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -95,8 +101,13 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
     r_first = np.minimum(ri[:, None], rj[None, :])
     r_second = np.maximum(ri[:, None], rj[None, :])
-    park = {i: park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
-            for i in range(hand.M) if i not in on}
+    park = {}
+    for i in range(hand.M):
+        if i in on:
+            continue
+        own = None if park_of is None else park_of(i)
+        park[i] = np.asarray(own if own is not None else park_configuration(
+            hand, shape, i, (float(center[0]), float(center[1]))), float)
     p = np.array([i in on for i in range(hand.M)])
     fallback: tuple[int, int] | None = None
     chosen: tuple[int, int] | None = None
