@@ -8,7 +8,9 @@ Table II rows: ``--row K`` runs every friction angle of the paper's row K (1..6;
 and 6 list several, each is one run); ``--row K.J`` runs the J-th friction angle of row K only
 (e.g. ``--row 6.3`` is mu = 20 deg, a = .08, b = 1.0a). ``--table2`` runs every distinct cell of
 Table II with the paper's primitives and with ours and prints the paper's table with both
-columns (row 3 repeats two cells of row 2, as printed in the paper).
+columns (row 3 repeats two cells of row 2, as printed in the paper). ``--hand paper2012`` is
+the reproduction configuration (``docs/reproduction.md``): the paper's primitives then use the
+``paper2012`` settings (``--paper-settings`` names others).
 
 ``--json`` prints the run record summary (a list for several runs): ``works``,
 ``net_rotation_deg``, ``grasp_switches``, ``dropped``, ``max_center_drift_m``,
@@ -43,6 +45,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitives", default="ours", choices=["ours", "paper"])
     parser.add_argument("--hand", default="default", metavar="NAME",
                         help="hand design (gaitopt.core.hands.HANDS name)")
+    parser.add_argument("--paper-settings", default=None, metavar="NAME",
+                        help="settings of the paper's primitives (gaitopt.primitives.paper."
+                             "PAPER_SETTINGS: gaitopt, paper2012); default paper2012 on the "
+                             "paper2012 hand, else gaitopt")
+    parser.add_argument("--no-a5-contract", action="store_true",
+                        help="planners: the paper's executor, which does not keep assumption "
+                             "A5 true with the primitives (gaitopt.sim.executor, The A5 "
+                             "contract)")
     parser.add_argument("--grasp-select", default=None, metavar="NAME",
                         help="replace the primitive set's Grasp Select (a GRASP_SELECT name, "
                              "e.g. ours_lookahead)")
@@ -98,7 +108,9 @@ def _config(args: argparse.Namespace, cell: dict[str, Any], primitives: str,
                      rotation_deg=rotation, M=args.M, N=args.N, alternations=args.alternations,
                      max_steps=args.max_steps, strategy_file=args.strategy, jsonl=args.jsonl,
                      frames=True, on_violation=args.on_violation,
-                     grasp_select=args.grasp_select, hand=args.hand)
+                     grasp_select=args.grasp_select, hand=args.hand,
+                     paper_settings=args.paper_settings,
+                     a5_contract=not args.no_a5_contract)
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
@@ -142,8 +154,11 @@ def _failed_cell(message: str) -> dict[str, Any]:
 
 
 def _table2(args: argparse.Namespace) -> int:
-    from gaitopt.sim.api import run, table2
+    from gaitopt.sim.api import RunConfig, paper_settings_used, run, table2
 
+    # bad names fail here, once, not as ten cells that "could not start"
+    RunConfig(hand=args.hand, paper_settings=args.paper_settings,
+              grasp_select=args.grasp_select).validate("gaitopt run")
     rotation = args.rotation if args.rotation is not None else 720.0
     results: dict[tuple[float, float, float, str], dict[str, Any]] = {}
     rows_out = []
@@ -172,12 +187,15 @@ def _table2(args: argparse.Namespace) -> int:
                                                  "stop_reason", "assumption_violations",
                                                  "primitive_failures", "error")}
             rows_out.append(entry)
+    settings = paper_settings_used(RunConfig(hand=args.hand, paper_settings=args.paper_settings))
     if args.json:
         print(json.dumps({"rotation_goal_deg": rotation, "plant": args.plant,
+                          "hand": args.hand, "paper_settings": settings,
                           "rows": rows_out}, indent=2))
     else:
-        print(f"Table II, {args.plant}, Gait Controller, goal {rotation:.0f} deg "
-              "(paper as printed | paper's primitives | ours)")
+        print(f"Table II, {args.plant}, Gait Controller, goal {rotation:.0f} deg, hand "
+              f"{args.hand} (paper as printed | paper's primitives, settings {settings} | "
+              "ours)")
         head = (f"{'row':>3} {'mu':>4} {'a(m)':>6} {'b':>6} | {'paper dphi':>10} {'dt':>5} "
                 f"{'ok':>3} | {'dphi':>7} {'dt(s)':>6} {'works':>5} | {'dphi':>7} "
                 f"{'dt(s)':>6} {'works':>5}")

@@ -312,6 +312,7 @@ class PaperGraspSelect:
         self.n_per_rad = float(n_per_rad)
         self.n_traj = int(n_traj)
         self.get_feasible = get_feasible
+        self.last_counts = (0, 0, 0)
 
     def feasible_list(self, state: HandState, stay: int,
                       aux: int) -> list[tuple[float, np.ndarray, np.ndarray]]:
@@ -344,12 +345,14 @@ class PaperGraspSelect:
             eps = 1e-6 * (hi - lo)
             us_l.append(np.linspace(lo + eps, hi - eps, n))
         if not us_l:
+            self.last_counts = (0, 0, 0)
             return np.zeros(0), np.zeros((0, 2)), np.zeros(0, bool)
         us = np.concatenate(us_l)
         # one stacked matmul per point: the arithmetic of se2.transform on a single point
         xs = (self.shape.point(us)[:, None, :] @ g_po[:2, :2].T)[:, 0] + g_po[:2, 2]
         th = batch_cartesian_ik(self.hand, aux, th_aux, xs, self.n_traj)  # (U, n, 2)
         ok = np.all(np.isfinite(th[..., 0]), axis=1)
+        n_reach = int(ok.sum())
         if ok.any():
             hit = np.zeros(len(us), bool)
             sel = np.nonzero(ok)[0]
@@ -362,6 +365,8 @@ class PaperGraspSelect:
                 inside[cand] = self.shape.signed_distance(pb[cand]) < -1e-6
                 hit[sel] = inside.reshape(len(sel), -1).any(axis=1)
             ok &= ~hit
+        #: (targets, lines in reach, lines also collision-free) of the last call
+        self.last_counts = (len(us), n_reach, int(ok.sum()))
         return us, xs, ok
 
     def select(self, state: HandState, stay: int, aux: int,
@@ -372,9 +377,11 @@ class PaperGraspSelect:
         release = check_select_args(state, self.hand, stay, aux, direction, "GraspSelect(paper)")
         us, pts, ok = self._feasible(state, stay, aux)
         if not ok.any():
+            n, n_reach, _ = self.last_counts
             return GraspFailure("none_reachable",
-                                f"empty feasible list for aux finger {aux} (stay {stay})",
-                                stay, aux)
+                                f"empty feasible list for aux finger {aux} (stay {stay}): "
+                                f"{n} targets, {n - n_reach} out of reach on the line, "
+                                f"{n_reach} lines collide", stay, aux)
         idx = np.nonzero(ok)[0]
         if self.get_feasible == "palm_x":
             # leftmost = smallest palm-frame x
