@@ -260,6 +260,13 @@ class PaperSettings:
       below the object; for every finger, "leftmost" at ``omega_dem > 0`` is then the target
       the turning object carries longest across the finger's reach).
     * ``database_N``: subintervals of the grasp database (Section II, step 3).
+    * ``start``: the start grasp (the paper starts with fingers 0 and 1 on, no limit, and does
+      not say where). ``"gaitopt"``: :func:`gaitopt.sim.setup.initial_configuration`'s
+      rule. ``"ahead_first"``: the same rule among the starts whose first limit falls on the
+      finger ahead in the direction of rotation (:func:`gaitopt.sim.setup.ahead_finger`), so
+      that at every switch the auxiliary finger is the one behind the stay finger: the only
+      order in which GET_FEASIBLE's placement at the upstream end of the reach keeps the next
+      pair force closure below mu of about 38 deg (``docs/reproduction.md``).
     """
 
     name: str
@@ -267,6 +274,7 @@ class PaperSettings:
     fc_fractions: tuple[float, ...] = (0.7, 0.85, 1.0)
     get_feasible: str = "palm_x"
     database_N: int = 64
+    start: str = "gaitopt"
 
     def __post_init__(self) -> None:
         src = f"PaperSettings({self.name})"
@@ -274,6 +282,8 @@ class PaperSettings:
             raise InputError("park", self.park, "valid: clear, straight_line", src)
         if self.get_feasible not in ("palm_x", "finger_view"):
             raise InputError("get_feasible", self.get_feasible, "valid: finger_view, palm_x", src)
+        if self.start not in ("gaitopt", "ahead_first"):
+            raise InputError("start", self.start, "valid: ahead_first, gaitopt", src)
         fr = tuple(float(f) for f in self.fc_fractions)
         if not fr or any(not (0.0 < f <= 1.0) for f in fr) or fr[-1] != 1.0:
             raise InputError("fc_fractions", self.fc_fractions,
@@ -289,7 +299,8 @@ class PaperSettings:
 PAPER_SETTINGS: dict[str, PaperSettings] = {
     "gaitopt": PaperSettings("gaitopt"),
     "paper2012": PaperSettings("paper2012", park="straight_line", fc_fractions=(1.0,),
-                               get_feasible="finger_view", database_N=64),
+                               get_feasible="finger_view", database_N=64,
+                               start="ahead_first"),
 }
 
 

@@ -42,7 +42,7 @@ from gaitopt.sim.executor import Executor, ExecutorSettings
 from gaitopt.sim.mapping import load_mapping
 from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
 from gaitopt.sim.record import RunRecord
-from gaitopt.sim.setup import initial_configuration
+from gaitopt.sim.setup import ahead_finger, initial_configuration
 from gaitopt.sim.strategy import StrategyTable
 
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
@@ -429,7 +429,10 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         first_switch=None if check is None else (
             lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
         early=math.radians(early),
-        park_of=lambda i: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0)))
+        park_of=lambda i: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0)),
+        first_limited=(ahead_finger(hand, on, direction)
+                       if getattr(getattr(prims, "paper_settings", None), "start", "")
+                       == "ahead_first" else None))
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:

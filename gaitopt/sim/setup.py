@@ -50,12 +50,23 @@ FC_MARGINS = (0.7, 0.85, 1.0)
 BACK_MARGIN = np.radians(3.0)
 
 
+def ahead_finger(hand: Any, on: list[int], direction: int,
+                 center: tuple[float, float] = (0.0, 0.0)) -> int:
+    """Of the two fingers ``on``, the one whose base follows the other's in the demanded
+    ``direction`` (+1 ccw, -1 cw) about ``center`` (m, P): the polar angle from the other's
+    base to its base is less than 180 deg in that direction."""
+    c = np.asarray(center, float)
+    ang = [float(np.arctan2(*(hand.bases[i, :2, 2] - c)[::-1])) for i in on]
+    d = (ang[1] - ang[0] + np.pi) % (2.0 * np.pi) - np.pi
+    return int(on[1] if direction * d > 0 else on[0])
+
+
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                           direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
                           first_switch: FirstSwitchCheck | None = None,
                           early: float = 0.0,
-                          park_of: Callable[[int], np.ndarray | None] | None = None
-                          ) -> np.ndarray:
+                          park_of: Callable[[int], np.ndarray | None] | None = None,
+                          first_limited: int | None = None) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
     docstring) of the object at ``pose0``, the others parked.
 
@@ -69,7 +80,9 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
 
     ``park_of(i)``, when given, is the parking configuration (2,) rad of free finger ``i``
     (the primitive set's own, e.g. the paper set's straight-line park), or None for the
-    default :func:`~gaitopt.primitives.common.park_configuration`."""
+    default :func:`~gaitopt.primitives.common.park_configuration`. ``first_limited``, when
+    given, keeps only the starts where that finger of ``on`` meets its limit first (the
+    paper set's ``ahead_first`` start, :class:`gaitopt.primitives.paper.PaperSettings`)."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -120,6 +133,10 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         if not np.any(fc):
             continue
         score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)
+        if first_limited is not None:
+            # only starts where finger ``first_limited`` meets its limit first
+            first_is = np.where(ri[:, None] <= rj[None, :], on[0], on[1])
+            score = np.where(first_is == first_limited, score, -np.inf)
         if fallback is None:
             kf, mf = np.unravel_index(int(np.argmax(score)), score.shape)
             fallback = (int(kf), int(mf))

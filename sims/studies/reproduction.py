@@ -29,6 +29,7 @@ from typing import Any
 
 from gaitopt.core.hand import base_radius_window, default_hand
 from gaitopt.core.hands import HANDS, PAPER2012_THETA2_MAX
+from gaitopt.errors import GaitoptError
 from gaitopt.primitives.paper import PAPER_SETTINGS
 from gaitopt.sim.api import RunConfig, run, table2
 
@@ -73,6 +74,8 @@ def configurations() -> list[tuple[str, str, str, dict[str, Any]]]:
     return [
         ("before (default hand, gaitopt settings)", "default", "gaitopt", {}),
         ("paper2012", P, P, {}),
+        ("start = gaitopt (any finger limited first)", P,
+         _settings_variant("start_gaitopt", start="gaitopt"), {}),
         ("park = clear", P, _settings_variant("park_clear", park="clear"), {}),
         ("friction cascade 0.7/0.85/1.0 mu", P,
          _settings_variant("cascade", fc_fractions=(0.7, 0.85, 1.0)), {}),
@@ -97,7 +100,12 @@ def run_configuration(hand: str, settings: str, extra: dict[str, Any],
         cfg = RunConfig(controller="gait_controller", a=a, b=b, mu_deg=mu, plant="kinematic",
                         primitives="paper", rotation_deg=rotation, hand=hand,
                         paper_settings=settings, frames=False, **extra)
-        s = run(cfg).summary()
+        try:
+            s = run(cfg).summary()
+        except GaitoptError as exc:  # e.g. no start grasp for this hand variant
+            rows.append({"mu": mu, "a": a, "b": b, "paper": paper, "net": 0.0, "switches": 0,
+                         "works": False, "stop": "could not start", "detail": str(exc)})
+            continue
         last = s["primitive_failures"][-1]["detail"] if s["primitive_failures"] else ""
         if last.startswith("none_reachable"):
             # "... N targets, K out of reach on the line, C lines collide"
