@@ -106,7 +106,10 @@ def test_get_feasible_finger_view_is_left_as_the_aux_finger_sees_it():
                                       ({"fc_fractions": (0.7,)}, "fc_fractions"),
                                       ({"fc_fractions": ()}, "fc_fractions"),
                                       ({"database_N": 2}, "database_N"),
-                                      ({"database_N": 6.5}, "database_N")])
+                                      ({"database_N": 6.5}, "database_N"),
+                                      ({"start": "late"}, "start"),
+                                      ({"elbow": "up"}, "elbow"),
+                                      ({"measure_limits": "never"}, "measure_limits")])
 def test_paper_settings_reject_bad_values_by_name(kw, param):
     with pytest.raises(InputError) as ei:
         PaperSettings("x", **kw)
@@ -115,10 +118,13 @@ def test_paper_settings_reject_bad_values_by_name(kw, param):
 
 def test_paper2012_settings_and_hand_are_the_documented_ones():
     s = PAPER_SETTINGS["paper2012"]
-    assert (s.park, s.fc_fractions, s.get_feasible, s.database_N) == (
-        "straight_line", (1.0,), "finger_view", 64)
+    assert (s.park, s.fc_fractions, s.get_feasible, s.database_N, s.start, s.elbow,
+            s.measure_limits) == ("straight_line", (1.0,), "finger_view", 256, "ahead_first",
+                                  "same", "in_manipulate")
     g = PAPER_SETTINGS["gaitopt"]
-    assert (g.park, g.fc_fractions, g.get_feasible) == ("clear", (0.7, 0.85, 1.0), "palm_x")
+    assert (g.park, g.fc_fractions, g.get_feasible, g.database_N, g.start, g.elbow,
+            g.measure_limits) == ("clear", (0.7, 0.85, 1.0), "palm_x", 64, "gaitopt", "any",
+                                  "always")
     shape = Ellipse(0.065, 0.08125)
     h = make_hand("paper2012", shape, 3, 35.0)
     d = default_hand(shape)

@@ -267,6 +267,13 @@ class PaperSettings:
       that at every switch the auxiliary finger is the one behind the stay finger: the only
       order in which GET_FEASIBLE's placement at the upstream end of the reach keeps the next
       pair force closure below mu of about 38 deg (``docs/reproduction.md``).
+    * ``elbow``: the elbow branches at the start. ``"any"``: each start finger's own best;
+      ``"same"``: the start fingers on one branch and the parked finger parked on it. Every
+      later move is a Cartesian line, which keeps a finger's branch, so this fixes the branch
+      of every finger for the whole run.
+    * ``measure_limits``: when the executor reads ``l_i``
+      (:class:`gaitopt.sim.executor.ExecutorSettings`): ``"always"``, or ``"in_manipulate"``
+      (a finger placed at a limit shows it at the next Manipulate, as Algorithm 1 sets it).
     """
 
     name: str
@@ -275,6 +282,8 @@ class PaperSettings:
     get_feasible: str = "palm_x"
     database_N: int = 64
     start: str = "gaitopt"
+    elbow: str = "any"
+    measure_limits: str = "always"
 
     def __post_init__(self) -> None:
         src = f"PaperSettings({self.name})"
@@ -282,6 +291,11 @@ class PaperSettings:
             raise InputError("park", self.park, "valid: clear, straight_line", src)
         if self.get_feasible not in ("palm_x", "finger_view"):
             raise InputError("get_feasible", self.get_feasible, "valid: finger_view, palm_x", src)
+        if self.measure_limits not in ("always", "in_manipulate"):
+            raise InputError("measure_limits", self.measure_limits,
+                             "valid: always, in_manipulate", src)
+        if self.elbow not in ("any", "same"):
+            raise InputError("elbow", self.elbow, "valid: any, same", src)
         if self.start not in ("gaitopt", "ahead_first"):
             raise InputError("start", self.start, "valid: ahead_first, gaitopt", src)
         fr = tuple(float(f) for f in self.fc_fractions)
@@ -299,8 +313,9 @@ class PaperSettings:
 PAPER_SETTINGS: dict[str, PaperSettings] = {
     "gaitopt": PaperSettings("gaitopt"),
     "paper2012": PaperSettings("paper2012", park="straight_line", fc_fractions=(1.0,),
-                               get_feasible="finger_view", database_N=64,
-                               start="ahead_first"),
+                               get_feasible="finger_view", database_N=256,
+                               start="ahead_first", elbow="same",
+                               measure_limits="in_manipulate"),
 }
 
 
@@ -446,11 +461,15 @@ class PaperFingerMove:
                                                      center)[0]
         return self._park[key].copy()
 
-    def initial_park(self, finger: int, center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-        """Where ``finger`` is parked at the start of a run: for ``straight_line`` the branch
-        whose park serves more of the finger's contacts (ties: +1); it keeps that branch."""
+    def initial_park(self, finger: int, center: tuple[float, float] = (0.0, 0.0),
+                     elbow: int | None = None) -> np.ndarray:
+        """Where ``finger`` is parked at the start of a run: for ``straight_line`` on branch
+        ``elbow`` if given, else the branch whose park serves more of the finger's contacts
+        (ties: +1); the finger keeps that branch (every later move is a Cartesian line)."""
         if self.park_rule == "clear":
             return self.park(finger, 1, center)
+        if elbow is not None:
+            return self.park(finger, elbow, center)
         fr = {e: straight_line_park(self.hand, self.shape, finger, e, center)[1]
               for e in (1, -1)}
         return self.park(finger, 1 if fr[1] >= fr[-1] else -1, center)

@@ -421,6 +421,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
+    paper_cfg = getattr(prims, "paper_settings", None)
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
     check = getattr(prims, "has_margin_target", None)
@@ -429,10 +430,10 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
         first_switch=None if check is None else (
             lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
         early=math.radians(early),
-        park_of=lambda i: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0)),
+        park_of=lambda i, e: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0), e),
         first_limited=(ahead_finger(hand, on, direction)
-                       if getattr(getattr(prims, "paper_settings", None), "start", "")
-                       == "ahead_first" else None))
+                       if getattr(paper_cfg, "start", "") == "ahead_first" else None),
+        same_elbow=getattr(paper_cfg, "elbow", "") == "same")
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:
@@ -460,7 +461,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None) 
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
             mu_deg=config.mu_deg, N=N, frames=config.frames,
             on_violation=config.on_violation,
-            limit_early_deg=early, a5_contract=bool(config.a5_contract))
+            limit_early_deg=early, a5_contract=bool(config.a5_contract),
+            measure_limits=getattr(paper_cfg, "measure_limits", "always"))
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         ex = Executor(hand, shape, strategy, mapping, plant, prims, settings, record,
                       monitor=_monitor(config.controller, spec_params(

@@ -153,7 +153,11 @@ class ExecutorSettings:
     Select dead end with 1.25 and 1.75 deg (more fingers rewound); row 5 stops on a Finger
     Move lift with 0.25 and 0.75 deg (the finger after the gait is lifted less than the
     early margin before its limit) and completes them with 1.25 deg. No setting broke an
-    assumption; 0.25 keeps rewinds fewest.
+    assumption; 0.25 keeps rewinds fewest. ``measure_limits``: ``"always"`` reads ``l_i`` of
+    every finger in contact at every step; ``"in_manipulate"`` reads it, for a finger placed
+    since the last Manipulate, only from that next Manipulate on (Algorithm 1 is where the
+    paper sets ``l_i``; Algorithm 2 only clears it), so a finger placed at a limit starts a
+    new gait after the next Manipulate instead of appearing during the gait.
     """
 
     direction: int = 1
@@ -173,6 +177,7 @@ class ExecutorSettings:
     limit_early_deg: float = 0.0
     a5_contract: bool = True
     contract_slack_deg: float = 0.25
+    measure_limits: str = "always"
 
     def validate(self, source: str = "ExecutorSettings") -> None:
         """Check every field; a bad one raises :class:`InputError` naming the field, its value
@@ -195,6 +200,9 @@ class ExecutorSettings:
                     what="friction angle (deg)")
         if not (_is_int(self.N) and self.N >= 3):
             raise InputError("N", self.N, "must be an integer >= 3 (sectors)", source)
+        if self.measure_limits not in ("always", "in_manipulate"):
+            raise InputError("measure_limits", self.measure_limits,
+                             "valid: always, in_manipulate", source)
         for name in ("frames", "a5_contract"):
             v = getattr(self, name)
             if not isinstance(v, (bool, np.bool_)):
@@ -280,6 +288,8 @@ class _Run:
     pair: tuple[int, int] | None
     pending: GraspChoice | None = None
     latched: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: fingers placed since the last Manipulate (``measure_limits="in_manipulate"``)
+    unmeasured: set[int] = field(default_factory=set)
     planned_limits: np.ndarray | None = None
     planned_theta: np.ndarray | None = None
     direction: int = 1
@@ -406,6 +416,8 @@ class Executor:
         for i in range(self.M):
             if not st.p[i]:
                 run.latched[i] = False
+                continue
+            if i in run.unmeasured:
                 continue
             m = self._finger_measure(st, i)
             th = m[0]
@@ -591,6 +603,8 @@ class Executor:
             notes.append(f"stay finger {choice.stay} lost contact while finger {aux} was "
                          "placed")
         self._check_placed(run, st, aux, step)
+        if self.cfg.measure_limits == "in_manipulate":
+            run.unmeasured.add(aux)
         self._frame(f"switch of grasp: finger {aux} on", st)
         return st
 
@@ -789,6 +803,7 @@ class Executor:
                    step: int, notes: list[str]) -> tuple[PlantState, str | None]:
         cfg = self.cfg
         if rule.primitive == "manipulate":
+            run.unmeasured.clear()
             if run.pair is None:
                 on = [i for i in range(self.M) if st.p[i]]
                 run.pair = (on[0], on[1])

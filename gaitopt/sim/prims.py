@@ -259,12 +259,14 @@ class LibraryPrimitives(PrimitiveSet):
         got = self._selector(self.fc_fractions[0]).select(hs, stay, aux, direction)
         return not isinstance(got, GraspFailure)
 
-    def initial_park(self, finger: int, center: tuple[float, float]) -> np.ndarray | None:
-        """Where Finger Move parks ``finger`` at the start of a run (joint angles (2,) rad),
-        or None when it parks where :func:`gaitopt.primitives.common.park_configuration`
-        does (the start grasp then parks it there)."""
+    def initial_park(self, finger: int, center: tuple[float, float],
+                     elbow: int | None = None) -> np.ndarray | None:
+        """Where Finger Move parks ``finger`` at the start of a run (joint angles (2,) rad;
+        ``elbow`` +1/-1: on that branch, None: its own choice), or None when it parks where
+        :func:`gaitopt.primitives.common.park_configuration` does (the start grasp then parks
+        it there)."""
         fn = getattr(self._fm, "initial_park", None)
-        return None if fn is None else np.asarray(fn(finger, center), float)
+        return None if fn is None else np.asarray(fn(finger, center, elbow), float)
 
     def place(self, hs: HandState, choice: GraspChoice) -> Trajectory | MoveFailure:
         """Finger Move: bring ``choice.aux`` onto ``choice.u``; on failure try the
@@ -355,8 +357,9 @@ class MarginPrimitives(PrimitiveSet):
     def lift(self, hs: HandState, finger: int) -> Trajectory | MoveFailure:
         return self.primary.lift(hs, finger)
 
-    def initial_park(self, finger: int, center: tuple[float, float]) -> np.ndarray | None:
-        return self.primary.initial_park(finger, center)
+    def initial_park(self, finger: int, center: tuple[float, float],
+                     elbow: int | None = None) -> np.ndarray | None:
+        return self.primary.initial_park(finger, center, elbow)
 
     def targets(self, hs: HandState, stay: int) -> np.ndarray:
         return self.primary.targets(hs, stay)

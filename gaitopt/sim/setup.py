@@ -65,8 +65,10 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                           direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
                           first_switch: FirstSwitchCheck | None = None,
                           early: float = 0.0,
-                          park_of: Callable[[int], np.ndarray | None] | None = None,
-                          first_limited: int | None = None) -> np.ndarray:
+                          park_of: Callable[[int, int | None], np.ndarray | None] | None
+                          = None,
+                          first_limited: int | None = None,
+                          same_elbow: bool = False) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
     docstring) of the object at ``pose0``, the others parked.
 
@@ -78,11 +80,14 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     none at one friction fraction, the next fraction's candidates are tried; if none at all,
     the best score of the first fraction with FC pairs is taken as without it.
 
-    ``park_of(i)``, when given, is the parking configuration (2,) rad of free finger ``i``
-    (the primitive set's own, e.g. the paper set's straight-line park), or None for the
-    default :func:`~gaitopt.primitives.common.park_configuration`. ``first_limited``, when
+    ``park_of(i, elbow)``, when given, is the parking configuration (2,) rad of free finger
+    ``i`` (the primitive set's own, e.g. the paper set's straight-line park; ``elbow`` +1/-1
+    the branch it must be on, or None: its own choice), or None for the default
+    :func:`~gaitopt.primitives.common.park_configuration`. ``first_limited``, when
     given, keeps only the starts where that finger of ``on`` meets its limit first (the
-    paper set's ``ahead_first`` start, :class:`gaitopt.primitives.paper.PaperSettings`)."""
+    paper set's ``ahead_first`` start, :class:`gaitopt.primitives.paper.PaperSettings`).
+    ``same_elbow``: only starts with both fingers on one elbow branch, the parked fingers
+    parked on it too (where such a start exists; the paper set's ``elbow="same"``)."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -114,13 +119,18 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
     r_first = np.minimum(ri[:, None], rj[None, :])
     r_second = np.maximum(ri[:, None], rj[None, :])
-    park = {}
-    for i in range(hand.M):
-        if i in on:
-            continue
-        own = None if park_of is None else park_of(i)
-        park[i] = np.asarray(own if own is not None else park_configuration(
-            hand, shape, i, (float(center[0]), float(center[1]))), float)
+    def parks(elbow: int | None) -> dict[int, np.ndarray]:
+        out = {}
+        for i in range(hand.M):
+            if i in on:
+                continue
+            own = None if park_of is None else park_of(i, elbow)
+            out[i] = np.asarray(own if own is not None else park_configuration(
+                hand, shape, i, (float(center[0]), float(center[1]))), float)
+        return out
+
+    park_by = {e: parks(e) for e in (1, -1)} if same_elbow else {}
+    park = parks(None)
     p = np.array([i in on for i in range(hand.M)])
     fallback: tuple[int, int] | None = None
     chosen: tuple[int, int] | None = None
@@ -137,6 +147,12 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             # only starts where finger ``first_limited`` meets its limit first
             first_is = np.where(ri[:, None] <= rj[None, :], on[0], on[1])
             score = np.where(first_is == first_limited, score, -np.inf)
+        if same_elbow:
+            # both start fingers on one elbow branch (the parked fingers take it too), if
+            # such a start exists at this fraction
+            same = np.where(ei[:, None] == ej[None, :], score, -np.inf)
+            if np.isfinite(same).any():
+                score = same
         if fallback is None:
             kf, mf = np.unravel_index(int(np.argmax(score)), score.shape)
             fallback = (int(kf), int(mf))
@@ -153,7 +169,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             th1 = np.zeros((hand.M, 2))
             for f, (u, e) in enumerate(((ui[kk], ei[kk]), (uj[mm], ej[mm]))):
                 th1[on[f]] = finger_margins(hand, on[f], int(e), u, phi1, a, b, center).theta
-            for i, t in park.items():
+            for i, t in (park_by[int(ei[kk])] if same_elbow and ei[kk] == ej[mm]
+                         else park).items():
                 th1[i] = t
             if not np.all(np.isfinite(th1)):
                 continue
@@ -169,6 +186,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                          "initial_configuration")
     k, m_ = chosen if chosen is not None else fallback
     theta[on[0]], theta[on[1]] = thi[k], thj[m_]
+    if same_elbow and ei[k] == ej[m_]:
+        park = park_by[int(ei[k])]
     for i, t in park.items():
         theta[i] = t
     return theta
