@@ -173,3 +173,37 @@ def test_paper_finger_move_parks_by_its_rule():
     with pytest.raises(InputError) as ei:
         PaperFingerMove(hand, shape, park="behind")
     assert ei.value.param == "park"
+
+
+def test_in_manipulate_reads_a_placed_fingers_limit_only_from_the_next_manipulate():
+    from gaitopt.primitives.manipulate import manipulate
+    from gaitopt.primitives.state import HandState
+    from gaitopt.sim.api import strategy_table
+    from gaitopt.sim.executor import Executor, ExecutorSettings, _Run
+    from gaitopt.sim.mapping import load_mapping
+    from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
+    from gaitopt.sim.prims import make_primitives
+    from gaitopt.sim.record import RunRecord
+    from gaitopt.sim.setup import initial_configuration
+
+    a, b, mu = ROW1
+    shape = Ellipse(a, b)
+    hand = make_hand("paper2012", shape, 3, mu)
+    th0 = initial_configuration(hand, shape, mu, [0, 1], 1)
+    res = manipulate(hand, shape, HandState(th0, np.array([True, True, False]), (0, 0, 0)),
+                     (0, 1), 0.8)
+    assert res.reason == "limit"
+    f = int(np.nonzero(res.limits)[0][0])
+    plant = make_plant("kinematic")
+    st = plant.reset(hand_geometry(hand), shape, PlantConfig(mu_deg=mu), res.theta,
+                     np.array([0.0, 0.0, res.phi]))
+    for mode, expect in (("always", True), ("in_manipulate", False)):
+        cfg = ExecutorSettings(mu_deg=mu, frames=False, measure_limits=mode)
+        ex = Executor(hand, shape, strategy_table("gait_controller"), load_mapping(), plant,
+                      make_primitives("paper", hand, shape, mu), cfg, RunRecord(config={}))
+        run_ = _Run(node=0, pair=(0, 1), latched=np.zeros(3, dtype=bool))
+        assert bool(ex.limits(st, run_)[f]) is True  # not placed during a gait: measured
+        run_ = _Run(node=0, pair=(0, 1), latched=np.zeros(3, dtype=bool))
+        if mode == "in_manipulate":
+            run_.unmeasured.add(f)  # what _place records for a finger it placed
+        assert bool(ex.limits(st, run_)[f]) is (True if mode == "always" else expect)

@@ -34,6 +34,7 @@ BAD: dict[str, list[object]] = {
     "limit_early_deg": [-0.5, 90.0, NAN, INF, None, "1.5"],
     "a5_contract": [1, "true", None],
     "contract_slack_deg": [-0.25, 90.0, NAN, INF, None],
+    "measure_limits": ["Always", "manipulate", "", None, 1],
 }
 
 
