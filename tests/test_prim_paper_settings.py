@@ -207,3 +207,12 @@ def test_in_manipulate_reads_a_placed_fingers_limit_only_from_the_next_manipulat
         if mode == "in_manipulate":
             run_.unmeasured.add(f)  # what _place records for a finger it placed
         assert bool(ex.limits(st, run_)[f]) is (True if mode == "always" else expect)
+
+
+def test_ahead_finger_is_the_one_the_rotation_reaches_next():
+    from gaitopt.sim.setup import ahead_finger
+
+    hand = default_hand(Ellipse(0.06, 0.078))  # bases at 90, 210, 330 deg
+    assert ahead_finger(hand, [0, 1], 1) == 1 and ahead_finger(hand, [0, 1], -1) == 0
+    assert ahead_finger(hand, [1, 0], 1) == 1 and ahead_finger(hand, [0, 2], 1) == 0
+    assert ahead_finger(hand, [2, 0], -1) == 2

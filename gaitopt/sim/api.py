@@ -116,7 +116,8 @@ class RunConfig:
     printed). The record's config carries the margin used (``plan_margin_used_deg``).
     ``paper_settings``: the named settings of the paper's primitives
     (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`: park pose, friction fractions,
-    GET_FEASIBLE's left/right, database resolution); None: ``paper2012`` on the
+    GET_FEASIBLE's left/right, database resolution, start grasp, elbow branches, when the
+    executor reads limits); None: ``paper2012`` on the
     ``paper2012`` hand (the reproduction configuration, ``docs/reproduction.md``), else
     ``gaitopt``. The record's config carries the one used (``paper_settings_used``).
     """
