@@ -8,8 +8,9 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
 * ``default``: :func:`~gaitopt.core.hand.default_hand` (bases evenly spaced on the circle of
   radius R in the middle of the admissible window, independent of ``mu_deg``).
 * ``paper2012``: the reproduction hand of ``docs/reproduction.md`` (the default placement,
-  WS_LIMIT as Algorithm 1 prints it, no fold-back limit); with it the paper's primitives use
-  the ``paper2012`` settings (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`).
+  WS_LIMIT as Algorithm 1 prints it with theta_preset = 5 deg, no fold-back limit); with it
+  the paper's primitives use the ``paper2012`` settings
+  (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`).
 * ``table2``: the paper's fingers (len1 = .02 m, len2 = .01 m, M = 3, theta_preset = 15 deg
   except for Table II 2.3, fold-back limit 170 deg, link radius 2 mm), bases evenly spaced,
   the base radius chosen per object and friction. For a circle at ``mu_deg < 30`` the base radius is
@@ -129,6 +130,12 @@ def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
 #: WS_LIMIT of the ``paper2012`` hand: Algorithm 1's only workspace test is
 #: ``|theta_2| < theta_preset``; there is no fold-back limit (``theta2_max = pi``)
 PAPER2012_THETA2_MAX = math.pi
+#: ``theta_preset`` of the ``paper2012`` hand (rad): 5 deg, a finger "approaching" the
+#: straight singularity (the 2x2 positional Jacobian keeps 8.7 % of its largest determinant,
+#: and eq. (4) has a closed-form solution in the kinematic plant). gaitopt's 15 deg is a
+#: margin for tracking nearly straight fingers in pybullet, which the paper's kinematic
+#: simulation does not need (``docs/reproduction.md``)
+PAPER2012_THETA_PRESET = math.radians(5.0)
 
 
 @HANDS.register("paper2012")
@@ -136,9 +143,11 @@ def _paper2012(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
     """The reproduction hand (``docs/reproduction.md``): the paper's links (len1 = .02 m,
     len2 = .01 m), ``M`` bases evenly spaced on the circle in the middle of the admissible
     window (:func:`~gaitopt.core.hand.default_hand`; the paper does not give its placement),
-    WS_LIMIT as Algorithm 1 prints it (``|theta_2| < theta_preset``, 15 deg, no fold-back
-    limit). The same for every object and friction angle: nothing is chosen per cell."""
-    return default_hand(shape, M=M, theta2_max=PAPER2012_THETA2_MAX)
+    WS_LIMIT as Algorithm 1 prints it (``|theta_2| < theta_preset``, no fold-back limit) with
+    :data:`PAPER2012_THETA_PRESET`. The same for every object and friction angle: nothing is
+    chosen per cell."""
+    return default_hand(shape, M=M, theta_preset=PAPER2012_THETA_PRESET,
+                        theta2_max=PAPER2012_THETA2_MAX)
 
 
 def make_hand(name: str, shape: ConvexShape, M: int = 3, mu_deg: float = 45.0,
