@@ -130,7 +130,7 @@ def test_paper2012_settings_and_hand_are_the_documented_ones():
     d = default_hand(shape)
     assert np.array_equal(h.bases, d.bases)  # theta_preset does not move the bases
     assert (h.len1, h.len2, h.theta2_max) == (0.02, 0.01, math.pi)
-    assert h.theta_preset == pytest.approx(math.radians(5.0))
+    assert h.theta_preset == pytest.approx(math.radians(3.0))
     # the same hand at every friction angle: nothing per cell
     assert np.array_equal(make_hand("paper2012", shape, 3, 45.0).bases, h.bases)
 

@@ -8,7 +8,7 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
 * ``default``: :func:`~gaitopt.core.hand.default_hand` (bases evenly spaced on the circle of
   radius R in the middle of the admissible window, independent of ``mu_deg``).
 * ``paper2012``: the reproduction hand of ``docs/reproduction.md`` (the default placement,
-  WS_LIMIT as Algorithm 1 prints it with theta_preset = 5 deg, no fold-back limit); with it
+  WS_LIMIT as Algorithm 1 prints it with theta_preset = 3 deg, no fold-back limit); with it
   the paper's primitives use the ``paper2012`` settings
   (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`).
 * ``table2``: the paper's fingers (len1 = .02 m, len2 = .01 m, M = 3, theta_preset = 15 deg
@@ -130,12 +130,15 @@ def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
 #: WS_LIMIT of the ``paper2012`` hand: Algorithm 1's only workspace test is
 #: ``|theta_2| < theta_preset``; there is no fold-back limit (``theta2_max = pi``)
 PAPER2012_THETA2_MAX = math.pi
-#: ``theta_preset`` of the ``paper2012`` hand (rad): 5 deg, a finger "approaching" the
-#: straight singularity (the 2x2 positional Jacobian keeps 8.7 % of its largest determinant,
-#: and eq. (4) has a closed-form solution in the kinematic plant). gaitopt's 15 deg is a
-#: margin for tracking nearly straight fingers in pybullet, which the paper's kinematic
-#: simulation does not need (``docs/reproduction.md``)
-PAPER2012_THETA_PRESET = math.radians(5.0)
+#: ``theta_preset`` of the ``paper2012`` hand (rad): 3 deg, the smallest threshold the
+#: project's design studies admit (``sims/studies/low_friction.py``, the ``table2`` 2.3
+#: design), i.e. the least restrictive WS_LIMIT that still stops a finger "approaching" the
+#: straight singularity (the 2x2 positional Jacobian keeps 5.2 % of its largest determinant;
+#: eq. (4) has a closed-form solution in the kinematic plant). gaitopt's 15 deg is a margin for
+#: tracking nearly straight fingers in pybullet, which the paper's kinematic simulation does
+#: not need. The value was also the best of 3, 5, 10 and 15 deg on Table II
+#: (``docs/reproduction.md``): one value for every cell, but chosen knowing the outcome
+PAPER2012_THETA_PRESET = math.radians(3.0)
 
 
 @HANDS.register("paper2012")

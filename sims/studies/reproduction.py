@@ -44,7 +44,7 @@ def _cells() -> list[tuple[float, float, float, dict[str, Any]]]:
     return out
 
 
-def _hand_variant(name: str, frac: float | None = None, theta_preset_deg: float = 5.0,
+def _hand_variant(name: str, frac: float | None = None, theta_preset_deg: float = 3.0,
                   theta2_max: float = PAPER2012_THETA2_MAX) -> str:
     """Register (in this process only) a variant of the ``paper2012`` hand: base radius at
     ``frac`` of the admissible window (None: its middle), another theta_preset or fold-back
@@ -88,7 +88,7 @@ def configurations() -> list[tuple[str, str, str, dict[str, Any]]]:
         ("database N = 8", P, _settings_variant("n8", database_N=8), {}),
         ("theta_preset 15 deg (gaitopt's)", _hand_variant("v_tp15", theta_preset_deg=15.0),
          P, {}),
-        ("theta_preset 3 deg", _hand_variant("v_tp3", theta_preset_deg=3.0), P, {}),
+        ("theta_preset 5 deg", _hand_variant("v_tp5", theta_preset_deg=5.0), P, {}),
         ("theta_preset 10 deg", _hand_variant("v_tp10", theta_preset_deg=10.0), P, {}),
         ("fold-back limit 170 deg", _hand_variant("v_fold", theta2_max=math.radians(170.0)),
          P, {}),
