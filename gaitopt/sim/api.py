@@ -43,7 +43,7 @@ from gaitopt.sim.executor import Executor, ExecutorSettings
 from gaitopt.sim.mapping import load_mapping
 from gaitopt.sim.plant import PlantConfig, hand_geometry, make_plant
 from gaitopt.sim.record import RunRecord
-from gaitopt.sim.setup import initial_configuration
+from gaitopt.sim.setup import ahead_finger, initial_configuration
 from gaitopt.sim.strategy import StrategyTable
 from gaitopt.sim.table2 import row_cells, table2  # noqa: F401 -- part of the run API
 
@@ -134,6 +134,12 @@ class RunConfig:
     (:func:`run_batch`): the squeeze is perturbed by ``seed * SEED_SQUEEZE_N`` (0: the
     unperturbed run), which in pybullet is enough to take a chaotic run down another path;
     the kinematic plant has no forces and ignores it.
+    ``paper_settings``: the named settings of the paper's primitives
+    (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`: park pose, friction fractions,
+    GET_FEASIBLE's left/right, database resolution, start grasp, elbow branches, when the
+    executor reads limits); None: ``paper2012`` on the
+    ``paper2012`` hand (the reproduction configuration, ``docs/reproduction.md``), else
+    ``gaitopt``. The record's config carries the one used (``paper_settings_used``).
     """
 
     controller: str = "gait_controller"
@@ -163,6 +169,7 @@ class RunConfig:
     a5_contract: bool = True
     seed: int = 0
     limit_tie_deg: float | None = None
+    paper_settings: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -262,6 +269,13 @@ class RunConfig:
                              "must be in [0, 90) deg (or None: the plant's default)", source)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError("seed", self.seed, "must be an integer >= 0", source)
+        from gaitopt.primitives.paper import PAPER_SETTINGS
+
+        if self.paper_settings is not None and (not isinstance(self.paper_settings, str)
+                                                or self.paper_settings not in PAPER_SETTINGS):
+            raise InputError("paper_settings", self.paper_settings,
+                             f"unknown paper settings; valid: {', '.join(sorted(PAPER_SETTINGS))}"
+                             " (or None: the hand's)", source)
 
 
     def resolved(self) -> RunConfig:
@@ -363,6 +377,15 @@ def plan_margin_used(config: RunConfig) -> float:
     return float(config.plan_margin_deg)
 
 
+def paper_settings_used(config: RunConfig) -> str:
+    """The :data:`gaitopt.primitives.paper.PAPER_SETTINGS` name a run of ``config`` gives the
+    paper's primitives: ``config.paper_settings``, else ``paper2012`` on the ``paper2012``
+    hand and ``gaitopt`` on any other."""
+    if config.paper_settings is not None:
+        return config.paper_settings
+    return "paper2012" if config.hand == "paper2012" else "gaitopt"
+
+
 def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         progress: Callable[[RunRecord, Any], None] | None = None,
         stage: Callable[[str], None] | None = None) -> RunRecord:
@@ -403,15 +426,18 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     margin = plan_margin_used(config)
     tie = float(LIMIT_TIE_DEG[config.plant] if config.limit_tie_deg is None
                 else config.limit_tie_deg)
+    paper_settings = paper_settings_used(config)
     for early in earlies:
         say(f"primitives {config.primitives} (limit declared {early:g} deg early)")
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
-                                plan_margin_deg=margin, limit_tie_deg=tie)
+                                plan_margin_deg=margin, limit_tie_deg=tie,
+                                paper_settings=paper_settings)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
+    paper_cfg = getattr(prims, "paper_settings", None)
     init = strategy.initial({n: False for n in strategy.env})
     on = [i for i in range(int(config.M)) if strategy.state(init)[f"p{i}"]]
     check = getattr(prims, "has_margin_target", None)
@@ -420,7 +446,11 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         hand, shape, config.mu_deg, on, direction,
         first_switch=None if check is None else (
             lambda hs, stay, aux: bool(check(hs, stay, aux, direction))),
-        early=math.radians(early), tie=math.radians(tie))
+        early=math.radians(early), tie=math.radians(tie),
+        park_of=lambda i, e: getattr(prims, "initial_park", lambda *_: None)(i, (0.0, 0.0), e),
+        first_limited=(ahead_finger(hand, on, direction)
+                       if getattr(paper_cfg, "start", "") == "ahead_first" else None),
+        same_elbow=getattr(paper_cfg, "elbow", "") == "same")
     known = {f.name for f in dataclasses.fields(PlantConfig)} - {"mu_deg"}
     for k in config.plant_settings:
         if k not in known:
@@ -438,7 +468,10 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         plant = PybulletPlant(client=client)
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
                                "plan_margin_used_deg": margin,
-                               "limit_tie_used_deg": tie},
+                               "limit_tie_used_deg": tie,
+                               "paper_settings_used": (paper_settings
+                                                       if config.primitives == "paper"
+                                                       else None)},
                        jsonl_path=config.jsonl, on_step=progress)
     try:
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
@@ -448,7 +481,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
             mu_deg=config.mu_deg, N=N, frames=config.frames,
             on_violation=config.on_violation,
-            limit_early_deg=early, a5_contract=bool(config.a5_contract))
+            limit_early_deg=early, a5_contract=bool(config.a5_contract),
+            measure_limits=getattr(paper_cfg, "measure_limits", "always"))
         tol = 1e-6 if config.plant == "kinematic" else 2e-4
         params = spec_params(config.controller, int(config.M), N, config.spec_params)
         recovery = None

@@ -50,10 +50,25 @@ FC_MARGINS = (0.7, 0.85, 1.0)
 BACK_MARGIN = np.radians(3.0)
 
 
+def ahead_finger(hand: Any, on: list[int], direction: int,
+                 center: tuple[float, float] = (0.0, 0.0)) -> int:
+    """Of the two fingers ``on``, the one whose base follows the other's in the demanded
+    ``direction`` (+1 ccw, -1 cw) about ``center`` (m, P): the polar angle from the other's
+    base to its base is less than 180 deg in that direction."""
+    c = np.asarray(center, float)
+    ang = [float(np.arctan2(*(hand.bases[i, :2, 2] - c)[::-1])) for i in on]
+    d = (ang[1] - ang[0] + np.pi) % (2.0 * np.pi) - np.pi
+    return int(on[1] if direction * d > 0 else on[0])
+
+
 def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                           direction: int = 1, pose0: tuple[float, float, float] = (0, 0, 0),
                           first_switch: FirstSwitchCheck | None = None,
-                          early: float = 0.0, tie: float = 0.0) -> np.ndarray:
+                          early: float = 0.0, tie: float = 0.0,
+                          park_of: Callable[[int, int | None], np.ndarray | None] | None
+                          = None,
+                          first_limited: int | None = None,
+                          same_elbow: bool = False) -> np.ndarray:
     """Joint angles (M, 2) rad: fingers ``on`` (exactly two) holding the best FC pair (module
     docstring) of the object at ``pose0``, the others parked.
 
@@ -65,7 +80,16 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     fingers' rotations until a limit are within ``tie`` rad, either may be limited first in a
     physical plant, and the check must accept both). If it accepts
     none at one friction fraction, the next fraction's candidates are tried; if none at all,
-    the best score of the first fraction with FC pairs is taken as without it."""
+    the best score of the first fraction with FC pairs is taken as without it.
+
+    ``park_of(i, elbow)``, when given, is the parking configuration (2,) rad of free finger
+    ``i`` (the primitive set's own, e.g. the paper set's straight-line park; ``elbow`` +1/-1
+    the branch it must be on, or None: its own choice), or None for the default
+    :func:`~gaitopt.primitives.common.park_configuration`. ``first_limited``, when
+    given, keeps only the starts where that finger of ``on`` meets its limit first (the
+    paper set's ``ahead_first`` start, :class:`gaitopt.primitives.paper.PaperSettings`).
+    ``same_elbow``: only starts with both fingers on one elbow branch, the parked fingers
+    parked on it too (where such a start exists; the paper set's ``elbow="same"``)."""
     if len(on) != 2:
         raise InputError("initial grasp", on, "needs exactly two fingers", "initial_configuration")
     a, b = float(shape.a), float(shape.b)
@@ -97,8 +121,18 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
     (ui, ri, thi, ei), (uj, rj, thj, ej) = cands
     r_first = np.minimum(ri[:, None], rj[None, :])
     r_second = np.maximum(ri[:, None], rj[None, :])
-    park = {i: park_configuration(hand, shape, i, (float(center[0]), float(center[1])))
-            for i in range(hand.M) if i not in on}
+    def parks(elbow: int | None) -> dict[int, np.ndarray]:
+        out = {}
+        for i in range(hand.M):
+            if i in on:
+                continue
+            own = None if park_of is None else park_of(i, elbow)
+            out[i] = np.asarray(own if own is not None else park_configuration(
+                hand, shape, i, (float(center[0]), float(center[1]))), float)
+        return out
+
+    park_by = {e: parks(e) for e in (1, -1)} if same_elbow else {}
+    park = parks(None)
     p = np.array([i in on for i in range(hand.M)])
     fallback: tuple[int, int] | None = None
     chosen: tuple[int, int] | None = None
@@ -111,6 +145,16 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
         if not np.any(fc):
             continue
         score = np.where(fc, np.minimum(r_first, r_second - r_first), -np.inf)
+        if first_limited is not None:
+            # only starts where finger ``first_limited`` meets its limit first
+            first_is = np.where(ri[:, None] <= rj[None, :], on[0], on[1])
+            score = np.where(first_is == first_limited, score, -np.inf)
+        if same_elbow:
+            # both start fingers on one elbow branch (the parked fingers take it too), if
+            # such a start exists at this fraction
+            same = np.where(ei[:, None] == ej[None, :], score, -np.inf)
+            if np.isfinite(same).any():
+                score = same
         if fallback is None:
             kf, mf = np.unravel_index(int(np.argmax(score)), score.shape)
             fallback = (int(kf), int(mf))
@@ -127,7 +171,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
             th1 = np.zeros((hand.M, 2))
             for f, (u, e) in enumerate(((ui[kk], ei[kk]), (uj[mm], ej[mm]))):
                 th1[on[f]] = finger_margins(hand, on[f], int(e), u, phi1, a, b, center).theta
-            for i, t in park.items():
+            for i, t in (park_by[int(ei[kk])] if same_elbow and ei[kk] == ej[mm]
+                         else park).items():
                 th1[i] = t
             if not np.all(np.isfinite(th1)):
                 continue
@@ -144,6 +189,8 @@ def initial_configuration(hand: Any, shape: Any, mu_deg: float, on: list[int],
                            "initial_configuration")
     k, m_ = chosen if chosen is not None else fallback
     theta[on[0]], theta[on[1]] = thi[k], thj[m_]
+    if same_elbow and ei[k] == ej[m_]:
+        park = park_by[int(ei[k])]
     for i, t in park.items():
         theta[i] = t
     return theta
