@@ -87,8 +87,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recovery", default=None, metavar="KINDS",
                         help="with --on-violation recover: the kinds to try, in order, comma "
                              "separated (default resync,resynth,patch,weaken)")
-    parser.add_argument("--no-a5-contract", action="store_true",
-                        help="planners: the paper's executor, which leaves A5 to chance")
     parser.add_argument("--jsonl", default=None, metavar="FILE",
                         help="append every step to FILE as it happens")
     parser.add_argument("--json", action="store_true", help="print the record summary as JSON")
