@@ -193,27 +193,9 @@ def test_a_two_finger_grasp_of_a_disc_holds_for_a_second(ratio):
         plant.close()
 
 
-@pytest.mark.parametrize("ratio", [0.3, 0.6])
-def test_a_disc_turns_twenty_degrees_and_back(ratio):
-    """Turn 20 deg and back: yaw error below 0.5 deg, centre within 0.5 mm, both tips on."""
-    hand, theta, _ = _chord_grasp(ratio)
-    plant = _plant(hand, theta)
-    try:
-        st = _turn(plant, hand, theta, 20.0)
-        assert st.p[:2].all()
-        assert abs(math.degrees(float(st.pose[2]))) < 0.5
-        assert float(np.hypot(*st.pose[:2])) < 5e-4
-    finally:
-        plant.close()
-
-
-@pytest.mark.parametrize("u0", [0.3, 0.9, 1.5, 2.1, 2.7])
-def test_a_grasp_eight_degrees_inside_the_cone_survives_a_manipulate(u0):
-    """The squeeze line 37 deg off both normals at mu = 45 deg, at five places on the disc: a
-    20 deg turn and back keeps both tips on and the object within 0.5 deg and 0.5 mm. Closer
-    to the cone edge the outcome depends on where the contacts sit, because Bullet's contact
-    normals are a few degrees off the true ones (the next test; ``docs/pybullet.md``)."""
-    ratio = math.tan(math.radians(MU_DEG - 8.0)) / math.tan(math.radians(MU_DEG))
+def _turned_and_back(ratio: float, u0: float = 0.3) -> None:
+    """A chord grasp needing ``ratio`` of the cone turns 20 deg and back: both tips on, yaw
+    error below 0.5 deg, centre within 0.5 mm."""
     hand, theta, _ = _chord_grasp(ratio, u0)
     plant = _plant(hand, theta)
     try:
@@ -223,6 +205,21 @@ def test_a_grasp_eight_degrees_inside_the_cone_survives_a_manipulate(u0):
         assert float(np.hypot(*st.pose[:2])) < 5e-4
     finally:
         plant.close()
+
+
+@pytest.mark.parametrize("ratio", [0.3, 0.6])
+def test_a_disc_turns_twenty_degrees_and_back(ratio):
+    """Turn 20 deg and back: yaw error below 0.5 deg, centre within 0.5 mm, both tips on."""
+    _turned_and_back(ratio)
+
+
+@pytest.mark.parametrize("u0", [0.3, 0.9, 1.5, 2.1, 2.7])
+def test_a_grasp_eight_degrees_inside_the_cone_survives_a_manipulate(u0):
+    """The squeeze line 37 deg off both normals at mu = 45 deg, at five places on the disc: a
+    20 deg turn and back keeps both tips on and the object within 0.5 deg and 0.5 mm. Closer
+    to the cone edge the outcome depends on where the contacts sit, because Bullet's contact
+    normals are a few degrees off the true ones (the next test; ``docs/pybullet.md``)."""
+    _turned_and_back(math.tan(math.radians(MU_DEG - 8.0)) / math.tan(math.radians(MU_DEG)), u0)
 
 
 def test_bullets_contact_normals_are_within_three_degrees_of_the_true_ones():

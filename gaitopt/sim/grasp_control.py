@@ -131,26 +131,6 @@ def chord_ratio(c: Array, n: Array) -> float:
     return worst
 
 
-def squeeze_interval(rows: list[tuple[int, Array, float]], z: Array, f_w: Array, alpha: float,
-                     hi: float = np.inf) -> tuple[float, float]:
-    """The squeezes ``s`` (N) with ``a . (alpha f_w[k] + s z[k]) >= b`` for every row
-    ``(k, a, b)`` of a two-contact pair (``z`` (2, 2) the unit squeeze directions, ``f_w``
-    (2, 2) the forces realizing the object wrench, N), capped at ``hi``: ``(lo, hi)``, empty
-    (``lo > hi``) when no squeeze satisfies them."""
-    lo = -np.inf
-    for k, a, b in rows:
-        coef = float(a @ z[k])
-        rhs = b - alpha * float(a @ f_w[k])
-        if abs(coef) < 1e-12:
-            if rhs > 1e-12:
-                return np.inf, -np.inf
-        elif coef > 0:
-            lo = max(lo, rhs / coef)
-        else:
-            hi = min(hi, rhs / coef)
-    return lo, hi
-
-
 def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float, mu: float,
                 friction_use: float = 0.9, f_min: float = 0.0,
                 max_squeeze: float = np.inf) -> tuple[Array, float]:
