@@ -51,7 +51,7 @@ Model (built in code with ``createMultiBody``; no files are written):
     yaw to the plan's end (:meth:`PybulletPlant._recentre`). A placed
     tip that does not touch yet closes in at ``gains.approach_speed`` (a velocity servo; a
     force alone would also push it sideways along the finger's anisotropic mobility). A
-    grasping finger that starts a segment nearly straight (``|theta_2| < GF_STIFF_DEG``)
+    grasping finger that starts a segment nearly straight (``|theta_2| < gains.stiff_deg``)
     stays on its position motor (at ``joint_force_limit``) for the segment: force control
     through a near-singular Jacobian is ill-conditioned (the tip slides and the elbow
     flips); its partner's force presses against it.
@@ -619,7 +619,7 @@ class PybulletPlant:
         the shaped object reference (pose, rate, acceleration;
         :func:`~gaitopt.sim.grasp_control.shape_reference`). The object wrench is
         ``W = M_o (a_r + w^2 (q_r - q) + 2 w (v_r - q')) + c v_r`` on the *measured* pose ``q``
-        (``M_o`` the object's mass and yaw inertia, ``w = GF_OBJECT_BANDWIDTH``, ``c`` the palm
+        (``M_o`` the object's mass and yaw inertia, ``w = gains.object_bandwidth``, ``c`` the palm
         damping); each pair realizes its weight's share of ``W`` and of the squeeze with
         balanced forces inside its friction cones
         (:func:`~gaitopt.sim.grasp_control.pair_forces`), applied at the contact points by
@@ -897,7 +897,7 @@ class PybulletPlant:
                   yaw_end: float | None = None) -> PlantState:
         """After a Manipulate: hold the grasp and bring the object centre back to its reset
         position (``gains.hold_home``) and its yaw to ``yaw_end`` (rad; None: the yaw it has:
-        the shaped reference lags the plan by about ``phi_dot / GF_REFERENCE_BANDWIDTH``),
+        the shaped reference lags the plan by about ``phi_dot / gains.reference_bandwidth``),
         until both are within ``gains.recentre_tol_m`` and ``gains.recentre_tol_rad`` or
         ``gains.recentre_s`` has passed. Grasp Select plans the next
         switch from the measured state, but what it plans for (the viability kernel) assumes
