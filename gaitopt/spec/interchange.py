@@ -112,7 +112,7 @@ _SPC_RESERVED = {"True", "False", "ENV", "SYS", "ENVINIT", "SYSINIT", "ENVTRANS"
 MAX_LOWERING_CASES = 65536
 
 _LABEL = re.compile(r"#\s*([A-Za-z_][A-Za-z_0-9]*)\s*$")
-_META = re.compile(r"#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
+_META = re.compile(r"\s*#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
 _DECL = re.compile(r"([A-Za-z_.][A-Za-z_0-9.]*)\s*(?::\s*(-?[0-9]{1,18})\s*\.\.\.\s*"
                    r"(-?[0-9]{1,18}))?\s*$")
 #: a bit of an integer as slugs' compiler declares it: x@0.lo.hi (bit 0), x@i (the others)
@@ -264,6 +264,56 @@ def _note_lines(c: Clause) -> list[str]:
     if c.text:
         lines.append(f"#   from: {' '.join(c.text.split())}")
     return lines
+
+
+class SpecMeta:
+    """What the ``# gaitopt ...`` comments of a written spec carry (its name, parameters,
+    declaration order and clause order), as the structuredslugs and ``.spc`` readers read it
+    back."""
+
+    def __init__(self) -> None:
+        self.name: str | None = None
+        self.params: dict[str, int] = {}
+        self.order: list[str] | None = None
+        self.clause_order: list[str] | None = None
+
+    def read(self, line: str, file: str, lineno: int) -> bool:
+        """Take ``line`` if it is such a comment (True); a bad parameter comment raises
+        :class:`SourceError` at ``file:lineno``."""
+        m = _META.match(line)
+        if m is None:
+            return False
+        what, rest = m.group(1), m.group(2).strip()
+        if what == "spec":
+            self.name = rest or None
+        elif what == "order":
+            self.order = rest.split()
+        elif what == "clauses":
+            self.clause_order = rest.split()
+        else:
+            pm = re.fullmatch(r"([A-Za-z_][A-Za-z_0-9]*)\s*=\s*(-?[0-9]{1,19})", rest)
+            if pm is None:
+                raise SourceError(f"bad parameter comment {rest!r}", file, lineno, 1)
+            self.params[pm.group(1)] = int(pm.group(2))
+        return True
+
+    def spec(self, file: str, suffix: str, vars: dict[str, Var], decl_order: list[str],
+             clauses: list[Clause]) -> Spec:
+        """The :class:`Spec` of what was read: the variables in the recorded order and the
+        clauses in the recorded order where those name exactly what was read, else as read;
+        the recorded name, else the file's stem without ``suffix``."""
+        ordered = decl_order
+        if self.order is not None and sorted(self.order) == sorted(decl_order):
+            ordered = self.order
+        if self.clause_order is not None and (
+                sorted(self.clause_order) == sorted(c.label for c in clauses)):
+            rank = {lab: i for i, lab in enumerate(self.clause_order)}
+            clauses = sorted(clauses, key=lambda c: rank[c.label])
+        stem = file.rsplit("/", 1)[-1]
+        if stem.endswith(suffix):
+            stem = stem[: -len(suffix)]
+        return Spec(self.name or stem or "spec", tuple(vars[n] for n in ordered),
+                    tuple(clauses), self.params, file)
 
 
 def to_structuredslugs(spec: Spec) -> str:
@@ -810,10 +860,7 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
     if len(text) > MAX_SLUGS_CHARS:
         raise SourceError(f"input too large ({len(text)} characters; limit {MAX_SLUGS_CHARS})",
                           file, 1, 1)
-    name = None
-    params: dict[str, int] = {}
-    order: list[str] | None = None
-    clause_order: list[str] | None = None
+    meta = SpecMeta()
     section: str | None = None
     vars: dict[str, Var] = {}
     decl_order: list[str] = []
@@ -829,20 +876,7 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
         if not stripped:
             continue
         if stripped.startswith("#"):
-            m = _META.match(stripped)
-            if m:
-                what, rest = m.group(1), m.group(2).strip()
-                if what == "spec":
-                    name = rest or None
-                elif what == "order":
-                    order = rest.split()
-                elif what == "clauses":
-                    clause_order = rest.split()
-                else:
-                    pm = re.fullmatch(r"([A-Za-z_][A-Za-z_0-9]*)\s*=\s*(-?[0-9]{1,19})", rest)
-                    if pm is None:
-                        raise SourceError(f"bad parameter comment {rest!r}", file, lineno, 1)
-                    params[pm.group(1)] = int(pm.group(2))
+            if meta.read(stripped, file, lineno):
                 continue
             lm = _LABEL.match(stripped)
             if lm:
@@ -955,14 +989,7 @@ def read_structuredslugs(text: str, file: str = "<string>") -> Spec:
                               " ".join(note), body.strip()))
         note = []
     _check_bits(bit_decl, vars, file, len(text.splitlines()))
-    ordered = decl_order
-    if order is not None and sorted(order) == sorted(decl_order):
-        ordered = order
-    if clause_order is not None and sorted(clause_order) == sorted(labels):
-        rank = {lab: i for i, lab in enumerate(clause_order)}
-        clauses.sort(key=lambda c: rank[c.label])
-    spec_name = name or re.sub(r"\.structuredslugs$", "", file.rsplit("/", 1)[-1]) or "spec"
-    return Spec(spec_name, tuple(vars[n] for n in ordered), tuple(clauses), params, file)
+    return meta.spec(file, ".structuredslugs", vars, decl_order, clauses)
 
 
 def normalize_bool_cmp(e: Expr, vars: dict[str, Var]) -> Expr:

@@ -28,6 +28,7 @@ from lark.exceptions import UnexpectedInput
 
 from gaitopt.errors import SourceError
 from gaitopt.spec import gr1
+from gaitopt.spec.interchange import SpecMeta
 from gaitopt.spec.model import (
     And,
     Clause,
@@ -51,7 +52,6 @@ _KIND: dict[str, ClauseKind] = {
     "SYSTRANS": "sys_safety", "ENVGOAL": "env_liveness", "SYSGOAL": "sys_liveness",
 }
 _LABEL = re.compile(r"\s*#\s*([A-Za-z_][A-Za-z_0-9]*)\s*$")
-_META = re.compile(r"\s*#\s*gaitopt\s+(spec|param|order|clauses)\b\s*(.*)$")
 _SECTION = re.compile(r"^([A-Z]+):")
 
 
@@ -207,26 +207,10 @@ def read_spc(text: str, file: str = "<string>") -> Spec:
         raise SourceError(f"input too large ({len(text)} characters; limit {MAX_SLUGS_CHARS})",
                           file, 1, 1)
     r = _Reader(text, file)
-    name: str | None = None
-    params: dict[str, int] = {}
-    order: list[str] | None = None
-    clause_order: list[str] | None = None
+    meta = SpecMeta()
     pending: str | None = None
     for lineno, raw in enumerate(text.splitlines(), start=1):
-        m = _META.match(raw)
-        if m:
-            what, rest = m.group(1), m.group(2).strip()
-            if what == "spec":
-                name = rest or None
-            elif what == "order":
-                order = rest.split()
-            elif what == "clauses":
-                clause_order = rest.split()
-            else:
-                pm = re.fullmatch(r"([A-Za-z_][A-Za-z_0-9]*)\s*=\s*(-?[0-9]{1,19})", rest)
-                if pm is None:
-                    raise SourceError(f"bad parameter comment {rest!r}", file, lineno, 1)
-                params[pm.group(1)] = int(pm.group(2))
+        if meta.read(raw, file, lineno):
             continue
         lm = _LABEL.match(raw)
         if lm:
@@ -285,15 +269,7 @@ def read_spc(text: str, file: str = "<string>") -> Spec:
         ch = items.children if isinstance(items, Tree) else []
         for i in range(0, len(ch), 2):
             r.clause(key, ch[i + 1], ch[i + 1])
-    ordered = r.order
-    if order is not None and sorted(order) == sorted(r.order):
-        ordered = order
-    clauses = r.clauses
-    if clause_order is not None and sorted(clause_order) == sorted(c.label for c in clauses):
-        rank = {lab: i for i, lab in enumerate(clause_order)}
-        clauses = sorted(clauses, key=lambda c: rank[c.label])
-    spec_name = name or re.sub(r"\.spc$", "", file.rsplit("/", 1)[-1]) or "spec"
-    return Spec(spec_name, tuple(r.vars[n] for n in ordered), tuple(clauses), params, file)
+    return meta.spec(file, ".spc", r.vars, r.order, r.clauses)
 
 
 __all__ = ["read_spc"]
