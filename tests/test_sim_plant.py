@@ -63,6 +63,11 @@ def test_hand_geometry_matches_hand_fk():
         J = np.column_stack([(hand.fk(th + h * e, i) - hand.fk(th - h * e, i)) / (2 * h)
                              for e in np.eye(2)])
         np.testing.assert_allclose(geo.tip_jacobian(th, i), J, atol=1e-7)
+        # the scalar form the grasp controller uses is the same kinematics
+        tip, Jk, det = geo.tip_kinematics(th, i)
+        np.testing.assert_allclose(tip, geo.fingertip(th, i), atol=1e-15)
+        np.testing.assert_allclose(Jk, geo.tip_jacobian(th, i), atol=1e-15)
+        assert det == pytest.approx(abs(float(np.linalg.det(Jk))), rel=1e-9, abs=1e-18)
 
 
 def test_initial_contacts_are_geometric_and_exact():

@@ -16,6 +16,7 @@ Frames and units: everything is in the palm frame ``P`` (metres, radians, second
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -80,6 +81,26 @@ class HandGeometry:
             ]
         )
         return self.bases[i][:2, :2] @ j_local
+
+    def tip_kinematics(self, theta_i: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """:meth:`fingertip` (2,) and :meth:`tip_jacobian` (2, 2) of finger ``i`` at
+        ``theta_i`` (2,) rad together, with ``|det J|``, in scalar arithmetic: the pybullet
+        plant's grasp controller needs them for every grasping finger at every control step."""
+        gb = self.bases[i]
+        bx, by, c, s = float(gb[0, 2]), float(gb[1, 2]), float(gb[0, 0]), float(gb[1, 0])
+        t1 = float(theta_i[0])
+        t12 = t1 + float(theta_i[1])
+        c1, s1, c12, s12 = math.cos(t1), math.sin(t1), math.cos(t12), math.sin(t12)
+        lx = self.len1 * c1 + self.len2 * c12
+        ly = self.len1 * s1 + self.len2 * s12
+        # local Jacobian [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]], rotated by
+        # the base yaw
+        k00, k01 = -ly, -self.len2 * s12
+        k10, k11 = lx, self.len2 * c12
+        J = np.array([[c * k00 - s * k10, c * k01 - s * k11],
+                      [s * k00 + c * k10, s * k01 + c * k11]])
+        tip = np.array([bx + c * lx - s * ly, by + s * lx + c * ly])
+        return tip, J, abs(k00 * k11 - k01 * k10)
 
 
 def hand_geometry(hand: Any) -> HandGeometry:

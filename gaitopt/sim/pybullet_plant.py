@@ -296,7 +296,6 @@ class PybulletPlant:
         #: the pairs squeezed by the last segment (grasp_force blends from them at a switch)
         self._active_pairs: list[tuple[int, int]] = []
         self._m_o = np.ones(3)
-        self._base_frames: list[tuple[float, float, float, float]] = []
         #: the object centre the grasp holds (m, (2,) in ``P``): its position at reset
         self._home_xy = np.zeros(2)
         #: grasp_force: each finger's last contact parameter u (warm start of the closest
@@ -429,9 +428,6 @@ class PybulletPlant:
         i1 = m * (l1 * l1) / 12.0
         i2 = m * (l2 * l2) / 12.0
         self._fingers = []
-        # (x, y, cos yaw, sin yaw) of each finger base, for the scalar kinematics
-        self._base_frames = [(float(gb[0, 2]), float(gb[1, 2]), float(gb[0, 0]), float(gb[1, 0]))
-                             for gb in geo.bases]
         for i in range(geo.M):
             gb = geo.bases[i]
             yaw = float(np.arctan2(gb[1, 0], gb[0, 0]))
@@ -642,7 +638,7 @@ class PybulletPlant:
         # Bullet puts the contact on the tip sphere's surface, r from its centre (the mesh's
         # convex margin is taken off the offset, so it is not r + margin)
         rho = self._radius
-        kin = {f: self._finger_kinematics(f, theta[f]) for f in fingers}
+        kin = {f: geo.tip_kinematics(theta[f], f) for f in fingers}
         x = {f: kin[f][0] for f in fingers}
         nd = {f: (self._sensed_normal(f, x[f], g_po) if self.gains.sensed_normals
                   else self._tip_normal(f, x[f], g_po)) for f in fingers}
@@ -712,27 +708,6 @@ class PybulletPlant:
             tau[f, 0] += j00 * fx + j10 * fy
             tau[f, 1] += j01 * fx + j11 * fy
         return tau
-
-    def _finger_kinematics(self, f: int,
-                           theta_f: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Finger ``f``'s fingertip (2,) in ``P``, its tip Jacobian (2, 2) and ``|det J|``,
-        at ``theta_f`` (2,) rad, in scalar arithmetic (``HandGeometry.fingertip`` and
-        ``tip_jacobian``, every control step)."""
-        _, geo = self._require()
-        bx, by, bc_, bs = self._base_frames[f]
-        t1 = float(theta_f[0])
-        t12 = t1 + float(theta_f[1])
-        c1, s1, c12, s12 = math.cos(t1), math.sin(t1), math.cos(t12), math.sin(t12)
-        lx = geo.len1 * c1 + geo.len2 * c12
-        ly = geo.len1 * s1 + geo.len2 * s12
-        # local Jacobian [[-l1 s1 - l2 s12, -l2 s12], [l1 c1 + l2 c12, l2 c12]], rotated by
-        # the base yaw
-        k00, k01 = -ly, -geo.len2 * s12
-        k10, k11 = lx, geo.len2 * c12
-        J = np.array([[bc_ * k00 - bs * k10, bc_ * k01 - bs * k11],
-                      [bs * k00 + bc_ * k10, bs * k01 + bc_ * k11]])
-        tip = np.array([bx + bc_ * lx - bs * ly, by + bs * lx + bc_ * ly])
-        return tip, J, abs(k00 * k11 - k01 * k10)
 
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
