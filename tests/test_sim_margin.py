@@ -89,8 +89,8 @@ def test_plant_defaults():
 
 
 def test_an_explicit_margin_is_used_as_given_and_the_default_is_capped_at_half_mu(monkeypatch):
-    """Session 3 clamped every margin to mu/2 without a word: an explicit 30 deg at mu 45 was
-    run at 22.5. Now only the plant's default is capped (low-friction cells keep a cone)."""
+    """An explicit margin is used as given (30 deg at mu 45 runs at 30, not clamped to mu/2);
+    only the plant's default is capped (low-friction cells keep a cone)."""
     from gaitopt.sim import api
 
     assert api.plan_margin_used(RunConfig(plan_margin_deg=30.0)) == 30.0

@@ -59,10 +59,10 @@ hand only shifts ``phi`` and is not searched.
 Low friction (issue 6; ``sims/studies/low_friction.py`` prints the figures):
 
 * **A held finger keeps its elbow branch** (the branches meet only at ``theta_2 = 0``, a
-  WS_LIMIT). Session 1's grids merged the branches per cell, so :func:`best_gait` let a stay
-  finger continue on the other branch's run after a switch (optimistic: at a = b = .08,
-  R = r + 19 mm it "completed" the mu = 25 turn; branch-consistent: 20 deg). The multi-grasp
-  searches now run on (branch, point) options (:func:`_grids_split`).
+  WS_LIMIT). Grids that merge the branches per cell would let :func:`best_gait` continue a
+  stay finger on the other branch's run after a switch (optimistic: at a = b = .08,
+  R = r + 19 mm such a grid "completes" the mu = 25 turn; branch-consistent: 20 deg), so the
+  multi-grasp searches run on (branch, point) options (:func:`_grids_split`).
 * **Per-branch windows** (:func:`contact_arcs`): at the default radius (a = b = .08, D = R - r
   = 16 mm) a branch holds [1.2, 16.45] deg about the base direction (COLLISION_DETECT: link 2
   of the folded finger cuts the surface on the other side), not the +-16.45 deg of the union.
@@ -438,10 +438,10 @@ def optimize_placement(
     at polar angle ``psi0`` (rad) and radius ``R0``, fingers 1 and 2 at ``psi0 +- Delta`` and
     radius ``R12``, x-axes towards the centre (orientation is irrelevant, module docstring).
     ``Delta`` in [110, 130] deg, ``R0`` and ``R12`` over the whole of
-    :func:`gaitopt.core.hand.base_radius_window` (m; session 1 searched only its lower half,
-    reasoning that closer bases reach a wider arc: they do in union over the elbow branches,
-    but COLLISION_DETECT then cuts each branch's window to one side, :func:`contact_arcs`, and
-    the mu = 25 circle gaits only from R = r + 20.6 mm out, in the upper half), searched
+    :func:`gaitopt.core.hand.base_radius_window` (m; not only its lower half: closer bases
+    reach a wider arc in union over the elbow branches, but COLLISION_DETECT cuts each
+    branch's window to one side, :func:`contact_arcs`, and the mu = 25 circle gaits only from
+    R = r + 20.6 mm out, in the upper half), searched
     by ``scipy.optimize.brute`` on an ``Ns``-point grid per parameter with the coarse score
     (``n_u = 72``, ``n_phi = 120``, ccw gait only: the family and the ellipse are mirror
     symmetric, so cw is the mirror image). That grid is coarse (it only ranks candidates).

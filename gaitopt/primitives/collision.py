@@ -57,10 +57,10 @@ Array = NDArray[np.float64]
 
 #: fcl's GJK stops at a tolerance on curved shapes (python-fcl exposes no setting for it). Against
 #: the exact distance (core's signed distance minimized along the axis) it never under-reported.
-#: Session 1 measured over-reports below 1 mm of at most 2.4e-6 m on 3000 capsules; a hypothesis
-#: run of tests/test_prim_collision.py later found 3.2e-5 m (0.45 mm true clearance, a = .06,
-#: b = .078), and 3000 random capsules per object with true clearance 0.1-1 mm gave at most
-#: 4.3e-5 (a = .06, b = .078), 5.5e-5 (.065/.08125), 8.4e-5 (.08 circle), 8.9e-5 (.07/.077) m.
+#: Measured over-reports below 1 mm: 3.2e-5 m in a hypothesis run of
+#: tests/test_prim_collision.py (0.45 mm true clearance, a = .06, b = .078), and 3000 random
+#: capsules per object with true clearance 0.1-1 mm gave at most 4.3e-5 (a = .06, b = .078),
+#: 5.5e-5 (.065/.08125), 8.4e-5 (.08 circle), 8.9e-5 (.07/.077) m.
 #: Every fcl clearance test adds this tolerance. It is not a bound: on larger or more elongated
 #: objects fcl's over-report exceeds it (.05/.07: 1.4e-4 m; one .09-circle sample 1.6e-3 m; a
 #: seeded search on the default hand of a .05/.07 ellipse found 1.08 mm reported for 0.28 mm,
