@@ -477,24 +477,21 @@ class PybulletPlant:
             dth[i] = [js[0][1], js[1][1]]
         return th, dth
 
-    def object_pose(self) -> np.ndarray:
-        """Object pose ``(x, y, phi)`` (3,) in ``P`` (m, m, rad)."""
-        bc, _ = self._require()
-        js = bc.getJointStates(self._obj, [0, 1, 2])
-        return np.array([js[0][0], js[1][0], js[2][0]])
-
     def object_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Object pose ``(x, y, phi)`` and rates ``(vx, vy, phi_dot)`` (3,) each, one query."""
+        """Object pose ``(x, y, phi)`` (3,) in ``P`` (m, m, rad) and joint rates ``(vx, vy,
+        phi_dot)`` (3,) (m/s, m/s, rad/s), from one query."""
         bc, _ = self._require()
         js = bc.getJointStates(self._obj, [0, 1, 2])
         return (np.array([js[0][0], js[1][0], js[2][0]]),
                 np.array([js[0][1], js[1][1], js[2][1]]))
 
+    def object_pose(self) -> np.ndarray:
+        """Object pose ``(x, y, phi)`` (3,) in ``P`` (m, m, rad)."""
+        return self.object_state()[0]
+
     def object_velocity(self) -> np.ndarray:
         """Object joint rates ``(vx, vy, phi_dot)`` (3,) (m/s, m/s, rad/s)."""
-        bc, _ = self._require()
-        js = bc.getJointStates(self._obj, [0, 1, 2])
-        return np.array([js[0][1], js[1][1], js[2][1]])
+        return self.object_state()[1]
 
     def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per finger (M,): fingertip touching, total normal force (N), and a link touching
@@ -679,14 +676,14 @@ class PybulletPlant:
             d0, d1 = float(dtheta[f, 0]), float(dtheta[f, 1])
             sx = j00 * d0 + j01 * d1 - (vx_o - w_o * ry)
             sy = j10 * d0 + j11 * d1 - (vy_o + w_o * rx)
-            # off the object: closes in along its normal at self.gains.approach_speed (a velocity
+            # off the object: closes in along its normal at gains.approach_speed (a velocity
             # servo: a force would also accelerate the tip sideways, along the finger's
             # anisotropic mobility J M^-1 J^T)
             if f in approaching:
                 sx -= self.gains.approach_speed * nx
                 sy -= self.gains.approach_speed * ny
             # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
-            # capped at self.gains.mass_cap: near the straight-finger singularity it grows without
+            # capped at gains.mass_cap: near the straight-finger singularity it grows without
             # bound along the finger, and so would the damping force (from the mobility
             # J_c M^-1 J_c^T, which stays finite at the singularity)
             M_f = self._mass_matrix(f, theta[f])
@@ -764,7 +761,7 @@ class PybulletPlant:
             dpose_seg = np.diff(pose_plan, axis=0) / np.diff(ts)[:, None]
         else:
             dpose_seg = np.zeros((0, 3))
-        pose0 = self.object_pose()
+        pose0, vel0 = self.object_state()
         th0, _ = self.joint_state()
         # near-straight grasping fingers (|theta_2| < gains.stiff_deg) stay on their position
         # motor for the whole segment
@@ -773,7 +770,7 @@ class PybulletPlant:
             s_stiff = math.sin(math.radians(self.gains.stiff_deg))
             stiff = {i for i in squeezing + releasing if abs(math.sin(float(th0[i, 1]))) < s_stiff}
         # the shaped reference starts at the measured object state
-        q_r, v_r = pose0.copy(), self.object_velocity()
+        q_r, v_r = pose0.copy(), vel0
         # joint torques are computed every ``control_every`` physics steps and held in between
         every = int(self._cfg.control_every)
         tau_hold: np.ndarray | None = None
