@@ -331,7 +331,6 @@ def _batches(args: argparse.Namespace, cells: list[dict[str, Any]], rotation: fl
     out = []
     for cell in cells:
         config = _config(args, cell, args.primitives, rotation)
-        config.frames = False
 
         def line(k: int, s: dict[str, Any]) -> None:
             print(f"  seed {k}: {s['net_rotation_deg']:.1f} deg, {s['grasp_switches']} "
