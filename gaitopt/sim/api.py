@@ -70,6 +70,13 @@ PLAN_MARGIN_DEG = {"kinematic": 0.0, "pybullet": 5.0}
 #: half a degree of phi off the model's, enough to fire the other finger's limit first when
 #: the two are close (Table II 5.2: finger 1 at 7.1 deg where the model has finger 0 at 9.0)
 LIMIT_TIE_DEG = {"kinematic": 0.0, "pybullet": 2.0}
+#: default ``joint_speed`` (rad/s) per plant (see :class:`RunConfig`): a Finger Move path of
+#: joint length ``L`` takes ``1.6 L / joint_speed`` on a cosine profile (peak speed about
+#: ``joint_speed``). Lifts and placements are most of a pybullet gait's simulated time (a
+#: lift parks the finger clear of the turning object); on Table II 2.1, 90 deg, 12 / 24 / 36 /
+#: 48 rad/s give the same 15 switches and 0.14-0.31 mm of drift, at 19.8 / 11.9 / 9.3 / 8.2 s
+#: simulated. The kinematic plant's runs do not depend on it
+JOINT_SPEED = {"kinematic": 12.0, "pybullet": 24.0}
 #: sectors of a planner run when ``RunConfig.N`` is None. The planners' assumption A5 is a
 #: contract the executor and Grasp Select must keep (:mod:`gaitopt.sim.executor`, *The A5
 #: contract*): after a gait the grasp must turn the object past the next sector boundary,
@@ -134,6 +141,8 @@ class RunConfig:
     (:func:`run_batch`): the squeeze is perturbed by ``seed * SEED_SQUEEZE_N`` (0: the
     unperturbed run), which in pybullet is enough to take a chaotic run down another path;
     the kinematic plant has no forces and ignores it.
+    ``joint_speed``: Finger Move's joint-path speed (rad/s; None: the plant's default,
+    :data:`JOINT_SPEED`).
     ``paper_settings``: the named settings of the paper's primitives
     (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`: park pose, friction fractions,
     GET_FEASIBLE's left/right, database resolution, start grasp, elbow branches, when the
@@ -170,6 +179,7 @@ class RunConfig:
     seed: int = 0
     limit_tie_deg: float | None = None
     paper_settings: str | None = None
+    joint_speed: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "run config") -> RunConfig:
@@ -259,6 +269,12 @@ class RunConfig:
             raise InputError("plan_margin_deg", self.plan_margin_deg,
                              f"must be in [0, mu_deg = {self.mu_deg}) deg (or None: the "
                              "plant's default)", source)
+        if self.joint_speed is not None and not (
+                isinstance(self.joint_speed, (int, float)) and not isinstance(
+                    self.joint_speed, bool)
+                and math.isfinite(self.joint_speed) and self.joint_speed > 0):
+            raise InputError("joint_speed", self.joint_speed,
+                             "must be > 0 rad/s (or None: the plant's default)", source)
         if not isinstance(self.a5_contract, bool):
             raise InputError("a5_contract", self.a5_contract, "must be true or false", source)
         if self.limit_tie_deg is not None and not (
@@ -366,6 +382,14 @@ def _monitor(controller: str, params: dict[str, int]) -> Any:
 # ---------------------------------------------------------------------------- running
 
 
+def joint_speed_used(config: RunConfig) -> float:
+    """Finger Move's joint-path speed (rad/s) in a run of ``config``: ``joint_speed``, or the
+    plant's default (:data:`JOINT_SPEED`)."""
+    if config.joint_speed is None:
+        return float(JOINT_SPEED[config.plant])
+    return float(config.joint_speed)
+
+
 def plan_margin_used(config: RunConfig) -> float:
     """The friction margin (deg) our primitives plan with in a run of ``config``: 0 for the
     paper's primitives; an explicit ``plan_margin_deg`` as given; else the plant's
@@ -469,6 +493,7 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     record = RunRecord(config={**config.to_dict(), "limit_early_used_deg": early,
                                "plan_margin_used_deg": margin,
                                "limit_tie_used_deg": tie,
+                               "joint_speed_used": joint_speed_used(config),
                                "paper_settings_used": (paper_settings
                                                        if config.primitives == "paper"
                                                        else None)},
@@ -477,7 +502,8 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         plant.reset(hand_geometry(hand), shape, pcfg, theta0, np.zeros(3))
         settings = ExecutorSettings(
             direction=direction, rotation_goal_deg=abs(config.rotation_deg),
-            phi_dot=config.phi_dot, max_steps=int(config.max_steps or CONTROLLER_MAX_STEPS),
+            phi_dot=config.phi_dot, joint_speed=joint_speed_used(config),
+            max_steps=int(config.max_steps or CONTROLLER_MAX_STEPS),
             alternations=int(config.alternations), drift_bound_m=config.drift_bound_m,
             mu_deg=config.mu_deg, N=N, frames=config.frames,
             on_violation=config.on_violation,

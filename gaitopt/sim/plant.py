@@ -211,9 +211,11 @@ class PlantConfig:
     """Plant settings shared by both plants (the pybullet plant reads the physical ones).
 
     ``mu_deg`` friction angle (deg), Coulomb coefficient ``tan(mu)`` on fingertips and object;
-    ``dt`` physics time step (s); ``squeeze_N`` internal (squeezing) force of a grasping pair
-    (N); ``joint_force_limit`` max joint torque (N m); ``track_bandwidth`` the grasping
-    fingers' tracking bandwidth (rad/s; gains ``kp = I w^2``, ``kd = 2 I w``);
+    ``dt`` physics time step (s; 1 ms: with ``track_bandwidth`` 250 rad/s it holds near-edge grasps
+as well as 0.5 ms with 500 rad/s does, at half the steps, ``docs/pybullet.md``); ``squeeze_N`` internal (squeezing) force of a grasping pair
+    (N); ``joint_force_limit`` max joint torque (N m); ``track_bandwidth`` ``w`` (rad/s) of
+    the grasping fingers' contact damping (the contact point's velocity relative to the object,
+    damped with ``2 w`` times its operational-space mass);
     ``solver_iterations`` for pybullet's constraint solver;
     ``link_radius`` the capsule radius of the simulated links (m; ``None``: the pybullet plant's
     ``SIM_LINK_RADIUS``, 0.5 mm; never more than the hand's ``link_radius``); ``grasp_control``
@@ -231,10 +233,10 @@ class PlantConfig:
     """
 
     mu_deg: float = 45.0
-    dt: float = 1.0 / 2000.0
+    dt: float = 1.0 / 1000.0
     squeeze_N: float = 1.0
     joint_force_limit: float = 0.2
-    track_bandwidth: float = 500.0
+    track_bandwidth: float = 250.0
     solver_iterations: int = 100
     object_mass: float = 0.05
     object_thickness: float = 0.01

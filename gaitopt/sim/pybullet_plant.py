@@ -51,8 +51,10 @@ Model (built in code with ``createMultiBody``; no files are written):
     yaw to the plan's end (:meth:`PybulletPlant._recentre`). A placed
     tip that does not touch yet closes in at ``gains.approach_speed`` (a velocity servo; a
     force alone would also push it sideways along the finger's anisotropic mobility). A
-    grasping finger that starts a segment nearly straight (``|theta_2| < gains.stiff_deg``)
-    stays on its position motor (at ``joint_force_limit``) for the segment: force control
+    grasping finger that starts a segment nearly straight (``|theta_2| < gains.stiff_deg``),
+    or straightens past it while the grasp holds (any segment but a Manipulate:
+    ``gains.stiff_latch``), stays on its position motor (at
+    ``joint_force_limit``) for the rest of the segment: force control
     through a near-singular Jacobian is ill-conditioned (the tip slides and the elbow
     flips); its partner's force presses against it.
     **Grasp switches**: when a segment's squeezing pairs differ from the last segment's and
@@ -65,7 +67,7 @@ Model (built in code with ``createMultiBody``; no files are written):
   What Bullet's contacts do and do not give (contact normals a few degrees off, single-step
   kicks when a manifold point is replaced, the margin a grasp needs under Manipulate) is in
   ``docs/pybullet.md``, with the tests that measure it.
-* **Determinism**: fixed time step ``PlantConfig.dt`` (default 0.5 ms), fixed solver iterations,
+* **Determinism**: fixed time step ``PlantConfig.dt`` (default 1 ms), fixed solver iterations,
   deterministic overlapping pairs, no real-time simulation, a fresh world per reset (a fresh
   client, or ``resetSimulation`` on the one a campaign worker lends, with the same record).
 
@@ -766,9 +768,16 @@ class PybulletPlant:
         # near-straight grasping fingers (|theta_2| < gains.stiff_deg) stay on their position
         # motor for the whole segment
         stiff: set[int] = set()
+        s_stiff = math.sin(math.radians(self.gains.stiff_deg))
         if self.gains.stiff_deg > 0.0:
-            s_stiff = math.sin(math.radians(self.gains.stiff_deg))
             stiff = {i for i in squeezing + releasing if abs(math.sin(float(th0[i, 1]))) < s_stiff}
+        # in a segment that holds the grasp (anything but a Manipulate, whose plan straightens
+        # fingers on purpose), a grasping finger that straightens past stiff_deg is folding
+        # through the singularity under torque control: it joins them for the rest of the
+        # segment, held where it was then (offset from the plan: the motor does not pull it back)
+        latch: dict[int, np.ndarray] = {}
+        latching = (self.gains.stiff_deg > 0.0 and self.gains.stiff_latch
+                    and segment.kind != "manipulate")
         # the shaped reference starts at the measured object state
         q_r, v_r = pose0.copy(), vel0
         # joint torques are computed every ``control_every`` physics steps and held in between
@@ -804,6 +813,11 @@ class PybulletPlant:
                     pairs = [(p, 1.0 / len(new_pairs)) for p in new_pairs]
                 if tau_hold is None or (k - 1) % every == 0:
                     th, dth = self.joint_state()
+                    if latching:
+                        for i in torque_fingers:
+                            if i not in stiff and abs(math.sin(float(th[i, 1]))) < s_stiff:
+                                stiff.add(i)
+                                latch[i] = th[i] - target[i]
                     tau_hold = self._grasp_force_torques(th, dth, pairs, q_r, v_r, a_r,
                                                          torque_fingers)
                 # near-straight fingers are held by their (implicit, stiff) position motor on
@@ -817,7 +831,8 @@ class PybulletPlant:
                 # near-straight grasping fingers at the joint limit, free fingers at
                 # FREE_FORCE_LIMIT
                 held = i in stiff and bool(squeezing)
-                self._position_motor(i, target[i], rate[i],
+                self._position_motor(i, target[i] + latch[i] if i in latch else target[i],
+                                     rate[i],
                                      float(limit) if held else FREE_FORCE_LIMIT)
             for hook in self.step_hooks:
                 hook(self, k)
