@@ -66,7 +66,8 @@ class GraspForceGains:
     friction cones about Bullet's contact normals instead of the object's;
     ``stiff_deg``: grasping fingers with ``|theta_2|`` below this (deg) stay on their position
     motor (0: none); ``stiff_latch``: a grasping finger that straightens past ``stiff_deg``
-    during a segment other than a Manipulate joins them for the rest of it; ``mass_cap``: cap on the contact point's operational-space mass in the
+    during a segment other than a Manipulate joins them for the rest of it; ``mass_cap``: cap on
+    the contact point's operational-space mass in the
     slip damping; ``approach_speed``: a placed tip that does not touch yet closes in at this
     speed; ``max_squeeze``: the largest internal force of a pair, as a multiple of the squeeze;
     ``blend_s``: the squeeze blend from the old pair to the new one at a switch;

@@ -212,7 +212,8 @@ class PlantConfig:
 
     ``mu_deg`` friction angle (deg), Coulomb coefficient ``tan(mu)`` on fingertips and object;
     ``dt`` physics time step (s; 1 ms: with ``track_bandwidth`` 250 rad/s it holds near-edge grasps
-as well as 0.5 ms with 500 rad/s does, at half the steps, ``docs/pybullet.md``); ``squeeze_N`` internal (squeezing) force of a grasping pair
+as well as 0.5 ms with 500 rad/s does, at half the steps, ``docs/pybullet.md``); ``squeeze_N``
+internal (squeezing) force of a grasping pair
     (N); ``joint_force_limit`` max joint torque (N m); ``track_bandwidth`` ``w`` (rad/s) of
     the grasping fingers' contact damping (the contact point's velocity relative to the object,
     damped with ``2 w`` times its operational-space mass);
