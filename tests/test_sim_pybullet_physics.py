@@ -17,8 +17,9 @@ import pytest
 from gaitopt.core.hand import Hand
 from gaitopt.core.se2 import g
 from gaitopt.core.shapes import Ellipse
-from gaitopt.sim.grasp_control import contact_jacobian
+from gaitopt.sim.grasp_control import GraspForceGains, contact_jacobian
 from gaitopt.sim.plant import PlantConfig, Segment, hand_geometry, make_plant
+from gaitopt.sim.pybullet_plant import PybulletPlant
 
 R = 0.07
 DISC = Ellipse(R, R)
@@ -291,3 +292,51 @@ def test_the_three_finger_phase_load_transfer_and_lift_barely_move_the_object():
         assert abs(math.degrees(float(st.pose[2] - pose0[2]))) < 0.1
     finally:
         plant.close()
+
+
+def _pushed_hold(u0: float, latch: bool) -> tuple[bool, float]:
+    """A pair holds the disc (squeeze at 0.5 of the cone), finger 0 with its elbow at 37 deg,
+    just above ``stiff_deg`` (35), on torque control; for 0.3 s the object is pushed at 2 N
+    (twice the squeeze) toward finger 0. Both tips still on, and the centre's drift (m)."""
+    th2 = math.radians(37.0)
+    reach = math.sqrt(0.02 ** 2 + 0.01 ** 2 + 2 * 0.02 * 0.01 * math.cos(th2))
+    alpha = math.atan(0.5 * math.tan(math.radians(MU_DEG)))
+    u = np.array([u0, u0 + math.pi - 2.0 * alpha])
+    pts, nrm = DISC.point(u), DISC.normal(u)
+    bases = [g(*(p - d * n), math.atan2(n[1], n[0]))
+             for p, n, d in zip(pts, nrm, (reach, 0.022), strict=True)]
+    hand = Hand(np.stack([*bases, g(0.5, 0.5, 0.0)]))
+    theta = np.stack([*(hand.ik(p, i, elbow=1) for i, p in enumerate(pts)), np.array([0.0, 0.5])])
+    assert abs(math.degrees(float(theta[0, 1])) - 37.0) < 0.1
+    plant = PybulletPlant(gains=GraspForceGains(stiff_latch=latch))
+    cfg = PlantConfig(mu_deg=MU_DEG)
+    assert cfg.dt == 1e-3
+    plant.reset(hand_geometry(hand), DISC, cfg, theta, np.zeros(3))
+    push = -2.0 * nrm[0]
+    steps = 0
+
+    def hook(pl, k):  # type: ignore[no-untyped-def]
+        nonlocal steps
+        steps += 1
+        if 50 < steps <= 350:  # 0.3 s at the 1 ms step
+            pl.apply_object_force(push)
+
+    plant.step_hooks.append(hook)
+    try:
+        st = plant.execute(Segment(np.array([0.0, 1.0]), np.stack([theta, theta]),
+                                   squeeze=[(0, 1)], kind="hold"))
+        return bool(st.p[:2].all()), float(np.hypot(*st.pose[:2]))
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("u0", [0.3, 1.2, 2.1, 3.0])
+def test_a_near_straight_finger_pushed_during_a_hold_is_latched_stiff(u0):
+    """While a grasp holds, a grasping finger pushed below ``stiff_deg`` goes onto its position
+    motor (``GraspForceGains.stiff_latch``) and the grasp survives (drift < 0.5 mm). Without
+    the latch the torque-controlled finger folds through its straight singularity and the
+    object is lost, at every placement."""
+    on, drift = _pushed_hold(u0, latch=True)
+    assert on and drift < 5e-4
+    on, drift = _pushed_hold(u0, latch=False)
+    assert not on and drift > 0.1
