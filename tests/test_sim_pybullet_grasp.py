@@ -263,3 +263,58 @@ def test_pybullet_run_is_deterministic():
     for s0, s1 in zip(recs[0].steps, recs[1].steps, strict=True):
         assert s0.pose == s1.pose and s0.normal_force == s1.normal_force
         assert s0.slip_m == s1.slip_m and s0.sim_time == s1.sim_time
+
+
+def _min_cone_margin(f: np.ndarray, n: np.ndarray, mu: float) -> float:
+    """Smallest angular margin (rad) of forces ``f`` (2, 2) inside cones of half-angle
+    ``atan(mu)`` about the normals ``n`` (2, 2)."""
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    ang = np.abs(np.arctan2(np.sum(f * t, axis=1), np.sum(f * n, axis=1)))
+    return float(math.atan(mu) - ang.max())
+
+
+def test_pair_forces_max_margin_matches_a_brute_force_scan_of_the_internal_force():
+    """``max_margin``: the forces carry the whole wrench, keep the least normal force and the
+    joint torque limit, and their smallest cone margin equals the best over a fine scan of
+    the internal force ``s`` along the chord (an independent search over the null space of
+    G), within 1e-3 rad; it is never below the nearest-squeeze rule's."""
+    mu = math.tan(math.radians(45.0))
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(60):
+        u0 = rng.uniform(0, 2 * math.pi)
+        us = np.array([u0, u0 + math.pi + rng.uniform(-0.5, 0.5)])
+        c, n = SHAPE.point(us), SHAPE.normal(us)
+        if not chord_ratio(c, n) < 0.8 * mu:
+            continue
+        w = rng.normal(size=3) * np.array([0.3, 0.3, 0.01])
+        J = rng.normal(size=(2, 2, 2)) * 0.02
+        tau_max = 0.2
+        f0, a0 = pair_forces(c, n, np.zeros(2), w, 1.0, mu, 0.9, 0.2, 2.0)
+        f, alpha = pair_forces(c, n, np.zeros(2), w, 1.0, mu, 0.9, 0.2, 2.0, True, J, tau_max)
+        if alpha < 1.0 or a0 < 1.0:
+            continue
+        np.testing.assert_allclose(wrench_of(f, c, np.zeros(2)), w, atol=1e-9)
+        assert np.all(np.sum(f * n, axis=1) >= 0.2 - 1e-9)
+        assert max(abs(float(J[k][:, j] @ f[k])) for k in range(2) for j in range(2)) <= (
+            tau_max + 1e-9)
+        # the scan: f = f_w + s z for the least-norm f_w and z = (d, -d)
+        d = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        G = np.array([[1, 0, 1, 0], [0, 1, 0, 1],
+                      [-c[0, 1], c[0, 0], -c[1, 1], c[1, 0]]], dtype=float)
+        fw = (np.linalg.pinv(G) @ w).reshape(2, 2)
+        S = np.linspace(-3.0, 2.0, 20001)
+        fs = fw[None] + S[:, None, None] * np.array([d, -d])[None]  # (K, 2, 2)
+        ok = np.all(np.einsum("kcx,cx->kc", fs, n) >= 0.2, axis=1)
+        tq = np.einsum("cxj,kcx->kcj", J, fs)  # joint torques (K, contact, joint)
+        ok &= np.all(np.abs(tq) <= tau_max, axis=(1, 2))
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        ang = np.abs(np.arctan2(np.einsum("kcx,cx->kc", fs, t), np.einsum("kcx,cx->kc", fs, n)))
+        margins = math.atan(mu) - ang.max(axis=1)
+        best = float(margins[ok].max()) if ok.any() else -math.inf
+        if best > math.atan(0.9 * mu) - math.atan(mu) + 1e-3:
+            got = _min_cone_margin(f, n, mu)
+            assert got == pytest.approx(best, abs=1e-3)
+            assert got >= _min_cone_margin(f0, n, mu) - 1e-9
+            checked += 1
+    assert checked >= 10

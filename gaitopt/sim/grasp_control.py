@@ -74,7 +74,9 @@ class GraspForceGains:
     ``friction_use``: the contact forces' cones are ``friction_use tan(mu)`` (a margin below
     Coulomb's); ``landing_gap_m``: a tip further than this from the object has not landed;
     ``min_normal_fraction``: least normal force of a grasping contact, as a fraction of the
-    squeeze."""
+    squeeze; ``max_margin``: each pair's internal force maximizes the smallest cone margin
+    within the joint torque limit (:func:`pair_forces`), instead of the squeeze nearest the
+    nominal one."""
 
     object_bandwidth: float = 60.0
     reference_bandwidth: float = 30.0
@@ -92,6 +94,7 @@ class GraspForceGains:
     friction_use: float = 0.9
     landing_gap_m: float = 2e-4
     min_normal_fraction: float = 0.2
+    max_margin: bool = False
 
 
 def _tangent(n: Array) -> Array:
@@ -136,7 +139,9 @@ def chord_ratio(c: Array, n: Array) -> float:
 
 def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float, mu: float,
                 friction_use: float = 0.9, f_min: float = 0.0,
-                max_squeeze: float = np.inf) -> tuple[Array, float]:
+                max_squeeze: float = np.inf, max_margin: bool = False,
+                J_c: Array | list[list[list[float]]] | None = None,
+                tau_max: float = np.inf) -> tuple[Array, float]:
     """Contact forces (2, 2) N on the object at ``c`` (2, 2) m with inward unit normals ``n``
     (2, 2), realizing ``alpha * wrench`` (3,) (torque about ``center`` (2,)) on top of an
     internal squeeze closest to ``squeeze`` (N), inside cones ``|t . f| <= mu_e n . f`` with
@@ -145,6 +150,15 @@ def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float
     less for a pair near its cone edge). Near a cone edge a wrench is carried only by a large
     squeeze (the chord turns toward the cone axis as the squeeze grows): ``max_squeeze`` caps
     it, and the wrench is scaled down instead.
+
+    ``max_margin``: of the internal forces that carry the whole wrench, take the one that
+    maximizes the smallest angular margin of the two forces inside their Coulomb cones (the
+    internal-force choice of Boyd and Wegbreit, T-RO 2007, on the one-dimensional null space of
+    a pair): the cone half-angle the forces use is bisected down from ``atan(mu_e)`` to where
+    the feasible internal forces shrink to a point; with ``J_c`` (2, 2, 2), the contact
+    points' Jacobians, the joint torques ``J_c[k]^T f_k`` of the contact forces stay within
+    ``+-tau_max`` (N m) as further linear bounds on ``s``. When no internal force carries the
+    whole wrench, the nearest-squeeze rule above applies.
 
     Scalar arithmetic throughout: the pybullet plant calls this for every squeezing pair at
     every physics step."""
@@ -185,30 +199,44 @@ def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float
     y0 = 0.5 * (wx + sy * y2)
     y1 = 0.5 * (wy - sx * y2)
     fw = ((y0 - r0y * y2, y1 + r0x * y2), (y0 - r1y * y2, y1 + r1x * y2))
-    # the rows a . f_k >= b as (a . z_k, a . f_w_k, b)
-    rows = []
+    # the rows a . f_k >= b as (a . z_k, a . f_w_k, b): coef * s + alpha * af >= b
+    fixed = []
     for (nx, ny), (zx, zy), (fx, fy) in zip(ns, zs, fw, strict=True):
-        tx, ty = -ny, nx
-        for ax, ay, b in ((nx, ny, f_min), (mu_e * nx + tx, mu_e * ny + ty, 0.0),
-                          (mu_e * nx - tx, mu_e * ny - ty, 0.0)):
-            rows.append((ax * zx + ay * zy, ax * fx + ay * fy, b))
+        fixed.append((nx * zx + ny * zy, nx * fx + ny * fy, f_min))
+    if J_c is not None and math.isfinite(tau_max):
+        for k, ((zx, zy), (fx, fy)) in enumerate(zip(zs, fw, strict=True)):
+            for j in range(2):
+                jx, jy = float(J_c[k][0][j]), float(J_c[k][1][j])
+                jz, jf = jx * zx + jy * zy, jx * fx + jy * fy
+                fixed += [(-jz, -jf, -tau_max), (jz, jf, -tau_max)]
+
+    def cone_rows(m: float) -> list[tuple[float, float, float]]:
+        rows = list(fixed)
+        for (nx, ny), (zx, zy), (fx, fy) in zip(ns, zs, fw, strict=True):
+            tx, ty = -ny, nx
+            for ax, ay in ((m * nx + tx, m * ny + ty), (m * nx - tx, m * ny - ty)):
+                rows.append((ax * zx + ay * zy, ax * fx + ay * fy, 0.0))
+        return rows
+
+    rows = cone_rows(mu_e)
     s_max = max(float(max_squeeze), float(squeeze))
 
     def interval(alpha: float) -> tuple[float, float]:
-        lo, hi = -math.inf, s_max
-        for coef, af, b in rows:
-            rhs = b - alpha * af
-            if abs(coef) < 1e-12:
-                if rhs > 1e-12:
-                    return math.inf, -math.inf
-            elif coef > 0.0:
-                lo = max(lo, rhs / coef)
-            else:
-                hi = min(hi, rhs / coef)
-        return lo, hi
+        return _interval(rows, alpha, s_max)
 
     alpha = 1.0
     lo, hi = interval(1.0)
+    if max_margin and lo <= hi:
+        # bisect the smallest cone half-angle (largest margin) that still carries the wrench
+        # (the forces can sit closer to their normals than the chord does: down to 0)
+        g_lo, g_hi = 0.0, math.atan(mu_e)
+        for _ in range(30):
+            mid = 0.5 * (g_lo + g_hi)
+            m_lo, m_hi = _interval(cone_rows(math.tan(mid)), 1.0, s_max)
+            if m_lo <= m_hi:
+                g_hi, lo, hi = mid, m_lo, m_hi
+            else:
+                g_lo = mid
     if lo > hi:
         # alpha = 0 is feasible (the chord is inside the mu_e cones): bisect the largest alpha
         a_lo, a_hi = 0.0, 1.0
@@ -224,6 +252,23 @@ def pair_forces(c: Array, n: Array, center: Array, wrench: Array, squeeze: float
     s = min(max(float(squeeze), lo), hi)
     return np.array([[alpha * fw[0][0] + s * dx, alpha * fw[0][1] + s * dy],
                      [alpha * fw[1][0] - s * dx, alpha * fw[1][1] - s * dy]]), alpha
+
+
+def _interval(rows: list[tuple[float, float, float]], alpha: float,
+              s_max: float) -> tuple[float, float]:
+    """The internal forces ``s`` with ``coef s + alpha af >= b`` for every row and ``s <=
+    s_max``, as ``(lo, hi)`` (empty when ``lo > hi``)."""
+    lo, hi = -math.inf, s_max
+    for coef, af, b in rows:
+        rhs = b - alpha * af
+        if abs(coef) < 1e-12:
+            if rhs > 1e-12:
+                return math.inf, -math.inf
+        elif coef > 0.0:
+            lo = max(lo, rhs / coef)
+        else:
+            hi = min(hi, rhs / coef)
+    return lo, hi
 
 
 def shape_reference(q_r: Array, v_r: Array, q_d: Array, v_d: Array, w_r: float,

@@ -661,7 +661,9 @@ class PybulletPlant:
             gains = self.gains
             forces, _ = pair_forces(c, n, pose[:2], share * wrench, share * sq, mu,
                                     gains.friction_use, share * gains.min_normal_fraction * sq,
-                                    share * gains.max_squeeze * sq)
+                                    share * gains.max_squeeze * sq, gains.max_margin,
+                                    [J_c[f].tolist() for f in pair] if gains.max_margin
+                                    else None, float(self._cfg.joint_force_limit))
             for k, f in enumerate(pair):
                 force[f][0] += float(forces[k, 0])
                 force[f][1] += float(forces[k, 1])
