@@ -318,3 +318,39 @@ def test_pair_forces_max_margin_matches_a_brute_force_scan_of_the_internal_force
             assert got >= _min_cone_margin(f0, n, mu) - 1e-9
             checked += 1
     assert checked >= 10
+
+
+def test_grasp_force_controller_at_rest_applies_the_pairs_squeeze_through_j_c_transpose():
+    """The controller class on a hand-built measurement (no simulator): object at its
+    reference and at rest, tips on the contacts and still, so the torques are exactly
+    ``J_c^T f`` of :func:`pair_forces`' squeeze (no wrench, no damping), zero for the third
+    finger; the registry maps the name to the class."""
+    from gaitopt.sim.grasp_control import (
+        GRASP_CONTROLS,
+        FingerMeasurement,
+        GraspForceController,
+        GraspForceGains,
+        GraspMeasurement,
+        contact_jacobian,
+    )
+
+    assert GRASP_CONTROLS.get("grasp_force") is GraspForceController
+    us = np.array([0.3, 0.3 + math.pi - 0.4])
+    c, n = SHAPE.point(us), SHAPE.normal(us)
+    rho = 5e-4
+    rng = np.random.default_rng(3)
+    fingers = {k: FingerMeasurement(c[k] - rho * n[k], rng.normal(size=(2, 2)) * 0.02, 1.0,
+                                    np.zeros(2), n[k], 0.0, np.eye(2) * 1e-5) for k in range(2)}
+    pose = np.zeros(3)
+    m = GraspMeasurement(pose, np.zeros(3), fingers, np.array([0.05, 0.05, 1e-4]),
+                         np.zeros(3), 1.0, 1.0, rho, 250.0, 3, 0.2)
+    gains = GraspForceGains()
+    tau = GraspForceController(gains).torques(m, [((0, 1), 1.0)], pose, np.zeros(3),
+                                              np.zeros(3))
+    f, alpha = pair_forces(c, n, np.zeros(2), np.zeros(3), 1.0, 1.0, gains.friction_use,
+                           gains.min_normal_fraction, gains.max_squeeze)
+    assert alpha == 1.0
+    for k in range(2):
+        J_c = contact_jacobian(fingers[k].J, rho * n[k])
+        np.testing.assert_allclose(tau[k], J_c.T @ f[k], atol=1e-12)
+    assert np.all(tau[2] == 0.0)

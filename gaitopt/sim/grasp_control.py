@@ -40,15 +40,7 @@ from gaitopt.registry import Registry
 
 Array = NDArray[np.float64]
 
-#: the pybullet plant's grasp controllers of a squeezing pair, by name (value: a one-line
-#: description; the plant implements each, :class:`gaitopt.sim.pybullet_plant.PybulletPlant`).
-#: ``PlantConfig.grasp_control`` selects one; an unknown name lists the valid ones.
-GRASP_CONTROLS: Registry[str] = Registry("grasp control")
-GRASP_CONTROLS.add("grasp_force", "object impedance on a shaped reference, realized by "
-                   "balanced contact forces inside the friction cones (J_c^T f), normal "
-                   "damping; the squeeze is blended from the old pair to the new one while "
-                   "three fingers touch (the default)")
-#: the default grasp controller
+#: the default grasp controller (:data:`GRASP_CONTROLS`, registered below its class)
 DEFAULT_GRASP_CONTROL = "grasp_force"
 
 
@@ -325,3 +317,186 @@ def ellipse_closest(a: float, b: float, p: Array, u0: float,
     if dx * nx + dy * ny > 0.0:
         dist = -dist
     return u, np.array([nx, ny]), dist
+
+
+def finger_mass_matrix(len1: float, len2: float, m: float, theta_2: float) -> np.ndarray:
+    """Joint-space mass matrix (2, 2) kg m^2 of a planar 2R finger of two uniform rods of
+    lengths ``len1``, ``len2`` (m) and mass ``m`` (kg) each, at elbow angle ``theta_2`` (rad)."""
+    i1 = m * len1 * len1 / 12.0
+    i2 = m * len2 * len2 / 12.0
+    c1, c2 = 0.5 * len1, 0.5 * len2
+    k = m * len1 * c2 * math.cos(theta_2)
+    m22 = i2 + m * c2 * c2
+    m12 = m22 + k
+    m11 = i1 + m * c1 * c1 + m22 + m * len1 * len1 + 2.0 * k
+    return np.array([[m11, m12], [m12, m22]])
+
+
+def capped_inverse_2x2(a: float, b: float, c: float, floor: float) -> np.ndarray:
+    """``V diag(1 / max(w_k, floor)) V^T`` (2, 2) for the symmetric matrix ``[[a, b], [b, c]]``
+    with eigenpairs ``(w_k, v_k)``: its inverse with the eigenvalues floored at ``floor``."""
+    mid = 0.5 * (a + c)
+    d = math.hypot(0.5 * (a - c), b)
+    out = np.zeros((2, 2))
+    for w in (mid - d, mid + d):
+        # an eigenvector of w: (b, w - a) or (w - c, b), whichever is the longer
+        v1 = (b, w - a)
+        v2 = (w - c, b)
+        vx, vy = v1 if abs(v1[0]) + abs(v1[1]) >= abs(v2[0]) + abs(v2[1]) else v2
+        nv = math.hypot(vx, vy)
+        if nv < 1e-300:
+            vx, vy, nv = (1.0, 0.0, 1.0) if w == mid - d else (0.0, 1.0, 1.0)
+        vx, vy = vx / nv, vy / nv
+        inv = 1.0 / max(w, floor)
+        out[0, 0] += inv * vx * vx
+        out[0, 1] += inv * vx * vy
+        out[1, 1] += inv * vy * vy
+    out[1, 0] = out[0, 1]
+    return out
+
+@dataclass(frozen=True)
+class FingerMeasurement:
+    """One torque-controlled finger at a control step, in the palm frame ``P``: fingertip
+    centre ``x`` (2,) m and tip Jacobian ``J`` (2, 2) m/rad with ``det = |det J|``
+    (:meth:`gaitopt.sim.plant.HandGeometry.tip_kinematics`), joint rates ``dtheta`` (2,)
+    rad/s, the object's inward unit normal ``n`` (2,) at the boundary point nearest the tip
+    and the tip's distance ``gap`` (m) from it, and the joint-space mass matrix ``M`` (2, 2)
+    kg m^2."""
+
+    x: Array
+    J: Array
+    det: float
+    dtheta: Array
+    n: Array
+    gap: float
+    M: Array
+
+
+@dataclass(frozen=True)
+class GraspMeasurement:
+    """What the grasp controller reads at a control step: the object's pose ``(x, y, phi)``
+    and rate (3,) in ``P`` (m, rad, m/s, rad/s), the torque-mode ``fingers`` by index, the
+    object's mass and yaw inertia ``m_o`` (3,) (kg, kg, kg m^2), the palm's viscous friction on
+    its joints ``damping`` (3,), the Coulomb coefficient ``mu``, the nominal squeeze ``squeeze``
+    (N), the tip radius ``rho`` (m; the contact lies ``rho`` from the tip centre along ``n``),
+    the contact damping bandwidth ``track_bandwidth`` (rad/s), the number of fingers ``M`` and
+    the joint torque limit ``tau_max`` (N m)."""
+
+    pose: Array
+    vel: Array
+    fingers: dict[int, FingerMeasurement]
+    m_o: Array
+    damping: Array
+    mu: float
+    squeeze: float
+    rho: float
+    track_bandwidth: float
+    M: int
+    tau_max: float = math.inf
+
+
+class GraspForceController:
+    """``grasp_force``: object impedance on a shaped reference, realized by balanced contact
+    forces inside the friction cones (``J_c^T f``), with the contacts' sliding damped. Its
+    gains are a frozen :class:`GraspForceGains`.
+
+    The object wrench is ``W = M_o (a_r + w^2 (q_r - q) + 2 w (v_r - q')) + c v_r`` on the
+    *measured* pose ``q`` (``w = gains.object_bandwidth``, ``c`` the palm damping); each pair
+    realizes its weight's share of ``W`` and of the squeeze with balanced forces inside its
+    friction cones (:func:`pair_forces`), applied at the contact points by ``J_c^T f``. Each
+    torque-mode finger also gets a damping of its contact point's velocity relative to the
+    object's material point there (operational-space mass, capped at ``gains.mass_cap``,
+    times ``2 track_bandwidth``): zero while the tip sticks and rolls, so it never drags the
+    object (joint gains toward a planned trajectory do, and push a near-edge contact out of
+    its cone); it stops sliding and bouncing. A tip of a pair that has not landed is servoed
+    toward the object at ``gains.approach_speed`` instead (a velocity servo: a force would
+    also accelerate the tip sideways, along the finger's anisotropic mobility ``J M^-1 J^T``).
+    Scalar arithmetic: the pybullet plant calls it at every physics step."""
+
+    def __init__(self, gains: GraspForceGains) -> None:
+        self.gains = gains
+
+    def torques(self, m: GraspMeasurement, pairs: list[tuple[tuple[int, int], float]],
+                q_r: Array, v_r: Array, a_r: Array) -> Array:
+        """Joint torques (M, 2) N m (zero rows for fingers not in ``m.fingers``).
+
+        ``pairs``: the squeezing pairs with their weights (summing to 1; two pairs while a
+        squeeze is blended from the old grasp to the new one). ``q_r``, ``v_r``, ``a_r`` (3,):
+        the shaped object reference (pose, rate, acceleration; :func:`shape_reference`)."""
+        gains = self.gains
+        tau = np.zeros((m.M, 2))
+        pose, vel, fm = m.pose, m.vel, m.fingers
+        w = gains.object_bandwidth
+        wrench = m.m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
+        wrench = wrench + m.damping * v_r
+        mu, sq, rho = m.mu, m.squeeze, m.rho
+        landed = [all(fm[f].gap <= gains.landing_gap_m for f in pair) for pair, _ in pairs]
+        # pairs that hold share the wrench and the squeeze; a pair with a tip still off the
+        # object (just placed, not pressing) only brings that tip in (approaching)
+        total = sum(wt for (_, wt), on in zip(pairs, landed, strict=True) if on)
+        approaching: set[int] = set()
+        # per finger: the contact point's Jacobian J_c (2, 2) and the force it exerts (2,)
+        J_c = {f: contact_jacobian(fm[f].J, rho * fm[f].n) for f in fm}
+        force = {f: [0.0, 0.0] for f in fm}
+        for (pair, weight), on in zip(pairs, landed, strict=True):
+            if not on:
+                approaching |= {f for f in pair if fm[f].gap > gains.landing_gap_m}
+                continue
+            if weight <= 0.0 or min(fm[f].det for f in pair) < 1e-12:
+                continue
+            share = weight / total
+            n = np.array([fm[f].n for f in pair])
+            c = np.array([fm[f].x for f in pair]) + rho * n
+            forces, _ = pair_forces(c, n, pose[:2], share * wrench, share * sq, mu,
+                                    gains.friction_use, share * gains.min_normal_fraction * sq,
+                                    share * gains.max_squeeze * sq, gains.max_margin,
+                                    [J_c[f].tolist() for f in pair] if gains.max_margin
+                                    else None, m.tau_max)
+            for k, f in enumerate(pair):
+                force[f][0] += float(forces[k, 0])
+                force[f][1] += float(forces[k, 1])
+        wd = 2.0 * float(m.track_bandwidth)
+        px, py, w_o = float(pose[0]), float(pose[1]), float(vel[2])
+        vx_o, vy_o = float(vel[0]), float(vel[1])
+        floor = 1.0 / gains.mass_cap
+        for f, fi in fm.items():
+            nx, ny = float(fi.n[0]), float(fi.n[1])
+            (j00, j01), (j10, j11) = J_c[f].tolist()
+            # the link-2 point at the contact and the object's material point there
+            rx = float(fi.x[0]) + rho * nx - px
+            ry = float(fi.x[1]) + rho * ny - py
+            d0, d1 = float(fi.dtheta[0]), float(fi.dtheta[1])
+            sx = j00 * d0 + j01 * d1 - (vx_o - w_o * ry)
+            sy = j10 * d0 + j11 * d1 - (vy_o + w_o * rx)
+            if f in approaching:
+                sx -= gains.approach_speed * nx
+                sy -= gains.approach_speed * ny
+            # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
+            # capped at gains.mass_cap: near the straight-finger singularity it grows without
+            # bound along the finger, and so would the damping force (from the mobility
+            # J_c M^-1 J_c^T, which stays finite at the singularity)
+            m11, m12, m22 = float(fi.M[0, 0]), float(fi.M[0, 1]), float(fi.M[1, 1])
+            det_m = m11 * m22 - m12 * m12
+            i11, i12, i22 = m22 / det_m, -m12 / det_m, m11 / det_m
+            # A = J_c M^-1, mob = A J_c^T
+            a00 = j00 * i11 + j01 * i12
+            a01 = j00 * i12 + j01 * i22
+            a10 = j10 * i11 + j11 * i12
+            a11 = j10 * i12 + j11 * i22
+            Lam = capped_inverse_2x2(a00 * j00 + a01 * j01, a00 * j10 + a01 * j11,
+                                     a10 * j10 + a11 * j11, floor)
+            # the contact's relative velocity damped (zero while the tip sticks or rolls: it
+            # acts only when the tip slides or bounces, and never pulls the object along),
+            # plus the pair's contact force, both through J_c^T
+            fx = force[f][0] - wd * (float(Lam[0, 0]) * sx + float(Lam[0, 1]) * sy)
+            fy = force[f][1] - wd * (float(Lam[1, 0]) * sx + float(Lam[1, 1]) * sy)
+            tau[f, 0] += j00 * fx + j10 * fy
+            tau[f, 1] += j01 * fx + j11 * fy
+        return tau
+
+
+#: the pybullet plant's grasp controllers of a squeezing pair, by name: a class taking its
+#: gains, whose ``torques`` maps a :class:`GraspMeasurement` to joint torques.
+#: ``PlantConfig.grasp_control`` selects one; an unknown name lists the valid ones.
+GRASP_CONTROLS: Registry[type[GraspForceController]] = Registry("grasp control")
+GRASP_CONTROLS.add(DEFAULT_GRASP_CONTROL, GraspForceController)

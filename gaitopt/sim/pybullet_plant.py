@@ -33,8 +33,9 @@ Model (built in code with ``createMultiBody``; no files are written):
   clipped to ``joint_force_limit``, from the grasp controller ``PlantConfig.grasp_control``
   (a :data:`gaitopt.sim.grasp_control.GRASP_CONTROLS` name):
 
-  - ``grasp_force`` (the default, :meth:`PybulletPlant._grasp_force_torques`): the grasp
-    is controlled at the object. The plan's object pose passes through a critically damped
+  - ``grasp_force`` (the default, :class:`gaitopt.sim.grasp_control.GraspForceController`,
+    on the measurement :meth:`PybulletPlant._grasp_force_torques` gathers; the plant keeps
+    the segment logic below): the grasp is controlled at the object. The plan's object pose passes through a critically damped
     reference filter (bandwidth ``gains.reference_bandwidth``: Manipulate's velocity steps
     would otherwise demand unbounded contact forces); an impedance on the *measured* object
     pose against it (``gains.object_bandwidth``, object mass and yaw inertia) gives the wrench
@@ -135,11 +136,13 @@ pb, bullet_client = _import_pybullet_quietly()
 from gaitopt.core.se2 import g, g_inv, transform  # noqa: E402
 from gaitopt.errors import GaitoptError, InputError  # noqa: E402
 from gaitopt.sim.grasp_control import (  # noqa: E402
+    DEFAULT_GRASP_CONTROL,
     GRASP_CONTROLS,
+    FingerMeasurement,
     GraspForceGains,
-    contact_jacobian,
+    GraspMeasurement,
     ellipse_closest,
-    pair_forces,
+    finger_mass_matrix,
     shape_reference,
 )
 from gaitopt.sim.plant import (  # noqa: E402
@@ -178,42 +181,6 @@ SIM_LINK_RADIUS = 5e-4
 #: Bullet's contact breaking threshold (m) and friction anchors of the tip-object contacts
 CONTACT_BREAKING_M = 0.002
 FRICTION_ANCHOR = 1
-
-
-def finger_mass_matrix(len1: float, len2: float, m: float, theta_2: float) -> np.ndarray:
-    """Joint-space mass matrix (2, 2) kg m^2 of a planar 2R finger of two uniform rods of
-    lengths ``len1``, ``len2`` (m) and mass ``m`` (kg) each, at elbow angle ``theta_2`` (rad)."""
-    i1 = m * len1 * len1 / 12.0
-    i2 = m * len2 * len2 / 12.0
-    c1, c2 = 0.5 * len1, 0.5 * len2
-    k = m * len1 * c2 * math.cos(theta_2)
-    m22 = i2 + m * c2 * c2
-    m12 = m22 + k
-    m11 = i1 + m * c1 * c1 + m22 + m * len1 * len1 + 2.0 * k
-    return np.array([[m11, m12], [m12, m22]])
-
-
-def capped_inverse_2x2(a: float, b: float, c: float, floor: float) -> np.ndarray:
-    """``V diag(1 / max(w_k, floor)) V^T`` (2, 2) for the symmetric matrix ``[[a, b], [b, c]]``
-    with eigenpairs ``(w_k, v_k)``: its inverse with the eigenvalues floored at ``floor``."""
-    mid = 0.5 * (a + c)
-    d = math.hypot(0.5 * (a - c), b)
-    out = np.zeros((2, 2))
-    for w in (mid - d, mid + d):
-        # an eigenvector of w: (b, w - a) or (w - c, b), whichever is the longer
-        v1 = (b, w - a)
-        v2 = (w - c, b)
-        vx, vy = v1 if abs(v1[0]) + abs(v1[1]) >= abs(v2[0]) + abs(v2[1]) else v2
-        nv = math.hypot(vx, vy)
-        if nv < 1e-300:
-            vx, vy, nv = (1.0, 0.0, 1.0) if w == mid - d else (0.0, 1.0, 1.0)
-        vx, vy = vx / nv, vy / nv
-        inv = 1.0 / max(w, floor)
-        out[0, 0] += inv * vx * vx
-        out[0, 1] += inv * vx * vy
-        out[1, 1] += inv * vy * vy
-    out[1, 0] = out[0, 1]
-    return out
 
 
 def _object_damping() -> np.ndarray:
@@ -275,6 +242,7 @@ class PybulletPlant:
         the same record either way (``tests/test_sim_plant.py``). ``gains``: the
         ``grasp_force`` controller's (None: the defaults)."""
         self.gains = GraspForceGains() if gains is None else gains
+        self._controller = GRASP_CONTROLS.get(DEFAULT_GRASP_CONTROL, "PybulletPlant")(self.gains)
         self._client_id: int | None = None
         self._bc: Any = None
         if client is not None:
@@ -607,115 +575,37 @@ class PybulletPlant:
                              pairs: list[tuple[tuple[int, int], float]], q_r: np.ndarray,
                              v_r: np.ndarray, a_r: np.ndarray,
                              fingers: list[int]) -> np.ndarray:
-        """``grasp_force`` control: joint torques (M, 2) N m of the torque-mode ``fingers``.
-
-        ``pairs``: the squeezing pairs with their weights (summing to 1; two pairs while a
-        squeeze is blended from the old grasp to the new one). ``q_r``, ``v_r``, ``a_r`` (3,):
-        the shaped object reference (pose, rate, acceleration;
-        :func:`~gaitopt.sim.grasp_control.shape_reference`). The object wrench is
-        ``W = M_o (a_r + w^2 (q_r - q) + 2 w (v_r - q')) + c v_r`` on the *measured* pose ``q``
-        (``M_o`` the object's mass and yaw inertia, ``w = gains.object_bandwidth``, ``c`` the palm
-        damping); each pair realizes its weight's share of ``W`` and of the squeeze with
-        balanced forces inside its friction cones
-        (:func:`~gaitopt.sim.grasp_control.pair_forces`), applied at the contact points by
-        ``J_c^T f``. Each torque-mode finger also gets a damping of its contact point's
-        velocity relative to the object's material point there (operational-space mass, capped
-        at ``gains.mass_cap``, times ``2 track_bandwidth``): zero while the tip sticks and rolls,
-        so it never drags the object (joint gains toward a planned trajectory do, and push a
-        near-edge contact out of its cone); it stops sliding and bouncing. A tip of a pair that
-        has not landed is servoed toward the object at ``gains.approach_speed`` instead.
-        """
+        """Joint torques (M, 2) N m of the torque-mode ``fingers`` from the grasp controller
+        (:class:`~gaitopt.sim.grasp_control.GraspForceController`), on this step's
+        measurement: joint angles ``theta`` and rates ``dtheta`` (M, 2), the object's pose and
+        rate, each finger's tip kinematics, the object normal at its tip (the shape's, or
+        Bullet's with ``gains.sensed_normals``) and its joint mass matrix. ``pairs``: the
+        squeezing pairs with their weights; ``q_r``, ``v_r``, ``a_r`` (3,): the shaped object
+        reference."""
         _, geo = self._require()
-        tau = np.zeros((geo.M, 2))
         pose, vel = self.object_state()
         g_po = g(float(pose[0]), float(pose[1]), float(pose[2]))
-        w = self.gains.object_bandwidth
-        wrench = self._m_o * (a_r + w * w * (q_r - pose) + 2.0 * w * (v_r - vel))
-        wrench = wrench + _object_damping() * v_r
-        mu = float(np.tan(np.radians(self._cfg.mu_deg)))
-        sq = float(self._cfg.squeeze_N)
-        # Bullet puts the contact on the tip sphere's surface, r from its centre (the mesh's
-        # convex margin is taken off the offset, so it is not r + margin)
-        rho = self._radius
-        kin = {f: geo.tip_kinematics(theta[f], f) for f in fingers}
-        x = {f: kin[f][0] for f in fingers}
-        nd = {f: (self._sensed_normal(f, x[f], g_po) if self.gains.sensed_normals
-                  else self._tip_normal(f, x[f], g_po)) for f in fingers}
-        landed = [all(nd[f][1] <= self.gains.landing_gap_m for f in pair) for pair, _ in pairs]
-        # pairs that hold share the wrench and the squeeze; a pair with a tip still off the
-        # object (just placed, not pressing) only brings that tip in (approaching)
-        total = sum(wt for (_, wt), on in zip(pairs, landed, strict=True) if on)
-        approaching: set[int] = set()
-        # per finger: the contact point's Jacobian J_c (2, 2) and the force it exerts (2,)
-        J_c = {f: contact_jacobian(kin[f][1], rho * nd[f][0]) for f in fingers}
-        force = {f: [0.0, 0.0] for f in fingers}
-        for (pair, weight), on in zip(pairs, landed, strict=True):
-            if not on:
-                approaching |= {f for f in pair if nd[f][1] > self.gains.landing_gap_m}
-                continue
-            if weight <= 0.0 or min(kin[f][2] for f in pair) < 1e-12:
-                continue
-            share = weight / total
-            n = np.array([nd[f][0] for f in pair])
-            c = np.array([x[f] for f in pair]) + rho * n
-            gains = self.gains
-            forces, _ = pair_forces(c, n, pose[:2], share * wrench, share * sq, mu,
-                                    gains.friction_use, share * gains.min_normal_fraction * sq,
-                                    share * gains.max_squeeze * sq, gains.max_margin,
-                                    [J_c[f].tolist() for f in pair] if gains.max_margin
-                                    else None, float(self._cfg.joint_force_limit))
-            for k, f in enumerate(pair):
-                force[f][0] += float(forces[k, 0])
-                force[f][1] += float(forces[k, 1])
-        wd = 2.0 * float(self._cfg.track_bandwidth)
-        px, py, w_o = float(pose[0]), float(pose[1]), float(vel[2])
-        vx_o, vy_o = float(vel[0]), float(vel[1])
-        floor = 1.0 / self.gains.mass_cap
+        meas: dict[int, FingerMeasurement] = {}
         for f in fingers:
-            nx, ny = float(nd[f][0][0]), float(nd[f][0][1])
-            (j00, j01), (j10, j11) = J_c[f].tolist()
-            # the link-2 point at the contact and the object's material point there
-            rx = float(x[f][0]) + rho * nx - px
-            ry = float(x[f][1]) + rho * ny - py
-            d0, d1 = float(dtheta[f, 0]), float(dtheta[f, 1])
-            sx = j00 * d0 + j01 * d1 - (vx_o - w_o * ry)
-            sy = j10 * d0 + j11 * d1 - (vy_o + w_o * rx)
-            # off the object: closes in along its normal at gains.approach_speed (a velocity
-            # servo: a force would also accelerate the tip sideways, along the finger's
-            # anisotropic mobility J M^-1 J^T)
-            if f in approaching:
-                sx -= self.gains.approach_speed * nx
-                sy -= self.gains.approach_speed * ny
-            # the contact point's operational-space mass (J_c M^-1 J_c^T)^-1, its eigenvalues
-            # capped at gains.mass_cap: near the straight-finger singularity it grows without
-            # bound along the finger, and so would the damping force (from the mobility
-            # J_c M^-1 J_c^T, which stays finite at the singularity)
-            M_f = self._mass_matrix(f, theta[f])
-            m11, m12, m22 = float(M_f[0, 0]), float(M_f[0, 1]), float(M_f[1, 1])
-            det_m = m11 * m22 - m12 * m12
-            i11, i12, i22 = m22 / det_m, -m12 / det_m, m11 / det_m
-            # A = J_c M^-1, mob = A J_c^T
-            a00 = j00 * i11 + j01 * i12
-            a01 = j00 * i12 + j01 * i22
-            a10 = j10 * i11 + j11 * i12
-            a11 = j10 * i12 + j11 * i22
-            Lam = capped_inverse_2x2(a00 * j00 + a01 * j01, a00 * j10 + a01 * j11,
-                                     a10 * j10 + a11 * j11, floor)
-            # the contact's relative velocity damped (zero while the tip sticks or rolls: it
-            # acts only when the tip slides or bounces, and never pulls the object along),
-            # plus the pair's contact force, both through J_c^T
-            fx = force[f][0] - wd * (float(Lam[0, 0]) * sx + float(Lam[0, 1]) * sy)
-            fy = force[f][1] - wd * (float(Lam[1, 0]) * sx + float(Lam[1, 1]) * sy)
-            tau[f, 0] += j00 * fx + j10 * fy
-            tau[f, 1] += j01 * fx + j11 * fy
-        return tau
+            x, J, det = geo.tip_kinematics(theta[f], f)
+            n, gap = (self._sensed_normal(f, x, g_po) if self.gains.sensed_normals
+                      else self._tip_normal(f, x, g_po))
+            meas[f] = FingerMeasurement(x, J, det, dtheta[f], n, gap,
+                                        self._mass_matrix(f, theta[f]))
+        return self._controller.torques(GraspMeasurement(
+            pose, vel, meas, self._m_o, _object_damping(),
+            float(np.tan(np.radians(self._cfg.mu_deg))), float(self._cfg.squeeze_N),
+            self._radius, float(self._cfg.track_bandwidth), geo.M,
+            float(self._cfg.joint_force_limit)), pairs, q_r, v_r, a_r)
 
     def execute(self, segment: Segment) -> PlantState:
         """Track ``segment.theta`` over ``segment.t`` with the squeeze of ``segment.squeeze``."""
         bc, geo = self._require()
         control = self.grasp_control if self.grasp_control is not None else (
             self._cfg.grasp_control)
-        GRASP_CONTROLS.get(control, "PybulletPlant.execute: grasp_control")
+        controller = GRASP_CONTROLS.get(control, "PybulletPlant.execute: grasp_control")
+        if type(self._controller) is not controller:
+            self._controller = controller(self.gains)
         if segment.theta.shape[1] != geo.M:
             raise InputError("Segment.theta", segment.theta.shape,
                              f"has {segment.theta.shape[1]} fingers, the hand {geo.M}")
