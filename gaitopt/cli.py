@@ -38,6 +38,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "Run a robustness campaign file: parallel, resumable, every run stored."),
     "report": ("gaitopt.commands.report",
                "Write a campaign report (Markdown summary and plots) from a result database."),
+    "cache": ("gaitopt.commands.cache",
+              "Show or clear the on-disk cache of precomputations (viability kernels)."),
 }
 
 

@@ -65,19 +65,25 @@ that the 0.44 deg between the real angle and the grid angle had cut below ``min_
 
 Build time (``gaitopt bench``-free figure, 2-core machine, a = .065, b = 1.25a): about 2-4 s
 CPU per (hand, object, mu, direction), dominated by the rotation grid; kernels are cached per
-process (:func:`viability_kernel`), nothing touches the disk.
+process (:func:`viability_kernel`) and on disk (:mod:`gaitopt.cache`, ``viability/``: loading
+one takes milliseconds; the key holds every argument and the source of the modules the build
+runs, so a code change rebuilds).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitopt import cache
 from gaitopt.core.database import GraspDatabase
 from gaitopt.core.fc import check_mu_deg
 from gaitopt.core.hand import Hand
@@ -432,6 +438,68 @@ def viability_kernel(hand: Hand, shape: Ellipse, mu_deg: float, direction: int,
         k = ViabilityKernel(hand, shape, mu, int(direction), int(n_u), int(n_phi), float(early),
                             float(resample), float(min_advance), float(clearance), float(cap),
                             (float(center[0]), float(center[1])), int(n_db),
-                            bool(conservative), bool(robust), float(tie)).build()
+                            bool(conservative), bool(robust), float(tie))
+        path = _disk_path(key)
+        if path is None or not _load(k, path):
+            k.build()
+            if path is not None:
+                _save(k, path)
         _CACHE[key] = k
     return k
+
+
+#: the modules whose code the kernel build runs: their source is part of the disk key
+_BUILD_MODULES = ("gaitopt.primitives.viability", "gaitopt.primitives.limits",
+                  "gaitopt.primitives.common", "gaitopt.primitives.geometry",
+                  "gaitopt.core.database", "gaitopt.core.fc", "gaitopt.core.hand",
+                  "gaitopt.core.shapes", "gaitopt.core.se2")
+#: the arrays of a built kernel, as stored on disk
+_ARRAYS = ("us", "phis", "R", "place", "fc", "value", "layer")
+_STATS = ("edges", "states", "viable", "grid_s", "graph_s", "build_s")
+
+
+def _disk_path(key: tuple[Any, ...]) -> Path | None:
+    d = cache.cache_dir("viability")
+    if d is None:
+        return None
+    return d / f"kernel-{cache.key_digest(key, _BUILD_MODULES)}.npz"
+
+
+def _save(k: ViabilityKernel, path: Path) -> None:
+    """Write ``k``'s arrays to ``path`` (temporary file, then an atomic rename); a cache that
+    cannot be written (read-only home, full disk) only costs the next process a rebuild."""
+    src, dst, adv = k.edges
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, src=src, dst=dst, adv=adv,
+                                stats=np.array([float(k.stats[s]) for s in _STATS]),
+                                **{a: getattr(k, a) for a in _ARRAYS})
+        os.replace(tmp, path)
+    except OSError:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _load(k: ViabilityKernel, path: Path) -> bool:
+    """Fill ``k`` from the entry at ``path``; False (and ``k`` untouched) when there is none
+    or it does not load."""
+    t0 = time.process_time()
+    try:
+        with np.load(path) as z:
+            got = {a: z[a] for a in (*_ARRAYS, "src", "dst", "adv", "stats")}
+    except (OSError, ValueError, KeyError, EOFError):
+        return False
+    shape4 = (3, 2, k.n_u, k.n_phi)
+    if got["R"].shape != shape4 or got["value"].shape != (6, *shape4[1:]):
+        return False
+    for a in _ARRAYS:
+        setattr(k, a, got[a])
+    k.edges = (got["src"], got["dst"], got["adv"])
+    k.stats.update({s: (int(v) if s in ("edges", "states", "viable") else float(v))
+                    for s, v in zip(_STATS, got["stats"].tolist(), strict=True)})
+    k.build_s = float(k.stats["build_s"])
+    k.stats["load_s"] = time.process_time() - t0
+    return True
