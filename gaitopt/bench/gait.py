@@ -26,7 +26,9 @@ marked as such. Timings are wall-clock, printed, never asserted.
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -105,6 +107,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--primitives", default="both", choices=["both", "ours", "paper"])
     parser.add_argument("--rotation", type=float, default=360.0, metavar="DEG")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--profile", default=None, metavar="FILE.prof",
+                        help="write a cProfile of the run (one file per plant and primitive set "
+                             "when there are several: FILE-plant-prims.prof) and print its top "
+                             "functions by cumulative time to stderr; read it with "
+                             "`python -m pstats FILE.prof`")
 
 
 def _switch_lines(label: str, every: int = 5) -> Callable[[Any, Any], None]:
@@ -122,9 +129,11 @@ def _switch_lines(label: str, every: int = 5) -> Callable[[Any, Any], None]:
     return show
 
 
-def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> dict[str, Any]:
+def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float,
+              profile: str | None = None) -> dict[str, Any]:
     """One timed run (see the module docstring); the figures of one primitive set on one
-    plant."""
+    plant. ``profile``: a file to write the run's cProfile to (the profiler's overhead is then
+    in the figures)."""
     from gaitopt.primitives import finger_move
     from gaitopt.sim.api import RunConfig, run
 
@@ -133,15 +142,27 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float) -> d
     clock = dict.fromkeys(BUCKETS, 0.0)
     plants: list[Any] = []
     builds0 = finger_move.nlp_builds()
+    prof = cProfile.Profile() if profile else None
     t1 = time.perf_counter()
     try:
         with timing_proxies(clock, plants):
-            s = run(cfg, progress=_switch_lines(f"{plant} {prim}"),
-                    stage=lambda what: print(f"    preparing: {what}", file=sys.stderr,
-                                             flush=True)).summary()
+            if prof is not None:
+                prof.enable()
+            try:
+                s = run(cfg, progress=_switch_lines(f"{plant} {prim}"),
+                        stage=lambda what: print(f"    preparing: {what}", file=sys.stderr,
+                                                 flush=True)).summary()
+            finally:
+                if prof is not None:
+                    prof.disable()
     except GaitoptError as exc:  # e.g. a primitive set that is not there
         return {"error": f"{type(exc).__name__}: {exc}"}
     wall = time.perf_counter() - t1
+    if prof is not None and profile:
+        prof.dump_stats(profile)
+        print(f"  cProfile of {plant} {prim} written to {profile}; top 25 by cumulative time:",
+              file=sys.stderr)
+        pstats.Stats(prof, stream=sys.stderr).sort_stats("cumulative").print_stats(25)
     rot = abs(float(s["net_rotation_deg"]))
     split = {k: float(v) for k, v in clock.items()}
     split["executor_s"] = wall - sum(split.values())
@@ -175,8 +196,15 @@ def main(args: argparse.Namespace) -> int:
     out: dict[str, Any] = {"row": args.row, "a": cell["a"], "b": cell["b"],
                            "mu_deg": cell["mu_deg"], "rotation_goal_deg": args.rotation,
                            "synthesis_seconds": synth_s, "plants": {}}
+    def profile_file(plant: str, prim: str) -> str | None:
+        if not args.profile or len(plants) * len(prims) == 1:
+            return args.profile
+        stem, dot, ext = args.profile.rpartition(".")
+        return f"{stem}-{plant}-{prim}.{ext}" if dot else f"{args.profile}-{plant}-{prim}"
+
     for plant in plants:
-        runs = {prim: bench_one(cell, plant, prim, args.rotation) for prim in prims}
+        runs = {prim: bench_one(cell, plant, prim, args.rotation, profile_file(plant, prim))
+                for prim in prims}
         o, p = (runs.get(k, {}).get("seconds_per_360_deg") for k in ("ours", "paper"))
         out["plants"][plant] = {"primitives": runs,
                                 "ours_over_paper": o / p if o and p else None}
