@@ -135,6 +135,13 @@ def test_verify_path_skipping_agrees_with_the_dense_check():
             assert (a.ok, a.first_bad, a.samples) == (b.ok, b.first_bad, b.samples)
             assert abs(a.min_object - b.min_object) <= GJK_TOL
             assert abs(a.min_fingers - b.min_fingers) <= GJK_TOL or a.min_fingers == b.min_fingers
+            # without exact minima (Finger Move's setting) the verdict is still the dense one;
+            # the minima are those of the samples measured, never below the dense ones
+            c = verify_path(hand, shape, scene, finger, path, pose, others, kind, 5e-4,
+                            early_exit=early, exact_minima=False)
+            assert (c.ok, c.first_bad, c.samples) == (b.ok, b.first_bad, b.samples)
+            assert c.min_object >= b.min_object - GJK_TOL
+            assert c.min_fingers >= b.min_fingers - GJK_TOL or c.min_fingers == b.min_fingers
             n_bad += not b.ok
     assert n_bad >= 4  # failing paths were part of the comparison
 

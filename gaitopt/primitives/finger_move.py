@@ -370,7 +370,7 @@ class OursFingerMove:
                 if path is None:
                     continue
                 chk = verify_path(self.hand, self.shape, self.scene, finger, path, pose,
-                                  statics, kind, self.margin)
+                                  statics, kind, self.margin, exact_minima=False)
                 if chk.ok:
                     return Trajectory(
                         finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]

@@ -181,8 +181,11 @@ class Trajectory:
     the start configuration; ``end``: (2,) final configuration (the contact configuration for
     ``place``, the parking configuration for ``lift``); ``margin``: the clearance margin the
     path was verified with, m; ``min_clearance``: smallest fcl distance between the finger's
-    capsules and the object / other fingers along the dense check, m (the excluded fingertip
-    contact not counted); ``collision_free``: the fcl check passed with ``margin`` (always True
+    capsules and the object / other fingers at the samples of the check that fcl measured, m
+    (the excluded fingertip contact not counted; at least ``margin`` when the check passed; our
+    Finger Move does not measure the samples its Lipschitz bound proves clear, so this can
+    exceed the dense minimum, see :func:`gaitopt.primitives.verify.verify_path`);
+    ``collision_free``: the fcl check passed with ``margin`` (always True
     for our Finger Move, which returns a failure instead; the paper's returns its straight line
     regardless, as Algorithm 2 does, and reports the check here); ``info``: solver figures.
     The path between rows of ``theta`` is the linear interpolation in joint space (that is what

@@ -257,6 +257,7 @@ def verify_path(
     step: float | None = None,
     tip_exclusion: float | None = None,
     early_exit: bool = True,
+    exact_minima: bool = True,
 ) -> PathCheck:
     """:func:`verify_path_dense` (same arguments, same :class:`PathCheck`: verdict, minima,
     ``samples``, ``first_bad``) with fcl queried only where its answer can matter.
@@ -276,7 +277,14 @@ def verify_path(
     places them (same arithmetic; fcl's GJK answer can move by ~1e-6 m under 1e-18 m input
     changes), and the samples of the approach segment (the place approach, the lift retreat)
     are checked exactly as in the dense version. The exact second check (module docstring) is
-    the dense version's, at every sample; a sample it rejects is never skipped."""
+    the dense version's, at every sample; a sample it rejects is never skipped.
+
+    ``exact_minima`` False drops the second skipping condition: the verdict, ``first_bad`` and
+    ``samples`` are still the dense ones, the minima are those of the samples fcl measured
+    (never below the dense minima, and at least ``margin`` on a passing path). Finger Move
+    uses it: it acts on the verdict only, and the condition costs about four times the fcl
+    queries (the minimum of a clear path lies where the path comes closest, but proving that
+    no other sample is closer needs most samples measured)."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
     need = margin + GJK_TOL
@@ -339,7 +347,9 @@ def verify_path(
         budget = fcl_lower_bound(d) + cum[n]
         m = bisect.bisect_right(cum, budget - need)
         group_min = min_obj if tgt == 0 else min_fin
-        if group_min < math.inf:
+        if not exact_minima:
+            pass  # the verdict alone: skip wherever the bound proves the sample clear
+        elif group_min < math.inf:
             m = min(m, bisect.bisect_left(cum, budget - group_min))
         else:
             m = n + 1
