@@ -1,9 +1,10 @@
 """FINGER_MOVE, ours: joint-path optimization with casadi (IPOPT), verified with python-fcl.
 
 For one finger, ``K`` knots ``theta_0 .. theta_{K-1}`` (each ``[theta_1, theta_2]``, rad) with
-linear interpolation in joint space between them. Two NLPs per finger, each built once (casadi
-``SX`` + ``nlpsol("ipopt")`` with a parameter vector, :class:`MoveNLP`; once per process for a
-given hand geometry and object, :func:`shared_nlp`) and re-solved with new parameter values:
+linear interpolation in joint space between them. Two NLPs (place, lift), each built once per
+process for given link lengths (casadi ``SX`` + ``nlpsol("ipopt")`` with a parameter vector
+that carries the finger's base and the ellipse too, :class:`MoveNLP`, :func:`shared_nlp`), and
+re-solved with new parameter values:
 
 * ``place``: ``theta_0`` = current angles, ``theta_{K-2}`` = IK of the *approach point*
   ``x + d_app n_out`` (``d_app = link_radius + 2 mm`` outside the target contact ``x`` along
@@ -94,19 +95,19 @@ def approach_configs(hand: Hand, shape: Ellipse, finger: int, pose: np.ndarray, 
     return None
 
 
-def _config_constraints(hand: Hand, shape: Ellipse, finger: int, n_static: int, q: ca.SX,
-                        cx: ca.SX, cy: ca.SX, cp: ca.SX, sp: ca.SX, margin: ca.SX,
-                        st: ca.SX) -> tuple[list[ca.SX], list[float]]:
-    """Clearance constraints (mm-scaled, ``>= 0``) of one configuration ``q`` (2,) of
-    ``finger``: 8 link points against the object (``cx, cy`` centre, ``cp, sp`` cos/sin of its
-    angle) with the surrogate distance, 4 points against each of the ``n_static`` segments in
-    ``st`` (4 per segment), with clearance ``margin`` (m). Returns ``(g, lbg)``."""
-    g = hand.bases[finger]
-    ox, oy = float(g[0, 2]), float(g[1, 2])
-    c0, s0 = float(g[0, 0]), float(g[1, 0])
+def _config_constraints(hand: Hand, n_static: int, q: ca.SX, cx: ca.SX, cy: ca.SX, cp: ca.SX,
+                        sp: ca.SX, margin: ca.SX, st: ca.SX,
+                        geom: ca.SX) -> tuple[list[ca.SX], list[float]]:
+    """Clearance constraints (mm-scaled, ``>= 0``) of one configuration ``q`` (2,) of a finger
+    with ``hand``'s link lengths and radius: 8 link points against the object (``cx, cy``
+    centre, ``cp, sp`` cos/sin of its angle) with the surrogate distance, 4 points against each
+    of the ``n_static`` segments in ``st`` (4 per segment), with clearance ``margin`` (m).
+    ``geom`` (7,): the finger's base ``ox, oy`` (m) and ``cos, sin`` of its angle, the object's
+    semi-axes ``a, b`` and ``min(a, b)`` (m), so that one graph serves every finger and object.
+    Returns ``(g, lbg)``."""
+    ox, oy, c0, s0, sa, sb, rmin = (geom[k] for k in range(7))
     l1, l2 = hand.len1, hand.len2
     r = hand.link_radius
-    rmin = min(shape.a, shape.b)
     gs: list[ca.SX] = []
     lbg: list[float] = []
     t1, t12 = q[0], q[0] + q[1]
@@ -119,7 +120,7 @@ def _config_constraints(hand: Hand, shape: Ellipse, finger: int, n_static: int, 
     for px, py in pts:
         bx = cp * (px - cx) + sp * (py - cy)
         by = -sp * (px - cx) + cp * (py - cy)
-        rho = ca.sqrt((bx / shape.a) ** 2 + (by / shape.b) ** 2 + 1e-12)
+        rho = ca.sqrt((bx / sa) ** 2 + (by / sb) ** 2 + 1e-12)
         gs.append(_G_SCALE * ((rho - 1.0) * rmin - r - margin))
         lbg.append(0.0)
     for j in range(n_static):
@@ -135,36 +136,49 @@ def _config_constraints(hand: Hand, shape: Ellipse, finger: int, n_static: int, 
     return gs, lbg
 
 
+def _geometry(hand: Hand, shape: Ellipse, finger: int) -> np.ndarray:
+    """The ``geom`` parameters (7,) of :func:`_config_constraints` for ``finger`` and ``shape``."""
+    g = hand.bases[finger]
+    return np.array([g[0, 2], g[1, 2], g[0, 0], g[1, 0], shape.a, shape.b,
+                     min(shape.a, shape.b)], float)
+
+
 class MoveNLP:
-    """The trajectory NLP of one finger and one kind (``"place"`` / ``"lift"``), built once.
+    """The trajectory NLP of one kind (``"place"`` / ``"lift"``) for fingers with ``hand``'s
+    links, built once.
 
     Built directly as a casadi ``SX`` graph and an ``nlpsol("ipopt")`` instance whose parameter
     vector carries everything that changes between calls (the fixed knots, the object pose, the
-    other fingers' segments, the clearance), so a re-solve is only a numeric call (no graph
+    other fingers' segments, the clearance, the finger's base and the object's semi-axes), so
+    one instance serves every finger of every hand with these links and every ellipse (a
+    campaign worker builds it once, not once per run and finger), and a re-solve is only a
+    numeric call (no graph
     rebuilding, which is what made ``Opti`` re-solves slow here). The fixed knots (start, approach
     knot, end) are substituted from the parameters, so the decision is the free knots only.
     Clearance constraints are imposed at every free knot *and* at the joint-space midpoint of every
     knot interval that has a free end (the executed path is the linear interpolation, and
     constraining knots alone lets an interval cut through the object).
 
-    ``solve(th0, via, thK, pose, static, margin, guess)``: ``th0, via, thK`` (2,) rad;
+    ``solve(th0, via, thK, pose, static, margin, guess, geom)``: ``th0, via, thK`` (2,) rad;
     ``pose`` (3,) object pose; ``static`` (S, 2, 2) other fingers' link segments in P (m);
-    ``margin`` (m); ``guess`` (K, 2) rad. Returns ``(path (K, 2) | None, status, ms)``.
+    ``margin`` (m); ``guess`` (K, 2) rad; ``geom`` (7,) the finger and object
+    (:func:`_geometry`). Returns ``(path (K, 2) | None, status, ms)``.
     """
 
-    def __init__(self, hand: Hand, shape: Ellipse, finger: int, kind: str, K: int,
-                 n_static: int, fast_build: bool = True) -> None:
+    def __init__(self, hand: Hand, kind: str, K: int, n_static: int,
+                 fast_build: bool = True) -> None:
         if kind not in ("place", "lift"):
             raise InputError("kind", kind, "must be 'place' or 'lift'", "MoveNLP")
         self.K, self.kind, self.n_static = K, kind, n_static
         nf = K - 3
         self.nf = nf
         x = ca.SX.sym("x", 2 * nf)
-        n_p = 2 + 2 + 2 + 3 + 1 + 4 * max(n_static, 1)
+        n_p = 2 + 2 + 2 + 3 + 1 + 7 + 4 * max(n_static, 1)
         p = ca.SX.sym("p", n_p)
         th0, via, thK = p[0:2], p[2:4], p[4:6]
         cx, cy, ph, margin = p[6], p[7], p[8], p[9]
-        st = p[10:]
+        geom = p[10:17]
+        st = p[17:]
         free = [x[2 * k: 2 * k + 2] for k in range(nf)]
         if kind == "place":
             knots = [th0, *free, via, thK]
@@ -186,17 +200,18 @@ class MoveNLP:
             qs = ca.SX.sym("q", 2)
             cs = ca.SX.sym("c", 5)  # cx, cy, cos(phi), sin(phi), margin
             sts = ca.SX.sym("st", st.shape[0])
-            g1, lbg1 = _config_constraints(hand, shape, finger, n_static, qs, cs[0], cs[1],
-                                           cs[2], cs[3], cs[4], sts)
-            cfg_fun = ca.Function("cfg", [qs, cs, sts], [ca.vertcat(*g1)])
+            gms = ca.SX.sym("geom", 7)
+            g1, lbg1 = _config_constraints(hand, n_static, qs, cs[0], cs[1], cs[2], cs[3],
+                                           cs[4], sts, gms)
+            cfg_fun = ca.Function("cfg", [qs, cs, sts, gms], [ca.vertcat(*g1)])
             cvec = ca.vertcat(cx, cy, cp, sp, margin)
-            gs = [cfg_fun(q, cvec, st) for q in configs]
+            gs = [cfg_fun(q, cvec, st, geom) for q in configs]
             lbg = lbg1 * len(configs)
         else:
             gs, lbg = [], []
             for q in configs:
-                g1, lbg1 = _config_constraints(hand, shape, finger, n_static, q, cx, cy, cp, sp,
-                                               margin, st)
+                g1, lbg1 = _config_constraints(hand, n_static, q, cx, cy, cp, sp, margin, st,
+                                               geom)
                 gs += g1
                 lbg += lbg1
         X = ca.horzcat(*knots).T  # (K, 2)
@@ -208,7 +223,7 @@ class MoveNLP:
         self.f_fun = ca.Function("f", [x, p], [f])
         nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*gs)}
         self.solver = ca.nlpsol(
-            f"move_{kind}_{finger}", "ipopt", nlp,
+            f"move_{kind}_{n_static}", "ipopt", nlp,
             {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
              "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
              "ipopt.acceptable_iter": 5, "ipopt.mu_init": 1e-3,
@@ -221,12 +236,12 @@ class MoveNLP:
         self.last_cpu_ms = 0.0  #: process CPU time of the last solve (ms)
 
     def solve(self, th0: np.ndarray, via: np.ndarray, thK: np.ndarray, pose: np.ndarray,
-              static: np.ndarray, margin: float,
-              guess: np.ndarray) -> tuple[np.ndarray | None, str, float]:
+              static: np.ndarray, margin: float, guess: np.ndarray,
+              geom: np.ndarray) -> tuple[np.ndarray | None, str, float]:
         st = np.full((max(self.n_static, 1), 4), 1e3)  # far away when absent
         if self.n_static:
             st[: len(static)] = np.asarray(static, float).reshape(-1, 4)
-        pv = np.concatenate([th0, via, thK, pose, [margin], st.ravel()])
+        pv = np.concatenate([th0, via, thK, pose, [margin], geom, st.ravel()])
         x0 = np.asarray(guess, float)[self.free_rows].ravel()
         t0, c0 = time.perf_counter(), time.process_time()
         res = self.solver(x0=x0, p=pv, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=np.inf)
@@ -252,20 +267,19 @@ def nlp_builds() -> int:
     return _NLP_BUILDS[0]
 
 
-def shared_nlp(hand: Hand, shape: Ellipse, finger: int, kind: str, K: int,
-               n_static: int) -> MoveNLP:
-    """The :class:`MoveNLP` of this hand geometry, object, finger, kind, ``K`` and
-    ``n_static``, built once per process (building one takes ~0.3 s, mostly casadi's
-    derivative generation; a re-solve is a numeric call). Two Finger Moves for the same hand and
-    object (successive runs of a campaign worker, the benchmarks) share it; a solve uses only
-    its arguments, so sharing changes no result."""
-    key = (hand.bases.tobytes(), hand.len1, hand.len2, hand.link_radius, hand.theta2_max,
-           float(shape.a), float(shape.b), int(finger), kind, int(K), int(n_static))
+def shared_nlp(hand: Hand, kind: str, K: int, n_static: int) -> MoveNLP:
+    """The :class:`MoveNLP` of these link lengths, radius and fold-back limit, kind, ``K`` and
+    ``n_static``, built once per process (building one takes ~0.2 s CPU, mostly casadi's
+    derivative generation; a re-solve is a numeric call). Every finger, object and run with
+    these links shares it (a campaign worker builds two or three in all); a solve uses only its
+    arguments, so sharing changes no result."""
+    key = (hand.len1, hand.len2, hand.link_radius, hand.theta2_max, kind, int(K),
+           int(n_static))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
         if len(_NLP_CACHE) >= _NLP_CACHE_MAX:
             _NLP_CACHE.pop(next(iter(_NLP_CACHE)))  # oldest first
-        nlp = _NLP_CACHE[key] = MoveNLP(hand, shape, finger, kind, K, n_static)
+        nlp = _NLP_CACHE[key] = MoveNLP(hand, kind, K, n_static)
         _NLP_BUILDS[0] += 1
     return nlp
 
@@ -297,7 +311,8 @@ class OursFingerMove:
         self.nlp_margins = tuple(float(m) for m in nlp_margins)
         self.d_app = hand.link_radius + 2e-3 if d_app is None else float(d_app)
         self.scene = FclScene(shape.a, shape.b, hand.link_radius)
-        self._nlps: dict[tuple[int, str, int], MoveNLP] = {}
+        self._nlps: dict[tuple[str, int], MoveNLP] = {}
+        self._geom = [_geometry(hand, shape, f) for f in range(hand.M)]
         self._park: dict[int, np.ndarray] = {}
 
     def park(self, finger: int, center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
@@ -306,10 +321,10 @@ class OursFingerMove:
             self._park[finger] = park_configuration(self.hand, self.shape, finger, center)
         return self._park[finger]
 
-    def _nlp(self, finger: int, kind: str, n_static: int) -> MoveNLP:
-        key = (finger, kind, n_static)
+    def _nlp(self, kind: str, n_static: int) -> MoveNLP:
+        key = (kind, n_static)
         if key not in self._nlps:
-            self._nlps[key] = shared_nlp(self.hand, self.shape, finger, kind, self.K, n_static)
+            self._nlps[key] = shared_nlp(self.hand, kind, self.K, n_static)
         return self._nlps[key]
 
     def _near_segments(self, state: HandState, finger: int) -> np.ndarray:
@@ -341,7 +356,7 @@ class OursFingerMove:
         others = [k for k in range(self.hand.M) if k != finger]
         static = self._near_segments(state, finger)
         statics = [(k, np.asarray(state.theta[k])) for k in others]
-        nlp = self._nlp(finger, kind, len(static))
+        nlp = self._nlp(kind, len(static))
         via = _wrap_near(via, float(th0[0]))
         thK = _wrap_near(thK, float(via[0]))
         ends = [(via, thK)]
@@ -362,7 +377,8 @@ class OursFingerMove:
         for m in self.nlp_margins:
             for v, tK in ends:
                 guess = _guess(th0, v, tK, self.K, kind)
-                path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess)
+                path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess,
+                                             self._geom[finger])
                 total_ms += ms
                 total_cpu += nlp.last_cpu_ms
                 solves += 1
