@@ -49,10 +49,12 @@ BUCKETS = ("manipulate_s", "grasp_select_s", "finger_move_s", "plant_s")
 
 class Timed:
     """Delegates every attribute to ``inner``; the methods named in ``buckets`` add their wall
-    time (s) to ``clock[buckets[name]]``."""
+    time (s) to ``clock[buckets[name]]`` and count their calls in ``calls[name]``."""
 
-    def __init__(self, inner: Any, buckets: dict[str, str], clock: dict[str, float]) -> None:
+    def __init__(self, inner: Any, buckets: dict[str, str], clock: dict[str, float],
+                 calls: dict[str, int] | None = None) -> None:
         self._inner, self._buckets, self._clock = inner, buckets, clock
+        self._calls = {} if calls is None else calls
 
     def __getattr__(self, name: str) -> Any:
         attr = getattr(self._inner, name)
@@ -61,21 +63,24 @@ class Timed:
             return attr
 
         def timed(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
+            self._calls[name] = self._calls.get(name, 0) + 1
             try:
                 return attr(*args, **kwargs)
             finally:
                 self._clock[key] += time.perf_counter() - t0
+                cpu_key = "cpu_" + key
+                self._clock[cpu_key] = self._clock.get(cpu_key, 0.0) + time.process_time() - c0
 
         return timed
 
 
 @contextmanager
-def timing_proxies(clock: dict[str, float],
-                   plants: list[Any] | None = None) -> Iterator[None]:
+def timing_proxies(clock: dict[str, float], plants: list[Any] | None = None,
+                   calls: dict[str, int] | None = None) -> Iterator[None]:
     """Within the block, the primitive sets and plants that :func:`gaitopt.sim.api.run` makes
-    are wrapped in :class:`Timed` proxies feeding ``clock``; the plants made are appended to
-    ``plants``."""
+    are wrapped in :class:`Timed` proxies feeding ``clock`` (and the primitives' call counts
+    ``calls``); the plants made are appended to ``plants``."""
     if plants is None:
         plants = []
     import gaitopt.sim.api as api
@@ -85,7 +90,7 @@ def timing_proxies(clock: dict[str, float],
     make_plant: Callable[..., Any] = api.make_plant
 
     def timed_prims(*args: Any, **kwargs: Any) -> Any:
-        return Timed(make_prims(*args, **kwargs), PRIM_BUCKETS, clock)
+        return Timed(make_prims(*args, **kwargs), PRIM_BUCKETS, clock, calls)
 
     def timed_plant(*args: Any, **kwargs: Any) -> Any:
         plant = make_plant(*args, **kwargs)
@@ -142,10 +147,12 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float,
     clock = dict.fromkeys(BUCKETS, 0.0)
     plants: list[Any] = []
     builds0 = finger_move.nlp_builds()
+    solves0 = finger_move.solve_counts()
+    calls: dict[str, int] = {}
     prof = cProfile.Profile() if profile else None
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     try:
-        with timing_proxies(clock, plants):
+        with timing_proxies(clock, plants, calls):
             if prof is not None:
                 prof.enable()
             try:
@@ -157,21 +164,40 @@ def bench_one(cell: dict[str, Any], plant: str, prim: str, rotation: float,
                     prof.disable()
     except GaitoptError as exc:  # e.g. a primitive set that is not there
         return {"error": f"{type(exc).__name__}: {exc}"}
-    wall = time.perf_counter() - t1
+    wall, cpu = time.perf_counter() - t1, time.process_time() - c1
     if prof is not None and profile:
         prof.dump_stats(profile)
         print(f"  cProfile of {plant} {prim} written to {profile}; top 25 by cumulative time:",
               file=sys.stderr)
         pstats.Stats(prof, stream=sys.stderr).sort_stats("cumulative").print_stats(25)
     rot = abs(float(s["net_rotation_deg"]))
-    split = {k: float(v) for k, v in clock.items()}
+    split = {k: float(clock[k]) for k in BUCKETS}
     split["executor_s"] = wall - sum(split.values())
+    # the same split in process CPU time (on a shared machine wall time includes waiting)
+    split_cpu = {k: float(clock.get("cpu_" + k, 0.0)) for k in BUCKETS}
+    split_cpu["executor_s"] = cpu - sum(split_cpu.values())
     # the plant's time: Bullet's stepping (physics) and the rest (the grasp controllers);
     # the kinematic plant has no physics
     split["physics_s"] = float(sum(getattr(p, "physics_seconds", 0.0) for p in plants))
     split["control_s"] = split["plant_s"] - split["physics_s"]
+    solves = {k: v - solves0[k] for k, v in finger_move.solve_counts().items()}
+    sw = max(int(s["grasp_switches"]), 1)
+    fm_calls = calls.get("place", 0) + calls.get("lift", 0)
+    n_sol = int(solves["solves"])
+    finger_moves = {
+        "calls": fm_calls, "calls_per_switch": fm_calls / sw,
+        "ms_per_call": 1e3 * split["finger_move_s"] / fm_calls if fm_calls else None,
+        "nlp_solves": n_sol, "solves_per_switch": n_sol / sw,
+        "ms_per_solve": solves["wall_ms"] / n_sol if n_sol else None,
+        "cpu_ms_per_solve": solves["cpu_ms"] / n_sol if n_sol else None,
+        "iters_per_solve": solves["iters"] / n_sol if n_sol else None,
+    }
     return {
         "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "split_cpu": split_cpu,
+        "finger_move": finger_moves,
+        "calls": calls,
         "net_rotation_deg": s["net_rotation_deg"],
         "seconds_per_360_deg": wall * 360.0 / rot if rot > 0 else None,
         "extrapolated": rot < abs(rotation) - 1e-6,
@@ -239,12 +265,28 @@ def print_text(out: dict[str, Any]) -> None:
                   f"{sp['finger_move_s']:6.2f} {sp['physics_s']:6.2f} {sp['control_s']:6.2f} "
                   f"{sp['executor_s']:6.2f} "
                   f"{r['finger_move_builds']:4d}  {r['stop_reason']}")
+            fm = r.get("finger_move", {})
+            if fm.get("calls"):
+                per_solve = ("" if fm["ms_per_solve"] is None else
+                             f", {fm['nlp_solves']} NLP solves ({fm['solves_per_switch']:.2f} "
+                             f"per switch, {fm['ms_per_solve']:.1f} ms wall / "
+                             f"{fm['cpu_ms_per_solve']:.1f} ms CPU per solve, "
+                             f"{fm['iters_per_solve']:.1f} IPOPT iterations)")
+                sc = r["split_cpu"]
+                print(f"{'':>9} {'(CPU)':>6} {'':>8} {r['cpu_seconds']:7.2f} {'':>8} {'':>3} "
+                      f"{sc['manipulate_s']:6.2f} {sc['grasp_select_s']:6.2f} "
+                      f"{sc['finger_move_s']:6.2f} {'':>6} {sc['plant_s']:6.2f} "
+                      f"{sc['executor_s']:6.2f}")
+                print(f"{'':>9} {'':>6}  Finger Move: "
+                      f"{fm['calls']} calls ({fm['calls_per_switch']:.2f} per switch, "
+                      f"{fm['ms_per_call']:.1f} ms per call){per_solve}")
         if d["ours_over_paper"] is not None:
             print(f"{plant:>9}  ours / paper (s per 360 deg, same run): "
                   f"{d['ours_over_paper']:.2f}")
     print("split columns in seconds: Manipulate, Grasp Select, Finger Move, physics (Bullet's "
           "stepping), control (the plant's controllers), executor and setup; NLPs: casadi "
-          "Finger Move NLPs built in the run")
+          "Finger Move NLPs built in the run; the (CPU) line: the same split in process CPU "
+          "seconds (ctrl: the whole plant), which waiting on a shared machine does not inflate")
     if extrap:
         print("* the run stopped before the goal: the figure is extrapolated from the rotation "
               "reached")

@@ -57,7 +57,8 @@ from gaitopt.primitives.retreat import plan_retreat
 from gaitopt.primitives.state import HandState, MoveFailure, Trajectory
 from gaitopt.primitives.verify import verify_path
 
-__all__ = ["MoveNLP", "OursFingerMove", "approach_configs", "nlp_builds", "shared_nlp"]
+__all__ = ["MoveNLP", "OursFingerMove", "approach_configs", "nlp_builds", "shared_nlp",
+           "solve_counts"]
 
 _SRC = "FingerMove(ours)"
 #: constraints are clearances in millimetres: O(1) values keep IPOPT's barrier well scaled
@@ -250,6 +251,10 @@ class MoveNLP:
         stats = self.solver.stats()
         status = str(stats.get("return_status", "unknown"))
         self.last_iters = int(stats.get("iter_count", -1))
+        _SOLVES["solves"] += 1
+        _SOLVES["wall_ms"] += ms
+        _SOLVES["cpu_ms"] += self.last_cpu_ms
+        _SOLVES["iters"] += max(self.last_iters, 0)
         if not stats.get("success", False):
             return None, status, ms
         path = np.asarray(self._X(res["x"], pv), float).reshape(self.K, 2)
@@ -265,6 +270,16 @@ _NLP_BUILDS = [0]
 def nlp_builds() -> int:
     """How many :class:`MoveNLP` this process has built through :func:`shared_nlp`."""
     return _NLP_BUILDS[0]
+
+
+#: process totals of the NLP solves: count, wall ms, CPU ms, IPOPT iterations
+_SOLVES = {"solves": 0, "wall_ms": 0.0, "cpu_ms": 0.0, "iters": 0}
+
+
+def solve_counts() -> dict[str, float]:
+    """Totals of every :meth:`MoveNLP.solve` in this process (``solves``, ``wall_ms``,
+    ``cpu_ms``, ``iters``): a benchmark takes the difference over a run."""
+    return dict(_SOLVES)
 
 
 def shared_nlp(hand: Hand, kind: str, K: int, n_static: int) -> MoveNLP:
