@@ -76,6 +76,7 @@ import math
 import os
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -490,7 +491,7 @@ def _load(k: ViabilityKernel, path: Path) -> bool:
     try:
         with np.load(path) as z:
             got = {a: z[a] for a in (*_ARRAYS, "src", "dst", "adv", "stats")}
-    except (OSError, ValueError, KeyError, EOFError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return False
     shape4 = (3, 2, k.n_u, k.n_phi)
     if got["R"].shape != shape4 or got["value"].shape != (6, *shape4[1:]):
