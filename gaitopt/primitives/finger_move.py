@@ -425,7 +425,7 @@ class OursFingerMove:
                         finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]
                         min(chk.min_object, chk.min_fingers), True,
                         {"solve_ms": total_ms, "solve_cpu_ms": total_cpu, "solves": solves,
-                         "nlp_margin": m,
+                         "nlp_margin": m, "nlp_n_static": len(static),
                          "status": status, "fcl_samples": chk.samples},
                     )
                 n_collide += 1
