@@ -111,6 +111,7 @@ RUNS: list[tuple[str, list[str], int]] = [
                           "--workers", "1", "--set", "plant=kinematic", "--set",
                           "rotation_deg=10", "--max-runs", "1", "--db", "table2.db"], 0),
     ("gaitopt report", ["gaitopt", "report", "table2.db", "--out", "report/"], 0),
+    ("gaitopt cache", ["gaitopt", "cache", "list"], 0),
     ("python -m gaitopt_verify.mutation", [sys.executable, "-m", "gaitopt_verify.mutation",
                                            "--per-kind", "2", "--examples", "3", "--steps", "5",
                                            "--spec", "gait_controller"], 0),
