@@ -1,12 +1,13 @@
 """The on-disk cache of precomputations that cost seconds and depend only on their inputs.
 
 What is cached: the Grasp Select viability kernels (:mod:`gaitopt.primitives.viability`, one
-``.npz`` per (hand, object, friction angle, grid, margin, ...) key). A campaign builds each
-kernel once per machine instead of once per run and worker.
+``.npz`` per (hand, object, friction angle, grid, margin, ...) key), so a campaign builds each
+kernel once per machine instead of once per run and worker; and, with ``GAITOPT_CODEGEN=1``,
+the compiled Finger Move NLPs (:mod:`gaitopt.primitives.codegen`, ``nlp/``, one ``.so`` each).
 
 Where: ``$GAITOPT_CACHE_DIR`` when set, else ``$XDG_CACHE_HOME/gaitopt``, else
-``~/.cache/gaitopt``; one sub-directory per kind (``viability/``). ``GAITOPT_CACHE_DIR=off``
-turns the disk cache off (everything is rebuilt per process, as without this module).
+``~/.cache/gaitopt``; one sub-directory per kind (``viability/``, ``nlp/``).
+``GAITOPT_CACHE_DIR=off`` turns the disk cache off (everything is rebuilt per process).
 ``gaitopt cache path`` prints the directory, ``gaitopt cache list`` the entries,
 ``gaitopt cache clear`` deletes them; deleting the directory by hand is just as safe.
 
@@ -29,7 +30,7 @@ __all__ = ["CACHE_ENV", "cache_dir", "clear", "entries", "key_digest", "source_d
 
 #: environment variable naming the cache directory (``off``: no disk cache)
 CACHE_ENV = "GAITOPT_CACHE_DIR"
-KINDS = ("viability",)
+KINDS = ("viability", "nlp")
 
 
 def root() -> Path | None:

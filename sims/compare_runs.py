@@ -8,10 +8,14 @@ same end. This script checks exactly that on the run records (the JSON lines tha
     python sims/compare_runs.py record OUT.jsonl [--row 1] [--plant kinematic]
         [--primitives ours] [--rotation 360]
     python sims/compare_runs.py compare BEFORE.jsonl AFTER.jsonl [--tol-deg 1e-6]
+    python sims/compare_runs.py compare-db BEFORE.db AFTER.db [--tol-deg 1e-6]
 
 ``record`` runs the configuration ``gaitopt bench gait`` times (Table II cell, plant,
 primitive set, rotation goal; frames off) and writes its record. ``compare`` prints the first
 differing step and field, or that the runs are the same; exit code 0 same, 1 different.
+``compare-db`` does the same on the summaries of two campaign databases (``gaitopt campaign
+--db``): the runs with the same parameters in both must have the same status, success, grasp
+switches, stop reason and rotation.
 
 Compared per step: the strategy node and state, the mapped rule and primitive, the measured
 propositions (``l_i``, contacts, sector), the notes (they name each grasp: ``grasp select:
@@ -81,6 +85,50 @@ def compare(a: str, b: str, tol: float) -> list[str]:
     return out
 
 
+def compare_db(a: str, b: str, tol: float) -> tuple[list[str], dict[str, Any]]:
+    """Compare the runs two campaign databases have in common (same parameters): status,
+    works, grasp switches, stop reason, net rotation (to ``tol`` deg). Returns the differences
+    and the totals (runs, works, CPU and elapsed seconds of each side)."""
+    import sqlite3
+
+    def rows(path: str) -> dict[str, dict[str, Any]]:
+        if not Path(path).is_file():
+            raise SystemExit(f"{path}: no such database")
+        con = sqlite3.connect(path)
+        try:
+            out = {}
+            for key, params, status, reason, result, elapsed, cpu in con.execute(
+                    "select key, params, status, reason, result, elapsed_s, cpu_s from runs"):
+                res = json.loads(result) if result and result != "None" else {}
+                out[key] = {"params": params, "status": status, "reason": reason,
+                            "works": bool(res.get("works")), "elapsed": float(elapsed or 0),
+                            "cpu": float(cpu or 0), "res": res}
+            return out
+        finally:
+            con.close()
+
+    ra, rb = rows(a), rows(b)
+    common = sorted(set(ra) & set(rb))
+    diffs: list[str] = []
+    for k in common:
+        x, y = ra[k], rb[k]
+        for f in ("status", "works"):
+            if x[f] != y[f]:
+                diffs.append(f"{x['params']}: {f} {x[f]!r} != {y[f]!r} "
+                             f"({x['reason']!r} / {y['reason']!r})")
+        for f in ("grasp_switches", "stop_reason"):
+            if x["res"].get(f) != y["res"].get(f):
+                diffs.append(f"{x['params']}: {f} {x['res'].get(f)!r} != {y['res'].get(f)!r}")
+        ra_, rb_ = x["res"].get("net_rotation_deg"), y["res"].get("net_rotation_deg")
+        if (ra_ is None) != (rb_ is None) or (ra_ is not None and abs(ra_ - rb_) > tol):
+            diffs.append(f"{x['params']}: net_rotation_deg {ra_} != {rb_}")
+    tot = {side: {"runs": len(common), "works": sum(r[k]["works"] for k in common),
+                  "cpu_s": sum(r[k]["cpu"] for k in common),
+                  "elapsed_s": sum(r[k]["elapsed"] for k in common)}
+           for side, r in (("before", ra), ("after", rb))}
+    return diffs, tot
+
+
 def record(args: argparse.Namespace) -> int:
     from gaitopt.sim.api import RunConfig, row_cells, run
 
@@ -112,9 +160,25 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("before", metavar="BEFORE.jsonl")
     c.add_argument("after", metavar="AFTER.jsonl")
     c.add_argument("--tol-deg", type=float, default=1e-6)
+    d = sub.add_parser("compare-db", help="compare the common runs of two campaign databases")
+    d.add_argument("before", metavar="BEFORE.db")
+    d.add_argument("after", metavar="AFTER.db")
+    d.add_argument("--tol-deg", type=float, default=1e-6)
     args = ap.parse_args(argv)
     if args.cmd == "record":
         return record(args)
+    if args.cmd == "compare-db":
+        diffs, tot = compare_db(args.before, args.after, args.tol_deg)
+        for side, t in tot.items():
+            print(f"{side + ':':7} {t['runs']} common runs, {t['works']} work, CPU "
+                  f"{t['cpu_s']:.1f} s, run time {t['elapsed_s']:.1f} s (sum over runs)")
+        if diffs:
+            print("DIFFERENT:")
+            for x in diffs:
+                print("  " + x)
+            return 1
+        print("same outcomes: status, works, switches, stop reason and rotation of every run")
+        return 0
     diffs = compare(args.before, args.after, args.tol_deg)
     sa, ma = load(args.before)
     sb, mb = load(args.after)

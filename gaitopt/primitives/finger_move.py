@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -54,6 +55,7 @@ from gaitopt.core import se2
 from gaitopt.core.hand import Hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
+from gaitopt.primitives.codegen import compiled_nlpsol
 from gaitopt.primitives.collision import FclScene
 from gaitopt.primitives.common import contact_u, elbow_of, park_configuration
 from gaitopt.primitives.geometry import point_segment_distance
@@ -228,12 +230,18 @@ class MoveNLP:
         self.g_fun = ca.Function("g", [x, p], [ca.vertcat(*gs)])
         self.f_fun = ca.Function("f", [x, p], [f])
         nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*gs)}
-        self.solver = ca.nlpsol(
-            f"move_{kind}_{n_static}", "ipopt", nlp,
-            {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-             "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-             "ipopt.acceptable_iter": 5, "ipopt.mu_init": 1e-3,
-             "ipopt.mu_strategy": "adaptive"})
+        opts: dict[str, Any] = {
+            "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "ipopt.max_iter": 150, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
+            "ipopt.acceptable_iter": 5, "ipopt.mu_init": 1e-3,
+            "ipopt.mu_strategy": "adaptive"}
+        name = f"move_{kind}_{n_static}_{K}"
+        # compiled derivatives when GAITOPT_CODEGEN is on and a C compiler is there
+        # (gaitopt.primitives.codegen); else casadi's own evaluation, with the same results
+        compiled = compiled_nlpsol(name, nlp, opts)
+        #: True when the solver runs compiled derivatives
+        self.compiled = compiled is not None
+        self.solver = compiled if compiled is not None else ca.nlpsol(name, "ipopt", nlp, opts)
         self.lbg = np.asarray(lbg)
         self.lbx = np.tile([-np.inf, -hand.theta2_max], nf)
         self.ubx = np.tile([np.inf, hand.theta2_max], nf)
