@@ -142,11 +142,14 @@ def test_fast_nlp_build_is_the_same_nlp():
     assert isinstance(c, GraspChoice)
     static = np.concatenate([hand.capsules(ls.state.theta[j], j) for j in range(hand.M)
                              if j != ls.aux])
-    fast = MoveNLP(hand, shape, ls.aux, "place", 20, len(static), fast_build=True)
-    slow = MoveNLP(hand, shape, ls.aux, "place", 20, len(static), fast_build=False)
+    from gaitopt.primitives.finger_move import _geometry
+
+    fast = MoveNLP(hand, "place", 20, len(static), fast_build=True)
+    slow = MoveNLP(hand, "place", 20, len(static), fast_build=False)
     assert fast.lbg.shape == slow.lbg.shape
     rng = np.random.default_rng(0)
-    pv = np.concatenate([rng.normal(size=10), static.reshape(-1)])
+    geom = _geometry(hand, shape, ls.aux)
+    pv = np.concatenate([rng.normal(size=10), geom, static.reshape(-1)])
     for _ in range(5):
         xv = rng.normal(size=2 * fast.nf)
         np.testing.assert_allclose(np.asarray(fast.g_fun(xv, pv)), np.asarray(slow.g_fun(xv, pv)),
@@ -159,25 +162,28 @@ def test_fast_nlp_build_is_the_same_nlp():
     th_c, th_a = cfg
     s = np.linspace(0.0, 1.0, 19)[:, None]
     guess = np.vstack([th0 + s * (th_a - th0), th_c[None]])
-    a = fast.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess)
-    b = slow.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess)
+    a = fast.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess, geom)
+    b = slow.solve(th0, th_a, th_c, np.asarray(ls.state.pose), static, 1e-3, guess, geom)
     assert a[1] == b[1]
     assert (a[0] is None) == (b[0] is None)
     if a[0] is not None:
         np.testing.assert_allclose(a[0], b[0], atol=1e-9)
 
 
-def test_shared_nlp_is_built_once_per_geometry():
-    from gaitopt.core.hand import default_hand
+def test_shared_nlp_is_built_once_per_link_geometry():
+    """The NLP's graph holds only the links (lengths, radius, fold-back limit): every finger
+    and object shares it, other links get their own."""
+    from gaitopt.core.hand import Hand, default_hand
     from gaitopt.core.shapes import Ellipse
     from gaitopt.primitives.finger_move import nlp_builds, shared_nlp
 
-    shape, hand, _ = setup()
+    _, hand, _ = setup()
     n0 = nlp_builds()
-    a = shared_nlp(hand, shape, 1, "lift", 20, 2)
-    b = shared_nlp(default_hand(shape), Ellipse(shape.a, shape.b), 1, "lift", 20, 2)
-    assert a is b  # an equal hand and object: the same NLP
+    a = shared_nlp(hand, "lift", 20, 2)
     other = Ellipse(0.07, 0.077)
-    c = shared_nlp(default_hand(other), other, 1, "lift", 20, 2)
+    b = shared_nlp(default_hand(other), "lift", 20, 2)
+    assert a is b  # another object and base placement: the same NLP
+    longer = Hand(hand.bases, len1=hand.len1 * 1.1, len2=hand.len2)
+    c = shared_nlp(longer, "lift", 20, 2)
     assert c is not a
     assert nlp_builds() - n0 <= 2
