@@ -282,9 +282,9 @@ def verify_path(
     ``exact_minima`` False drops the second skipping condition: the verdict, ``first_bad`` and
     ``samples`` are still the dense ones, the minima are those of the samples fcl measured
     (never below the dense minima, and at least ``margin`` on a passing path). Finger Move
-    uses it: it acts on the verdict only, and the condition costs about four times the fcl
-    queries (the minimum of a clear path lies where the path comes closest, but proving that
-    no other sample is closer needs most samples measured)."""
+    uses it: it acts on the verdict only, and the condition costs most of the fcl queries
+    (proving that no other sample comes closer than the smallest distance measured needs most
+    samples measured; on Table II row 1's gait, 140,836 queries with it, 2,661 without)."""
     r = hand.link_radius
     step = 0.25 * r if step is None else step
     need = margin + GJK_TOL
