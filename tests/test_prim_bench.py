@@ -81,3 +81,24 @@ def test_bench_gait_pybullet_splits_physics_from_control(capsys):
     sp = r["split"]
     assert sp["physics_s"] > 0.0 and sp["control_s"] > 0.0
     assert sp["physics_s"] + sp["control_s"] == pytest.approx(sp["plant_s"])
+
+
+@pytest.mark.slow
+def test_bench_gait_profile_and_finger_move_counts(capsys, tmp_path):
+    """--profile writes a readable cProfile of the run; the Finger Move figures are the calls
+    the timing proxy counted."""
+    import pstats
+
+    prof = tmp_path / "gait.prof"
+    rc = main(["bench", "gait", "--plant", "kinematic", "--primitives", "ours", "--rotation",
+               "20", "--json", "--profile", str(prof)])
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)["plants"]["kinematic"]["primitives"]["ours"]
+    st = pstats.Stats(str(prof))
+    assert any(fn[2] == "run" and fn[0].endswith("api.py") for fn in st.stats)  # type: ignore[attr-defined]
+    fm = r["finger_move"]
+    assert fm["calls"] == r["calls"].get("place", 0) + r["calls"].get("lift", 0)
+    assert fm["calls"] > 0 and fm["nlp_solves"] >= 1
+    assert fm["calls_per_switch"] == pytest.approx(fm["calls"] / max(r["grasp_switches"], 1))
+    assert set(r["split_cpu"]) == {"manipulate_s", "grasp_select_s", "finger_move_s", "plant_s",
+                                   "executor_s"}
