@@ -36,8 +36,9 @@ Model (built in code with ``createMultiBody``; no files are written):
   - ``grasp_force`` (the default, :class:`gaitopt.sim.grasp_control.GraspForceController`,
     on the measurement :meth:`PybulletPlant._grasp_force_torques` gathers; the plant keeps
     the segment logic below): the grasp is controlled at the object. The plan's object pose
-    passes through a critically damped reference filter (bandwidth ``gains.reference_bandwidth``: Manipulate's velocity steps
-    would otherwise demand unbounded contact forces); an impedance on the *measured* object
+    passes through a critically damped reference filter (bandwidth
+    ``gains.reference_bandwidth``: Manipulate's velocity steps would otherwise demand unbounded
+    contact forces); an impedance on the *measured* object
     pose against it (``gains.object_bandwidth``, object mass and yaw inertia) gives the wrench
     ``W``; the pair realizes ``W`` on top of the internal squeeze with *balanced* contact
     forces inside the friction cones (:func:`gaitopt.sim.grasp_control.pair_forces`: the
