@@ -93,6 +93,7 @@ class ViableGraspSelect:
     successor's angle viable (kernel and lookup); ``limit_tie`` (rad): where the two fingers'
     rotations until a limit are within it, the successor of either limit must be viable
     (:func:`~gaitopt.primitives.viability.viability_kernel`'s ``tie``; 0: the model's);
+    ``aux_policy`` (M > 3): which auxiliary fingers the kernel must serve (the kernel's);
     ``fallback_tol`` (rad); ``N`` database intervals (selector and kernel); the rest goes to the
     inner :class:`OursGraspSelect`.
     """
@@ -102,7 +103,8 @@ class ViableGraspSelect:
                  resample: float = math.radians(0.5), min_advance: float = math.radians(1.0),
                  n_u: int = 180, n_phi: int = 360, robust: bool = True,
                  fallback_tol: float = math.radians(5.0), N: int = 180,
-                 limit_tie: float = 0.0, **inner_options: Any) -> None:
+                 limit_tie: float = 0.0, aux_policy: Any = "any",
+                 **inner_options: Any) -> None:
         self.hand, self.shape = hand, shape
         self.mu_deg = check_mu_deg(mu_deg, _SRC)
         self.kernel_mu_deg = self.mu_deg if kernel_mu_deg is None else check_mu_deg(
@@ -115,6 +117,8 @@ class ViableGraspSelect:
         self.early, self.resample = float(limit_early), float(resample)
         self.min_advance, self.fallback_tol = float(min_advance), float(fallback_tol)
         self.limit_tie = float(limit_tie)
+        #: which fingers the strategy may place (M > 3; the kernel's ``aux_policy``)
+        self.aux_policy = aux_policy
         self.n_u, self.n_phi, self.robust, self.N = int(n_u), int(n_phi), bool(robust), int(N)
         self.inner = OursGraspSelect(hand, shape, self.mu_deg, N=self.N, **inner_options)
         self.db = self.inner.db
@@ -133,7 +137,8 @@ class ViableGraspSelect:
                                 early=self.early, resample=self.resample,
                                 min_advance=self.min_advance, clearance=self.clearance,
                                 n_u=self.n_u, n_phi=self.n_phi, n_db=self.N,
-                                robust=self.robust, tie=self.limit_tie)
+                                robust=self.robust, tie=self.limit_tie,
+                                aux_policy=self.aux_policy)
 
     def successors(self, state: HandState, stay: int, aux: int, direction: int,
                    u: np.ndarray, elbow: np.ndarray,

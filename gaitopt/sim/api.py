@@ -427,13 +427,18 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     tie = float(LIMIT_TIE_DEG[config.plant] if config.limit_tie_deg is None
                 else config.limit_tie_deg)
     paper_settings = paper_settings_used(config)
+    # for M > 3 the strategy names the finger placed at each switch; the executor may exchange
+    # two off fingers' labels (RelabeledStrategy), so the kernel may use any off finger, except
+    # under recovery, which keeps the labels: there it serves the strategy's own choices
+    aux_policy: Any = (strategy.aux_choices() if int(config.M) > 3
+                       and config.on_violation == "recover" else "any")
     for early in earlies:
         say(f"primitives {config.primitives} (limit declared {early:g} deg early)")
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
                                 plan_margin_deg=margin, limit_tie_deg=tie,
-                                paper_settings=paper_settings)
+                                paper_settings=paper_settings, aux_policy=aux_policy)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break

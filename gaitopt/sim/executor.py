@@ -112,7 +112,7 @@ from gaitopt.primitives.state import (
 from gaitopt.sim.mapping import Mapping, Rule
 from gaitopt.sim.plant import Plant, PlantState, Segment
 from gaitopt.sim.record import Frame, RunRecord, StepRecord
-from gaitopt.sim.strategy import StrategyTable
+from gaitopt.sim.strategy import RelabeledStrategy, StrategyTable
 
 #: a Manipulate plan's final limit counts as measured once the plant is this close (rad)
 LIMIT_REACHED_RAD = 0.02
@@ -330,7 +330,8 @@ class Executor:
                  collision_tol: float = 1e-6, recovery: Any = None) -> None:
         settings.validate("ExecutorSettings")
         self.hand, self.shape = hand, shape
-        self.strat, self.mapping = strategy, mapping
+        self.strat: Any = strategy
+        self.mapping = mapping
         self.plant, self.prims, self.cfg = plant, prims, settings
         self.rec = record
         self.monitor = monitor
@@ -346,6 +347,12 @@ class Executor:
                              f"is for M = {strategy.M} fingers, the hand has {self.M}")
         mapping.check_strategy({"nodes": list(strategy.nodes.values())}, self.M,
                                strategy.source)
+        if self.M > 3 and settings.on_violation != "recover" and isinstance(strategy,
+                                                                            StrategyTable):
+            # several fingers off at a switch: the executor may exchange two off fingers'
+            # labels (RelabeledStrategy); recovery swaps in strategies of its own, so it keeps
+            # the labels fixed
+            self.strat = RelabeledStrategy(strategy)
         # a primitive set written before the ``min_rotation`` keyword is called without it
         # (the executor still checks the placed contact: ``_check_placed``)
         try:
@@ -748,6 +755,8 @@ class Executor:
             if (cfg.a5_contract and self.strat.has_sectors and not prev_limit
                     and any(env.values())):
                 env = self._contract(run, st, env, notes)  # a gait starts: its A5 contract
+            if isinstance(self.strat, RelabeledStrategy):
+                self._relabel_before_place(run, st, env, notes)
             succ = self.strat.successors(run.node, env)
             t_meas = self.sector(float(st.pose[2])) if self.strat.has_sectors else None
             if not succ:
@@ -914,9 +923,7 @@ class Executor:
             off = [i for i in range(self.M) if not st.p[i]]
             limited_on = [i for i in range(self.M) if st.p[i] and env[f"l{i}"]]
             if off and limited_on:
-                aux = off[0]
-                stay, release = self._choose_roles(run, st, aux, env)
-                got = self._grasp_select(run, self.hand_state(st), stay, aux, release)
+                aux, stay, release, got = self._select_aux(run, st, off, env, notes)
                 if isinstance(got, GraspFailure):
                     self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
                     return st, "primitive failure"
@@ -928,6 +935,90 @@ class Executor:
             st = self._execute(self._hold_segment(st.theta, cfg.hold_s, squeeze, "hold"))
             return st, None
         raise InputError("primitive", rule.primitive, "not executable", self.mapping.source)
+
+    def _predict_place(self, run: _Run, env: dict[str, bool]) -> int | None:
+        """The finger the strategy places next if the environment stays as it is."""
+        node = run.node
+        on = set(self._on(self.strat.state(node)))
+        for _ in range(4):
+            succ = self.strat.successors(node, env)
+            if not succ:
+                return None
+            nxt = succ[0]
+            on_n = set(self._on(self.strat.state(nxt)))
+            placed = on_n - on
+            if placed:
+                return min(placed)
+            on, node = on_n, nxt
+        return None
+
+    def _relabel_before_place(self, run: _Run, st: PlantState, env: dict[str, bool],
+                              notes: list[str]) -> None:
+        """Before the transition on the measured ``env``: if the successor places a finger
+        the plant has off (M > 3, a :class:`RelabeledStrategy`), choose which off finger plays
+        it (:meth:`_select_aux`) while the current node's state still allows the exchange,
+        and keep the choice pending for the placement."""
+        succ = self.strat.successors(run.node, env)
+        if not succ:
+            return
+        on = set(self._on(self.strat.state(run.node)))
+        placed = [i for i in self._on(self.strat.state(succ[0])) if i not in on]
+        if not placed:
+            return
+        a = min(placed)
+        if st.p[a]:
+            return
+        pend = run.pending
+        if pend is not None and pend.aux == a and pend.info.get(
+                "viability", "viable") in ("viable", "viable_direct"):
+            return
+        off = [i for i in range(self.M) if not st.p[i] and i not in on]
+        if a not in off or len(off) < 2:
+            return
+        if not sum(1 for i in range(self.M) if st.p[i]) >= 2:
+            return
+        aux, _stay, _release, got = self._select_aux(run, st, off, env, notes, first=a)
+        if isinstance(got, GraspChoice):
+            run.pending = got
+
+    def _select_aux(self, run: _Run, st: PlantState, off: list[int], env: dict[str, bool],
+                    notes: list[str], first: int | None = None
+                    ) -> tuple[int, int, int, GraspChoice | GraspFailure]:
+        """Grasp Select for the finger the strategy places next: ``(aux, stay, release,
+        choice)``. With several fingers off (M > 3) and a :class:`RelabeledStrategy`, when the
+        strategy's finger has no viable landing (``ours_viable``: ``info["viability"]`` not
+        viable) and another off finger has one, the two fingers' labels are exchanged
+        (:meth:`RelabeledStrategy.swap`, only where the node's state is unchanged by it), so
+        the strategy places the finger that can land well."""
+        hs = self.hand_state(st)
+        if first is None:
+            first = self._predict_place(run, env)
+        if first is None or first not in off:
+            first = off[0]
+        order = [first, *(f for f in off if f != first)]
+        if not isinstance(self.strat, RelabeledStrategy):
+            order = order[:1]
+        best: tuple[int, int, int, GraspChoice | GraspFailure] | None = None
+        for aux in order:
+            if aux != first and not self.strat.swappable(run.node, first, aux):
+                continue
+            stay, release = self._choose_roles(run, st, aux, env)
+            got = self._grasp_select(run, hs, stay, aux, release)
+            if best is None:
+                best = (aux, stay, release, got)
+            if isinstance(got, GraspChoice):
+                if best is None or isinstance(best[3], GraspFailure):
+                    best = (aux, stay, release, got)
+                if got.info.get("viability", "viable") in ("viable", "viable_direct"):
+                    best = (aux, stay, release, got)
+                    break
+        if best is None:  # every other finger was not swappable and first failed: unreachable
+            raise GaitoptError(f"no off finger to place among {off}")
+        if best[0] != first:
+            self.strat.swap(first, best[0])
+            self.rec.relabels += 1
+            notes.append(f"relabel: finger {best[0]} plays the strategy's finger {first}")
+        return best
 
     # ------------------------------------------------------------------ the A5 contract
     def _grasp_select(self, run: _Run, hs: HandState, stay: int, aux: int,

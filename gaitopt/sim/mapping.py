@@ -5,7 +5,8 @@ The rules live in ``gaitopt/sim/mapping.json`` (see its ``doc``). Each rule has 
 condition tests three features of a node's state:
 
 * ``contacts``: ``"partial"`` (at least two fingers on, not all), ``"all"`` (every finger on),
-  ``"pair"`` (exactly two), ``"any"``;
+  ``"pair"`` (exactly two: one minimal grasp), ``"more"`` (more than two: a superposition of
+  minimal grasps), ``"any"``;
 * ``limit``: ``l_some`` (some ``l_i`` true);
 * ``torque``: ``tau_r | tau_l`` when the strategy has those variables; always true for the Gait
   Controller (it always rotates in its configured direction).
@@ -27,7 +28,7 @@ from typing import Any
 from gaitopt.errors import InputError
 
 PRIMITIVES = ("manipulate", "grasp_select", "finger_move", "hold")
-CONTACTS = ("partial", "all", "pair", "any")
+CONTACTS = ("partial", "all", "pair", "more", "any")
 _WHEN_KEYS = {"contacts", "limit", "torque"}
 
 
@@ -50,6 +51,8 @@ class Rule:
         if self.contacts == "all" and n_on != M:
             return False
         if self.contacts == "pair" and n_on != 2:
+            return False
+        if self.contacts == "more" and n_on <= 2:
             return False
         if self.limit is not None and self.limit != limit:
             return False

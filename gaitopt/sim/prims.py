@@ -87,8 +87,11 @@ class LibraryPrimitives(PrimitiveSet):
                  grasp_select: str | None = None, limit_early_deg: float | None = None,
                  viable_options: dict[str, Any] | None = None,
                  limit_tie_deg: float = 0.0,
-                 paper_settings: str | None = None) -> None:
+                 paper_settings: str | None = None, aux_policy: Any = "any") -> None:
         self.name = name
+        #: which fingers the strategy places at a switch (M > 3), for the viability kernel
+        #: (:func:`gaitopt.primitives.viability.aux_groups`)
+        self.aux_policy = aux_policy
         from gaitopt.primitives.paper import PAPER_SETTINGS
 
         #: the paper set's named settings (:data:`gaitopt.primitives.paper.PAPER_SETTINGS`;
@@ -152,7 +155,7 @@ class LibraryPrimitives(PrimitiveSet):
 
                     early = max(LIMIT_EARLY_DEG.values())
                 kw.update(kernel_mu_deg=self.mu_deg, limit_early=math.radians(early),
-                          resample=math.radians(RESAMPLE_DEG))
+                          resample=math.radians(RESAMPLE_DEG), aux_policy=self.aux_policy)
                 kw.update(self.viable_options)
             if self.paper_settings is not None and self.grasp_select_name == "paper":
                 kw.update(N=self.paper_settings.database_N,
@@ -378,7 +381,7 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
                     grasp_select: str | None = None, limit_early_deg: float | None = None,
                     viable_options: dict[str, Any] | None = None,
                     plan_margin_deg: float = 0.0, limit_tie_deg: float = 0.0,
-                    paper_settings: str | None = None) -> PrimitiveSet:
+                    paper_settings: str | None = None, aux_policy: Any = "any") -> PrimitiveSet:
     """The primitive set ``ours`` or ``paper`` for this hand, object and friction angle (deg);
     ``grasp_select`` replaces the set's Grasp Select by another ``GRASP_SELECT`` registry name
     (e.g. ``ours_lookahead``); an unknown name raises :class:`UnknownNameError` listing them.
@@ -392,7 +395,10 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
     are within it, the ``ours_viable`` kernel asks the successor of either limit to be
     viable (a physical plant may fire the other one first); 0: the model's limit only.
     ``paper_settings``: a :data:`gaitopt.primitives.paper.PAPER_SETTINGS` name for the
-    ``paper`` set (None: ``gaitopt``); its ``fc_fractions`` replace :data:`FC_MARGINS`."""
+    ``paper`` set (None: ``gaitopt``); its ``fc_fractions`` replace :data:`FC_MARGINS`.
+    ``aux_policy`` (M > 3): the fingers the strategy places at each switch, which the
+    ``ours_viable`` kernel must serve (:meth:`gaitopt.sim.strategy.StrategyTable.aux_choices`,
+    or ``"any"`` / ``"all"``: :func:`gaitopt.primitives.viability.aux_groups`)."""
     if name not in ("ours", "paper"):
         raise InputError("primitives", name, "valid: ours, paper", "--primitives")
     m = float(plan_margin_deg)
@@ -402,9 +408,9 @@ def make_primitives(name: str, hand: Any, shape: Any, mu_deg: float,
     tie = float(limit_tie_deg)
     if m == 0.0:
         return LibraryPrimitives(name, hand, shape, mu_deg, grasp_select, limit_early_deg,
-                                 viable_options, tie, paper_settings)
+                                 viable_options, tie, paper_settings, aux_policy)
     primary = LibraryPrimitives(name, hand, shape, float(mu_deg) - m, grasp_select,
-                                limit_early_deg, viable_options, tie, paper_settings)
+                                limit_early_deg, viable_options, tie, paper_settings, aux_policy)
     return MarginPrimitives(primary, lambda: LibraryPrimitives(
         name, hand, shape, mu_deg, grasp_select, limit_early_deg, viable_options, tie,
-        paper_settings), m)
+        paper_settings, aux_policy), m)

@@ -99,6 +99,9 @@ class RunRecord:
     phi: float = 0.0
     grasp_switches: int = 0
     resyncs: int = 0
+    #: times the executor exchanged two off fingers' strategy labels (M > 3,
+    #: :class:`gaitopt.sim.strategy.RelabeledStrategy`)
+    relabels: int = 0
     #: one entry per recovery attempt (``on_violation="recover"``): ``{step, clause, kind,
     #: latency_ms, attempts, ...}`` (:class:`gaitopt.sim.recovery.Outcome`)
     recoveries: list[dict[str, Any]] = field(default_factory=list)
@@ -169,6 +172,7 @@ class RunRecord:
             "steps": len(self.steps),
             "alternations": self.alternations,
             "resyncs": self.resyncs,
+            "relabels": self.relabels,
             "recoveries": self.recoveries,
             "recovery_counts": _recovery_counts(self.recoveries),
             "visited_sectors": sorted(set(self.visited_sectors)),
