@@ -36,6 +36,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
               "Run a benchmark and print its figures (synth, primitives, gait, campaign)."),
     "campaign": ("gaitopt.commands.campaign",
                  "Run a robustness campaign file: parallel, resumable, every run stored."),
+    "design": ("gaitopt.commands.design",
+               "Design a hand (base placement, link lengths) that gaits an object at a friction."),
     "report": ("gaitopt.commands.report",
                "Write a campaign report (Markdown summary and plots) from a result database."),
 }

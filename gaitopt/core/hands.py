@@ -7,6 +7,9 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
 
 * ``default``: :func:`~gaitopt.core.hand.default_hand` (bases evenly spaced on the circle of
   radius R in the middle of the admissible window, independent of ``mu_deg``).
+* ``designed``: the hand :func:`gaitopt.design.design` finds for the object and the friction
+  angle (base angles and radii per finger, the paper's links; cached on disk, so a campaign
+  designs each cell once; ``gaitopt design`` prints it).
 * ``paper2012``: the reproduction hand of ``docs/reproduction.md`` (the default placement,
   WS_LIMIT as Algorithm 1 prints it with theta_preset = 3 deg, no fold-back limit); with it
   the paper's primitives use the ``paper2012`` settings
@@ -125,6 +128,13 @@ def _table2(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
     if d is None:
         return default_hand(shape, M=M)
     return default_hand(shape, M=M, R=d[0], theta_preset=d[1])
+
+
+@HANDS.register("designed")
+def _designed(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
+    from gaitopt.design import design_hand
+
+    return design_hand(shape, M, mu_deg)  # type: ignore[arg-type]
 
 
 #: WS_LIMIT of the ``paper2012`` hand: Algorithm 1's only workspace test is
