@@ -60,7 +60,8 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
     """One closed-loop gait run (issue 6's ``gaitopt.sim.api.run_config``).
 
     ``config`` holds the campaign axes (``mu_deg`` degrees, ``a`` metres, ``b_over_a``, ``M``,
-    ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``). The
+    ``N``, ``controller``, ``primitives``, ``plant``, ``rotation_deg`` degrees, ``seed``,
+    ``hand``: a hand name, ``designed_M<k>`` meaning ``hand = "designed"`` with ``M = k``). The
     simulator gets the semi-major axis ``b = a * b_over_a`` (metres) instead of ``b_over_a``,
     ``frames = False`` (campaigns draw no figures), and only the settings its ``RunConfig``
     knows, less ``seed``: the campaign's seed draws its samples and distinguishes run keys; it
@@ -74,6 +75,10 @@ def gait_runner(config: dict[str, Any]) -> dict[str, Any]:
     from gaitopt.sim import api  # lazy: the library imports without the simulator
 
     cfg = dict(config)
+    hand = cfg.get("hand")
+    if isinstance(hand, str) and hand.startswith("designed_M"):
+        # the designed hand with that many fingers (campaign axis ``hand``)
+        cfg["hand"], cfg["M"] = "designed", int(hand[len("designed_M"):])
     if "a" in cfg and "b_over_a" in cfg and "b" not in cfg:
         cfg["b"] = float(cfg["a"]) * float(cfg.pop("b_over_a"))
     run_cfg = getattr(api, "RunConfig", None)

@@ -70,6 +70,17 @@ def _choice(*names: str) -> Callable[[Any], str | None]:
     return lambda v: None if v in names else f"must be one of {', '.join(names)}"
 
 
+def _hand_name(v: Any) -> str | None:
+    from gaitopt.core.hands import HANDS
+
+    if v in HANDS or v in DESIGNED_M:
+        return None
+    return f"must be one of {', '.join([*HANDS, *DESIGNED_M])}"
+
+
+#: ``hand`` axis values that also set the number of fingers (``designed_M4``: M = 4)
+DESIGNED_M = tuple(f"designed_M{k}" for k in range(3, 7))
+
 CONTROLLERS = ("gait_controller", "gait_planner_1", "gait_planner_2")
 PRIMITIVES = ("ours", "paper")
 PLANTS = ("kinematic", "pybullet")
@@ -87,6 +98,8 @@ AXES: dict[str, Axis] = {
         Axis("plant", str, "plant", _choice(*PLANTS), PLANTS),
         Axis("rotation_deg", float, "demanded net rotation in degrees", _positive),
         Axis("seed", int, "per-run random seed", _at_least(0)),
+        Axis("hand", str, "hand design: a gaitopt.core.hands name (default, paper2012, table2, "
+             "designed) or designed_M<k> (the designed hand with k = 3..6 fingers)", _hand_name),
     )
 }
 
