@@ -325,29 +325,36 @@ def _check(a: float, b: float, mu_deg: float, M: int, links: str, fingers: str,
 
 
 def cache_key(a: float, b: float, mu_deg: float, M: int, links: str = "paper",
-              fingers: str = "default", direction: int = 1) -> str:
+              fingers: str = "default", direction: int = 1, max_evals: int = MAX_EVALS) -> str:
     """SHA-256 (hex) of a design's inputs and :data:`DESIGN_VERSION`."""
-    inputs = {"a": round(float(a), 9), "b": round(float(b), 9), "mu_deg": round(float(mu_deg), 6),
-              "M": int(M), "links": links, "fingers": fingers, "direction": int(direction),
-              "version": DESIGN_VERSION}
+    inputs: dict[str, Any] = {"a": round(float(a), 9), "b": round(float(b), 9),
+                              "mu_deg": round(float(mu_deg), 6), "M": int(M), "links": links,
+                              "fingers": fingers, "direction": int(direction),
+                              "version": DESIGN_VERSION}
+    if max_evals != MAX_EVALS:
+        inputs["max_evals"] = int(max_evals)
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 
 def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
            fingers: str = "default", direction: int = 1, cache: bool = True,
-           progress: Any = None) -> Design:
+           progress: Any = None, max_evals: int = MAX_EVALS) -> Design:
     """Design the hand for the ellipse ``a``, ``b`` (m) at friction angle ``mu_deg`` (deg)
     with ``M`` fingers (module docstring). ``links``: ``"paper"`` (the paper's lengths) or
     ``"free"`` (also chosen, within :data:`LINK_BOUNDS`); ``fingers``: a :data:`FINGERS`
     model; ``direction`` +1/-1 the rotation the kernel is for; ``cache``: read and write
-    :func:`cache_dir`. ``progress(text)`` is called at each stage. Bad input raises
+    :func:`cache_dir`. ``progress(text)`` is called at each stage. ``max_evals``: objective
+    evaluations of each Nelder-Mead start beyond its initial simplex (part of the cache key
+    when it is not the default). Bad input raises
     :class:`InputError`; an object no base in the radius window can reach raises it too
     (param ``shape``)."""
     from scipy.optimize import minimize
 
     a, b, mu_deg, M = _check(a, b, mu_deg, M, links, fingers, direction)
+    if isinstance(max_evals, bool) or not isinstance(max_evals, int) or max_evals < 0:
+        raise InputError("max_evals", max_evals, "must be an integer >= 0", _SRC)
     say = progress if progress is not None else (lambda _t: None)
-    key = cache_key(a, b, mu_deg, M, links, fingers, direction)
+    key = cache_key(a, b, mu_deg, M, links, fingers, direction, max_evals)
     path = cache_dir() / f"{key}.json"
     if cache and path.is_file():
         try:
@@ -400,7 +407,7 @@ def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
                                                                           else -1), 0, 1)
                                     for i in range(dim)])
         r = minimize(value, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * dim,
-                     options={"maxfev": MAX_EVALS + dim, "initial_simplex": simplex,
+                     options={"maxfev": max_evals + dim + 1, "initial_simplex": simplex,
                               "xatol": 1e-3, "fatol": 1e-6})
         nm_runs.append({"start": k, "best": -float(r.fun), "evals": int(r.nfev),
                         "message": str(r.message)})
@@ -452,9 +459,10 @@ def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
     return d
 
 
-def design_hand(shape: Ellipse, M: int, mu_deg: float) -> Hand:
-    """The designed hand for ``shape`` at ``mu_deg`` (deg) with ``M`` fingers, from the cache
-    or a new :func:`design` (the ``designed`` entry of :data:`gaitopt.core.hands.HANDS`)."""
+def design_hand(shape: Ellipse, M: int, mu_deg: float, fingers: str = "default") -> Hand:
+    """The designed hand for ``shape`` at ``mu_deg`` (deg) with ``M`` fingers of model
+    ``fingers``, from the cache or a new :func:`design` (the ``designed`` and
+    ``designed_paper2012`` entries of :data:`gaitopt.core.hands.HANDS`)."""
     if not isinstance(shape, Ellipse):
         raise InputError("shape", shape, "the designer supports ellipses", "hand designed")
-    return design(shape.a, shape.b, mu_deg, M).hand()
+    return design(shape.a, shape.b, mu_deg, M, fingers=fingers).hand()

@@ -111,6 +111,8 @@ RUNS: list[tuple[str, list[str], int]] = [
                           "--workers", "1", "--set", "plant=kinematic", "--set",
                           "rotation_deg=10", "--max-runs", "1", "--db", "table2.db"], 0),
     ("gaitopt report", ["gaitopt", "report", "table2.db", "--out", "report/"], 0),
+    ("gaitopt design", ["gaitopt", "design", "--a", "0.06", "--b", "0.078", "--mu", "45",
+                        "--max-evals", "0", "--no-cache", "--json", "--plot", "design.png"], 0),
     ("python -m gaitopt_verify.mutation", [sys.executable, "-m", "gaitopt_verify.mutation",
                                            "--per-kind", "2", "--examples", "3", "--steps", "5",
                                            "--spec", "gait_controller"], 0),
@@ -138,7 +140,8 @@ NEEDS = {"gaitopt verify": "gaitopt synth", "gaitopt report": "gaitopt campaign"
 #: files each run writes (checked after it)
 WRITES = {"gaitopt grasps": ["fig2.png"], "gaitopt spec gait_controller": ["gc.structuredslugs"],
           "gaitopt synth": ["planner2.json", "planner2.png"], "gaitopt run": ["frames.png"],
-          "gaitopt campaign": ["table2.db"], "gaitopt report": ["report/report.md"]}
+          "gaitopt campaign": ["table2.db"], "gaitopt report": ["report/report.md"],
+          "gaitopt design": ["design.png"]}
 
 
 @pytest.fixture(scope="module")

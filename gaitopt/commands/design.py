@@ -1,11 +1,11 @@
 """Design a hand for an object and a friction angle: base placement (and link lengths).
 
 ``gaitopt design --a A --b B --mu DEG [--M M] [--links paper|free] [--fingers default|paper2012]
-[--no-cache] [--json] [--plot FILE.png]`` runs :func:`gaitopt.design.design` (scipy search over
+[--no-cache] [--max-evals K] [--json] [--plot FILE.png]`` runs :func:`gaitopt.design.design` (scipy search over
 the continuous base placement, scored by the viability kernel; module docstring there) and
 prints the placement, the scores and why the runner-up lost; ``--json`` prints the whole
 design. Designs are cached on disk (:func:`gaitopt.design.cache_dir`), keyed by the inputs;
-``--no-cache`` searches again (and overwrites the cache file). ``gaitopt run --hand designed``
+``--no-cache`` searches again and leaves the cache as it is. ``gaitopt run --hand designed``
 and the campaign axis ``hand = "designed"`` use the same cache.
 Exit 0 when the design has a sustained gait in the model (non-empty kernel), 1 when it has none.
 """
@@ -31,7 +31,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fingers", default="default",
                         help="finger model: default (theta_preset 15 deg) or paper2012 (3 deg, "
                         "no fold-back limit)")
-    parser.add_argument("--no-cache", action="store_true", help="search again")
+    parser.add_argument("--no-cache", action="store_true", help="search again, do not read or write the cache")
+    parser.add_argument("--max-evals", default=None, metavar="K",
+                        help="objective evaluations per optimizer start beyond its simplex "
+                        "(default: gaitopt.design.MAX_EVALS)")
     parser.add_argument("--json", action="store_true", help="print the design as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="draw the hand, the object and the "
                         "contact windows")
@@ -52,6 +55,15 @@ def main(args: argparse.Namespace) -> int:
         M = int(str(args.M).strip())
     except ValueError:
         raise InputError("M", args.M, "must be an integer", f"{SOURCE} --M") from None
+    from gaitopt.design import MAX_EVALS
+
+    max_evals = MAX_EVALS
+    if args.max_evals is not None:
+        try:
+            max_evals = int(str(args.max_evals).strip())
+        except ValueError:
+            raise InputError("max-evals", args.max_evals, "must be an integer",
+                             f"{SOURCE} --max-evals") from None
     plot = None
     if args.plot is not None:
         from gaitopt.commands.grasps import _check_plot_path
@@ -62,7 +74,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {text}", file=sys.stderr, flush=True)
 
     d = design(a, b, mu, M, links=str(args.links), fingers=str(args.fingers),
-               cache=not args.no_cache, progress=say)
+               cache=not args.no_cache, progress=say, max_evals=max_evals)
     if args.json:
         print(json.dumps(d.to_json(), indent=1))
     else:

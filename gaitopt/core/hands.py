@@ -9,7 +9,9 @@ raises :class:`~gaitopt.errors.UnknownNameError` listing the valid ones.
   radius R in the middle of the admissible window, independent of ``mu_deg``).
 * ``designed``: the hand :func:`gaitopt.design.design` finds for the object and the friction
   angle (base angles and radii per finger, the paper's links; cached on disk, so a campaign
-  designs each cell once; ``gaitopt design`` prints it).
+  designs each cell once; ``gaitopt design`` prints it). ``designed_paper2012``: the same
+  with the reproduction hand's fingers (WS_LIMIT ``theta_preset = 3`` deg, no fold-back
+  limit): what any placement of the paper's fingers can do (issue 21).
 * ``paper2012``: the reproduction hand of ``docs/reproduction.md`` (the default placement,
   WS_LIMIT as Algorithm 1 prints it with theta_preset = 3 deg, no fold-back limit); with it
   the paper's primitives use the ``paper2012`` settings
@@ -135,6 +137,13 @@ def _designed(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
     from gaitopt.design import design_hand
 
     return design_hand(shape, M, mu_deg)  # type: ignore[arg-type]
+
+
+@HANDS.register("designed_paper2012")
+def _designed_paper2012(shape: ConvexShape, M: int, mu_deg: float) -> Hand:
+    from gaitopt.design import design_hand
+
+    return design_hand(shape, M, mu_deg, fingers="paper2012")  # type: ignore[arg-type]
 
 
 #: WS_LIMIT of the ``paper2012`` hand: Algorithm 1's only workspace test is
