@@ -37,7 +37,7 @@ def plot_design(d: Any, path: str | Path) -> None:
         ax.add_patch(plt.Circle((bx, by), reach, fill=False, ls=":", color=c, lw=0.8))
         ax.plot([bx], [by], "s", color=c, ms=7, zorder=4)
         ax.annotate(f"{i}", (bx, by), textcoords="offset points", xytext=(6, 6), color=c)
-        arcs = contact_arcs(hand, i, shape, 0.0, n=1440)
+        arcs: Any = contact_arcs(hand, i, shape, 0.0, n=1440)
         best = None
         for k, elbow in enumerate((1, -1)):
             ok = arcs[elbow]["ok"]

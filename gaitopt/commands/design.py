@@ -1,8 +1,9 @@
 """Design a hand for an object and a friction angle: base placement (and link lengths).
 
-``gaitopt design --a A --b B --mu DEG [--M M] [--links paper|free] [--fingers default|paper2012]
-[--no-cache] [--max-evals K] [--json] [--plot FILE.png]`` runs :func:`gaitopt.design.design` (scipy search over
-the continuous base placement, scored by the viability kernel; module docstring there) and
+``gaitopt design --a A --b B --mu DEG [--M M] [--links paper|free]
+[--fingers default|paper2012] [--no-cache] [--max-evals K] [--json] [--plot FILE.png]`` runs
+:func:`gaitopt.design.design` (scipy search over the continuous base placement, scored by the
+viability kernel; module docstring there) and
 prints the placement, the scores and why the runner-up lost; ``--json`` prints the whole
 design. Designs are cached on disk (:func:`gaitopt.design.cache_dir`), keyed by the inputs;
 ``--no-cache`` searches again and leaves the cache as it is. ``gaitopt run --hand designed``
@@ -31,7 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fingers", default="default",
                         help="finger model: default (theta_preset 15 deg) or paper2012 (3 deg, "
                         "no fold-back limit)")
-    parser.add_argument("--no-cache", action="store_true", help="search again, do not read or write the cache")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="search again, do not read or write the cache")
     parser.add_argument("--max-evals", default=None, metavar="K",
                         help="objective evaluations per optimizer start beyond its simplex "
                         "(default: gaitopt.design.MAX_EVALS)")

@@ -18,7 +18,8 @@ Model (M >= 3 fingers, object centre fixed at ``center``, rotation in ``directio
   the values at its two ends and it is placeable only if both ends are (conservative: the
   rotation moves by more than a degree per degree of ``u`` near a limit; the cell start alone
   made the kernel promise a 3.5 deg switch that was 0.9 deg in the closed loop, Table II 2.2).
-* *Choices at z*: an auxiliary finger ``a`` and a landing point ``(e_a, u_a)`` of ``a``: ``u_a`` in the FC target ranges of
+* *Choices at z*: an auxiliary finger ``a`` and a landing point ``(e_a, u_a)`` of ``a``:
+  ``u_a`` in the FC target ranges of
   ``u_s`` (:class:`gaitopt.core.database.GraspDatabase` at the true friction angle ``mu_deg``,
   the largest set the executor's friction-margin cascade ever uses), placeable at ``phi``
   (:func:`gaitopt.primitives.common.placement_feasible`: reachable, no WS_LIMIT /
@@ -179,7 +180,8 @@ class ViabilityKernel:
     until the limit of finger f on elbow (+1 at index 0, -1 at 1) holding ``x(u)`` from ``phi``;
     ``place`` (M, 2, n_u, n_phi) bool placeable; ``fc`` (n_u, n_u) bool target mask;
     ``value`` (M (M - 1), 2, n_u, n_phi) rad (+inf: viable), roles in :func:`roles` order;
-    ``layer`` (same) removal sweep (-1: viable). ``build_s`` CPU seconds of the build; ``stats`` counts."""
+    ``layer`` (same) removal sweep (-1: viable). ``build_s`` CPU seconds of the build;
+    ``stats`` counts."""
 
     hand: Hand
     shape: Ellipse
@@ -289,7 +291,6 @@ class ViabilityKernel:
         ``self.grp`` (C,): the choice group of each edge (``src * groups_per_state + k``, k
         the rank of the aux finger's group in :func:`aux_groups`)."""
         n_u, n_phi, d = self.n_u, self.n_phi, self.direction
-        M = self.hand.M
         G = self.groups_per_state
         dphi = TWO_PI / n_phi
         n2 = 2 * n_u

@@ -923,7 +923,7 @@ class Executor:
             off = [i for i in range(self.M) if not st.p[i]]
             limited_on = [i for i in range(self.M) if st.p[i] and env[f"l{i}"]]
             if off and limited_on:
-                aux, stay, release, got = self._select_aux(run, st, off, env, notes)
+                aux, _stay, _release, got = self._select_aux(run, st, off, env, notes)
                 if isinstance(got, GraspFailure):
                     self._fail("grasp_select", f"{got.reason}: {got.detail}", step)
                     return st, "primitive failure"
@@ -977,7 +977,7 @@ class Executor:
             return
         if not sum(1 for i in range(self.M) if st.p[i]) >= 2:
             return
-        aux, _stay, _release, got = self._select_aux(run, st, off, env, notes, first=a)
+        _aux, _stay, _release, got = self._select_aux(run, st, off, env, notes, first=a)
         if isinstance(got, GraspChoice):
             run.pending = got
 
