@@ -32,8 +32,12 @@ kernel is empty (so the search is not flat where no gait exists), from the evenl
 default placement and from one shifted start. Placements whose bases come closer than the
 fingers' reach (``2 (len1 + len2 + link_radius)``, where fingers could collide, which the
 kernel does not model) score nothing. The best :data:`FINALISTS` distinct candidates and the
-evenly spaced default are then scored in full (the run grid for score 1, the search grid for
-score 2), ranked lexicographically; the JSON names the winner and why the runner-up lost.
+evenly spaced default are then scored in full (the closed loop's kernels, the margin ladder on
+the same grid), ranked lexicographically, and (``verify``, the default) the best viable one is
+run in the kinematic closed loop for :data:`VERIFY_DEG`: a candidate whose run fails counts as
+not viable and the next is run (the kernel leaves finger-finger clearance out, and Table II 2.2
+had a viable candidate that stopped at 320 deg). The JSON names the winner and why the
+runner-up lost.
 
 Cache. A design is a JSON file under :func:`cache_dir` named by the SHA-256 of its inputs
 (object, friction, M, links, fingers, direction, :data:`DESIGN_VERSION`), so a campaign
@@ -46,6 +50,7 @@ for one direction (``direction``, default +1, counter-clockwise, the default run
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -74,7 +79,7 @@ __all__ = ["Design", "Scores", "cache_dir", "design", "design_hand", "kernel_gai
 
 _SRC = "gaitopt design"
 #: bumped whenever the search or the score changes, so old cache files are not read
-DESIGN_VERSION = 1
+DESIGN_VERSION = 2
 #: link-length bounds of ``links="free"``, as multiples of the paper's (len1 = .02, len2 = .01 m)
 LINK_BOUNDS = (1.0, 2.0)
 #: how far (deg) each base's polar angle may move from even spacing
@@ -94,6 +99,8 @@ FINALISTS = 1
 MARGIN_LADDER_DEG = (3.0, 8.0)
 #: rotation (deg) of the claimed gait walked on the kernel
 GAIT_DEG = 720.0
+#: rotation (deg) of the closed-loop check of a design's claim
+VERIFY_DEG = 720.0
 #: objective evaluations of each Nelder-Mead start (beyond the initial simplex)
 MAX_EVALS = 8
 #: finger models: ``(theta_preset, theta2_max)`` rad; ``paper2012`` is the reproduction
@@ -111,6 +118,8 @@ class Scores:
     rotation_per_switch_deg: float
     viable_states: int
     search_viable_fraction: float
+    #: the closed-loop check of the claim (``verify``): what it did, or None if not run
+    closed_loop: str | None = None
 
     def key(self) -> tuple[float, float, float, float]:
         """Lexicographic key (larger is better)."""
@@ -294,7 +303,23 @@ def kernel_gait_empty() -> dict[str, Any]:
     return {"switches": 0, "rotation_deg": 0.0, "rotation_per_switch_deg": 0.0, "steps_deg": []}
 
 
+def _closed_loop(cand: tuple[Any, ...], a: float, b: float, mu_deg: float, M: int,
+                 direction: int) -> dict[str, Any]:
+    """Run the kinematic closed loop (Gait Controller, ``ours``) with a candidate's hand."""
+    from gaitopt.sim.api import RunConfig, run
+
+    hand = _hand(list(cand[3]), list(cand[4]), cand[5], cand[6], *FINGERS[cand[7]])
+    s = run(RunConfig(plant="kinematic", a=a, b=b, mu_deg=mu_deg, M=M, frames=False,
+                      rotation_deg=direction * VERIFY_DEG), hand=hand).summary()
+    return {"works": bool(s["works"]), "net_rotation_deg": round(float(s["net_rotation_deg"]), 2),
+            "grasp_switches": int(s["grasp_switches"]), "stop_reason": s["stop_reason"],
+            "failure": (s["primitive_failures"][0]["detail"] if s["primitive_failures"]
+                        else None)}
+
+
 def _why_lost(w: Scores, r: Scores) -> str:
+    if r.closed_loop is not None and r.closed_loop.startswith("fails"):
+        return f"its claimed gait is not reproduced by the kinematic closed loop ({r.closed_loop})"
     if w.viable != r.viable:
         return "its viability kernel is empty (no sustained gait in the model)"
     if round(w.margin_deg, 6) != round(r.margin_deg, 6):
@@ -325,7 +350,8 @@ def _check(a: float, b: float, mu_deg: float, M: int, links: str, fingers: str,
 
 
 def cache_key(a: float, b: float, mu_deg: float, M: int, links: str = "paper",
-              fingers: str = "default", direction: int = 1, max_evals: int = MAX_EVALS) -> str:
+              fingers: str = "default", direction: int = 1, max_evals: int = MAX_EVALS,
+              verify: bool = True) -> str:
     """SHA-256 (hex) of a design's inputs and :data:`DESIGN_VERSION`."""
     inputs: dict[str, Any] = {"a": round(float(a), 9), "b": round(float(b), 9),
                               "mu_deg": round(float(mu_deg), 6), "M": int(M), "links": links,
@@ -333,19 +359,23 @@ def cache_key(a: float, b: float, mu_deg: float, M: int, links: str = "paper",
                               "version": DESIGN_VERSION}
     if max_evals != MAX_EVALS:
         inputs["max_evals"] = int(max_evals)
+    if not verify:
+        inputs["unverified"] = True
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 
 def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
            fingers: str = "default", direction: int = 1, cache: bool = True,
-           progress: Any = None, max_evals: int = MAX_EVALS) -> Design:
+           progress: Any = None, max_evals: int = MAX_EVALS, verify: bool = True) -> Design:
     """Design the hand for the ellipse ``a``, ``b`` (m) at friction angle ``mu_deg`` (deg)
     with ``M`` fingers (module docstring). ``links``: ``"paper"`` (the paper's lengths) or
     ``"free"`` (also chosen, within :data:`LINK_BOUNDS`); ``fingers``: a :data:`FINGERS`
     model; ``direction`` +1/-1 the rotation the kernel is for; ``cache``: read and write
     :func:`cache_dir`. ``progress(text)`` is called at each stage. ``max_evals``: objective
     evaluations of each Nelder-Mead start beyond its initial simplex (part of the cache key
-    when it is not the default). Bad input raises
+    when it is not the default). ``verify``: check each viable candidate, best first, with a
+    kinematic closed-loop run of :data:`VERIFY_DEG` (:func:`gaitopt.sim.api.run`); one that
+    fails counts as not viable (``search["closed_loop_checks"]``). Bad input raises
     :class:`InputError`; an object no base in the radius window can reach raises it too
     (param ``shape``)."""
     from scipy.optimize import minimize
@@ -354,7 +384,7 @@ def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
     if isinstance(max_evals, bool) or not isinstance(max_evals, int) or max_evals < 0:
         raise InputError("max_evals", max_evals, "must be an integer >= 0", _SRC)
     say = progress if progress is not None else (lambda _t: None)
-    key = cache_key(a, b, mu_deg, M, links, fingers, direction, max_evals)
+    key = cache_key(a, b, mu_deg, M, links, fingers, direction, max_evals, verify)
     path = cache_dir() / f"{key}.json"
     if cache and path.is_file():
         try:
@@ -426,8 +456,30 @@ def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
         if not _fingers_clear(hand):
             continue
         sc, gait = _full_scores(hand, shape, mu_deg, direction, evals.get(xk, 0.0))
-        scored.append((sc, gait, xk, psi, R, l1, l2))
+        scored.append((sc, gait, xk, psi, R, l1, l2, fingers))
     scored.sort(key=lambda t: t[0].key(), reverse=True)
+    # the claim is checked in the closed loop: a viable candidate whose kinematic run does
+    # not turn VERIFY_DEG (the kernel leaves finger-finger clearance out) gives way to the
+    # next; the record of each check is kept
+    checks: list[dict[str, Any]] = []
+    if verify:
+        for n, cand in enumerate(scored):
+            if not cand[0].viable:
+                break
+            say(f"closed-loop check of candidate {n + 1} ({VERIFY_DEG:g} deg, kinematic)")
+            chk = _closed_loop(cand, a, b, mu_deg, M, direction)
+            chk["candidate"] = n
+            checks.append(chk)
+            text = (f"{chk['net_rotation_deg']:.1f} deg, {chk['grasp_switches']} switches, "
+                    f"{chk['stop_reason']}")
+            if chk["works"]:
+                scored[n] = (dataclasses.replace(cand[0], closed_loop=f"works: {text}"),
+                             *cand[1:])
+                break
+            scored[n] = (dataclasses.replace(cand[0], viable=False,
+                                             closed_loop=f"fails: {text} "
+                                             f"({chk['failure']})"), *cand[1:])
+        scored.sort(key=lambda t: t[0].key(), reverse=True)
     win = scored[0]
     runner = None
     if len(scored) > 1:
@@ -447,7 +499,7 @@ def design(a: float, b: float, mu_deg: float, M: int = 3, links: str = "paper",
                 "margin_ladder_deg": list(MARGIN_LADDER_DEG),
                 "angle_spread_deg": ANGLE_SPREAD_DEG,
                 "link_bounds": list(LINK_BOUNDS) if links == "free" else None,
-                "cache_key": key})
+                "cache_key": key, "closed_loop_checks": checks})
     if cache:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -67,13 +67,13 @@ def test_design_is_read_back_from_its_cache_without_a_search(tmp_path: Path,
     monkeypatch.setattr(D, "RADIUS_SCAN", (0.5,))
     monkeypatch.setattr(D, "RUN_KERNELS", ((1.5, 60),))  # a cheap "run" kernel for this test
     monkeypatch.setattr(D, "MARGIN_LADDER_DEG", ())
-    d1 = D.design(0.06, 0.078, 45.0, max_evals=0)
+    d1 = D.design(0.06, 0.078, 45.0, max_evals=0, verify=False)
     n1 = calls["n"]
     assert n1 > 0
     files = list(tmp_path.glob("*.json"))
     assert len(files) == 1 and files[0].stem == D.cache_key(0.06, 0.078, 45.0, 3,
-                                                             max_evals=0)
-    d2 = D.design(0.06, 0.078, 45.0, max_evals=0)
+                                                             max_evals=0, verify=False)
+    d2 = D.design(0.06, 0.078, 45.0, max_evals=0, verify=False)
     assert calls["n"] == n1  # read back, no search
     assert d2 == d1 and json.loads(files[0].read_text())["psi_deg"] == d1.psi_deg
     # other inputs, other key
@@ -116,3 +116,28 @@ def test_designed_gait_is_reproduced_by_the_kinematic_closed_loop(
     # choose differently, but it is the same order (measured: 5.7 claimed, 7.3 run)
     assert 0.5 * d.gait["rotation_per_switch_deg"] <= per_switch <= \
         2.0 * d.gait["rotation_per_switch_deg"]
+
+
+def test_a_candidate_whose_closed_loop_fails_gives_way(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(D, "RADIUS_SCAN", (0.5,))
+    monkeypatch.setattr(D, "RUN_KERNELS", ((1.5, 60),))
+    monkeypatch.setattr(D, "MARGIN_LADDER_DEG", ())
+    runs: list[tuple[float, ...]] = []
+
+    def fake(cand: tuple[object, ...], *args: object) -> dict[str, object]:
+        runs.append(tuple(cand[4]))  # type: ignore[arg-type]
+        ok = len(runs) > 1  # the first candidate checked fails, the next works
+        return {"works": ok, "net_rotation_deg": 720.0 if ok else 100.0, "grasp_switches": 9,
+                "stop_reason": "rotation reached" if ok else "primitive failure",
+                "failure": None if ok else "none_reachable: test"}
+
+    monkeypatch.setattr(D, "_closed_loop", fake)
+    d = D.design(0.06, 0.078, 45.0, max_evals=0, cache=False)
+    checks = d.search["closed_loop_checks"]
+    if len(checks) < 2:
+        pytest.skip("only one viable candidate on the cheap grid")
+    assert [c["works"] for c in checks] == [False, True]
+    assert d.scores["closed_loop"].startswith("works")
+    assert d.R_m == list(runs[1])
+    assert d.runner_up is not None and "closed loop" in d.runner_up["why_lost"]

@@ -1,7 +1,8 @@
 """Design a hand for an object and a friction angle: base placement (and link lengths).
 
 ``gaitopt design --a A --b B --mu DEG [--M M] [--links paper|free]
-[--fingers default|paper2012] [--no-cache] [--max-evals K] [--json] [--plot FILE.png]`` runs
+[--fingers default|paper2012] [--no-cache] [--no-verify] [--max-evals K] [--json]
+[--plot FILE.png]`` runs
 :func:`gaitopt.design.design` (scipy search over the continuous base placement, scored by the
 viability kernel; module docstring there) and
 prints the placement, the scores and why the runner-up lost; ``--json`` prints the whole
@@ -34,6 +35,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "no fold-back limit)")
     parser.add_argument("--no-cache", action="store_true",
                         help="search again, do not read or write the cache")
+    parser.add_argument("--no-verify", action="store_true",
+                        help="skip the closed-loop check of the design's claimed gait")
     parser.add_argument("--max-evals", default=None, metavar="K",
                         help="objective evaluations per optimizer start beyond its simplex "
                         "(default: gaitopt.design.MAX_EVALS)")
@@ -76,7 +79,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {text}", file=sys.stderr, flush=True)
 
     d = design(a, b, mu, M, links=str(args.links), fingers=str(args.fingers),
-               cache=not args.no_cache, progress=say, max_evals=max_evals)
+               cache=not args.no_cache, progress=say, max_evals=max_evals,
+               verify=not args.no_verify)
     if args.json:
         print(json.dumps(d.to_json(), indent=1))
     else:
@@ -89,6 +93,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"  viable: {sc['viable']} ({sc['viable_states']} states); friction margin "
               f"{sc['margin_deg']:.1f} deg; rotation per switch "
               f"{sc['rotation_per_switch_deg']:.2f} deg")
+        if sc.get("closed_loop"):
+            print(f"  closed loop (kinematic, 720 deg): {sc['closed_loop']}")
         if d.runner_up is not None:
             print(f"  runner-up lost: {d.runner_up['why_lost']}")
         print(f"  search: {d.search['evaluations']} kernels, {d.search['total_s']:.1f} s")

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitopt.core.hand import Hand
 from gaitopt.core.hands import make_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
@@ -388,7 +389,7 @@ def paper_settings_used(config: RunConfig) -> str:
 
 def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         progress: Callable[[RunRecord, Any], None] | None = None,
-        stage: Callable[[str], None] | None = None) -> RunRecord:
+        stage: Callable[[str], None] | None = None, hand: Hand | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
     :class:`InputError` before anything runs; a geometry where the fingers find no start
@@ -399,6 +400,9 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``);
     ``stage(what)``: called as each part of the preparation starts (the strategy, the
     primitives, the start grasp), which can take seconds before the first step.
+    ``hand``: a :class:`~gaitopt.core.hand.Hand` to run instead of ``config.hand``'s (the
+    designer checks a candidate placement with it; the record's config still names
+    ``config.hand``).
     """
     say = stage if stage is not None else (lambda _what: None)
     config.validate()
@@ -409,7 +413,11 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     from gaitopt.sim.prims import make_primitives
 
     shape = Ellipse(config.a, config.b)
-    hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
+    if hand is None:
+        hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
+    elif hand.M != int(config.M):
+        raise InputError("hand", hand.M, f"the hand has {hand.M} fingers, config.M = "
+                         f"{config.M}", "run")
     N = int(config.N or PLANNER_N)
     say("strategy: " + (config.strategy_file or f"synthesizing {config.controller}"))
     strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
