@@ -279,3 +279,20 @@ def test_rotation_per_switch_axes_hold_every_point(pts: list[tuple[float, float]
     lo, hi = square_limits(xs, ys)
     assert lo <= min(0.0, *xs, *ys) and max(0.0, *xs, *ys) < hi
     assert square_limits([-2.99], [5.49])[0] < -2.99  # the map's point
+
+
+def test_hand_axis_gives_one_column_per_primitive_set_and_hand() -> None:
+    from gaitopt.campaign.report import group, series_of
+
+    rows = [{"mu_deg": 45.0, "a": 0.06, "b_over_a": 1.3, "primitives": "ours", "hand": h,
+             "status": "ok", "works": h != "paper2012", "net_rotation_deg": 10.0}
+            for h in ("paper2012", "designed", "designed_M4")]
+    rows.append({"mu_deg": 45.0, "a": 0.06, "b_over_a": 1.3, "primitives": "ours",
+                 "status": "ok", "works": True, "net_rotation_deg": 10.0})
+    data = group(rows, ["mu_deg", "a", "b_over_a", "primitives", "hand"])
+    assert data.primitives == ["ours", "ours/designed", "ours/designed_M4", "ours/paper2012"]
+    # the hand does not split the cell: the four runs are side by side in one cell
+    assert len(data.cells) == 1
+    (cell,) = data.cells.values()
+    assert set(cell) == set(data.primitives)
+    assert series_of({"primitives": "paper", "hand": "default"}) == "paper"

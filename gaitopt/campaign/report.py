@@ -51,7 +51,7 @@ def _g(x: float) -> str:
     return f"{x:g}"
 
 
-def series(row: dict[str, Any]) -> str:
+def series_of(row: dict[str, Any]) -> str:
     """The column a row is reported in: its primitive set, and its hand when it names one
     other than ``default`` (``ours/designed``): maps of different hands side by side."""
     p = str(row.get("primitives", "-"))
@@ -84,14 +84,14 @@ def group(rows: Sequence[dict[str, Any]], params: Sequence[str]) -> ReportData:
     values: dict[str, set[str]] = {p: {repr(r.get(p)) for r in rows} for p in params}
     varying = [p for p in params if len(values[p]) > 1]
     constant = {p: rows[0].get(p) for p in params if p not in varying} if rows else {}
-    prims = sorted({series(r) for r in rows},
+    prims = sorted({series_of(r) for r in rows},
                    key=lambda s: (s.split("/")[0] != "ours", s))
     axes = [p for p in CELL_AXES if p in varying]
     axes += [p for p in varying if p not in NON_CELL and p not in axes]
     data = ReportData(list(rows), list(params), varying, constant, prims, cell_axes=axes)
     for r in rows:
         cell = tuple(r.get(p) for p in axes)
-        data.cells.setdefault(cell, defaultdict(list))[series(r)].append(r)
+        data.cells.setdefault(cell, defaultdict(list))[series_of(r)].append(r)
     return data
 
 
@@ -125,7 +125,7 @@ def _table2_section(rows: Sequence[dict[str, Any]], prims: Sequence[str]) -> lis
                                            strict=True):
                 for p in prims:
                     match = [r for r in prow if near(r, mu, pr.a, pr.b_over_a)
-                             and series(r) == p]
+                             and series_of(r) == p]
                     r = match[0] if match else None
                     hit = hit or r is not None
                     ok = r is not None and succeeded(r)
@@ -192,7 +192,7 @@ def friction_thresholds(
             mu = float(r["mu_deg"])
         except (KeyError, TypeError, ValueError):
             continue
-        p = series(r)
+        p = series_of(r)
         by.setdefault(key, {}).setdefault(p, {}).setdefault(mu, []).append(succeeded(r))
     out: dict[tuple[float, float], dict[str, Any]] = {}
     for key, per_p in by.items():
@@ -324,7 +324,7 @@ def failure_region(rows: Sequence[dict[str, Any]], prims: str = "ours",
                    n_bands: int = 3) -> FailureRegion | None:
     """Failures of the ``prims`` runs in ``n_bands`` x ``n_bands`` bands of (mu, b/a); None when
     the rows have no numeric ``mu_deg`` and ``b_over_a``."""
-    rs = [r for r in rows if series(r) == prims
+    rs = [r for r in rows if series_of(r) == prims
           and isinstance(r.get("mu_deg"), int | float)
           and isinstance(r.get("b_over_a"), int | float)]
     if not rs:
@@ -375,8 +375,8 @@ def _region_section(data: ReportData) -> list[str]:
 def _failure_section(data: ReportData) -> list[str]:
     out = ["## Why runs fail", ""]
     for p in data.primitives:
-        bad = [r for r in data.rows if series(r) == p and not succeeded(r)]
-        k, n = _rate([r for r in data.rows if series(r) == p])
+        bad = [r for r in data.rows if series_of(r) == p and not succeeded(r)]
+        k, n = _rate([r for r in data.rows if series_of(r) == p])
         out.append(f"- `{p}`: {n - k} of {n} runs do not succeed")
         if not bad:
             continue
@@ -398,7 +398,7 @@ def headline(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float | int]
     out: dict[str, dict[str, float | int]] = {}
     by: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
-        by[series(r)].append(r)
+        by[series_of(r)].append(r)
     for p, rs in sorted(by.items()):
         k, n = _rate(rs)
         out[p] = {"runs": n, "succeeded": k, "fraction": k / n if n else float("nan")}
@@ -416,7 +416,7 @@ def _headline_section(data: ReportData) -> list[str]:
     md = ["## Headline", "", "| primitives | runs | succeeded | fraction | median net rotation "
           "(deg) | median rotation per grasp switch (deg) |", "|---|---|---|---|---|---|"]
     for p, h in headline(rows).items():
-        rot = [float(r["net_rotation_deg"]) for r in rows if series(r) == p
+        rot = [float(r["net_rotation_deg"]) for r in rows if series_of(r) == p
                and isinstance(r.get("net_rotation_deg"), int | float)]
         per = _switch_rotations(rows, p)
         md.append(f"| {p} | {h['runs']} | {h['succeeded']} | {h['fraction']:.3f} | "
@@ -447,7 +447,7 @@ def summary(data: ReportData) -> dict[str, Any]:
     ``mu_deg`` and ``b_over_a`` ranges, ``failed``, ``runs`` and ``reasons`` per band)."""
     out: dict[str, Any] = {"headline": headline(data.rows), "reasons": {}, "regions": {}}
     for p in data.primitives:
-        bad = [r for r in data.rows if series(r) == p and not succeeded(r)]
+        bad = [r for r in data.rows if series_of(r) == p and not succeeded(r)]
         out["reasons"][p] = dict(Counter(reason_label(r) for r in bad).most_common())
         reg = failure_region(data.rows, p)
         if reg is None:
@@ -542,7 +542,7 @@ def _plot_success_map(data: ReportData, path: Path) -> bool:
             k = np.zeros((len(bas), len(mus)))
             n = np.zeros_like(k)
             for r in rows:
-                if series(r) != p or ax_a.index(float(r["a"])) != j:
+                if series_of(r) != p or ax_a.index(float(r["a"])) != j:
                     continue
                 y, x = ax_ba.index(float(r["b_over_a"])), ax_mu.index(float(r["mu_deg"]))
                 n[y, x] += 1
@@ -593,7 +593,7 @@ def square_limits(xs: Sequence[float], ys: Sequence[float],
 def _switch_rotations(rows: Sequence[dict[str, Any]], prims: str) -> list[float]:
     """Net rotation per grasp switch (deg) of every run of primitive set ``prims`` with at
     least one switch (the headline's median and the plot's distribution)."""
-    return [x for r in rows if series(r) == prims
+    return [x for r in rows if series_of(r) == prims
             for x in [_per_switch(r)] if x is not None]
 
 
@@ -652,7 +652,7 @@ def _plot_net_rotation(data: ReportData, path: Path) -> bool:
     import matplotlib.pyplot as plt
 
     series = {p: [float(r["net_rotation_deg"]) for r in data.rows
-                  if series(r) == p
+                  if series_of(r) == p
                   and isinstance(r.get("net_rotation_deg"), int | float)]
               for p in data.primitives}
     series = {p: v for p, v in series.items() if v}
