@@ -193,7 +193,7 @@ def _hand_of(x: np.ndarray, shape: Ellipse, M: int, links: str,
     else:
         len1, len2 = DEFAULT_LEN1, DEFAULT_LEN2
     lo, hi = base_radius_window(shape, len1, len2, DEFAULT_LINK_RADIUS)
-    psi = [90.0] + [90.0 + 360.0 * k / M + ANGLE_SPREAD_DEG * (2.0 * x[k - 1] - 1.0)
+    psi = [90.0] + [(90.0 + 360.0 * k / M + ANGLE_SPREAD_DEG * (2.0 * x[k - 1] - 1.0)) % 360.0
                     for k in range(1, M)]
     R = [lo + (hi - lo) * float(v) for v in x[M - 1: 2 * M - 1]]
     tp, t2 = FINGERS[fingers]
