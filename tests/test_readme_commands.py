@@ -112,6 +112,9 @@ RUNS: list[tuple[str, list[str], int]] = [
                           "rotation_deg=10", "--max-runs", "1", "--db", "table2.db"], 0),
     ("gaitopt report", ["gaitopt", "report", "table2.db", "--out", "report/"], 0),
     ("gaitopt cache", ["gaitopt", "cache", "list"], 0),
+    ("gaitopt design", ["gaitopt", "design", "--a", "0.06", "--b", "0.078", "--mu", "45",
+                        "--max-evals", "0", "--no-cache", "--no-verify", "--json", "--plot",
+                        "design.png"], 0),
     ("python -m gaitopt_verify.mutation", [sys.executable, "-m", "gaitopt_verify.mutation",
                                            "--per-kind", "2", "--examples", "3", "--steps", "5",
                                            "--spec", "gait_controller"], 0),
@@ -139,7 +142,8 @@ NEEDS = {"gaitopt verify": "gaitopt synth", "gaitopt report": "gaitopt campaign"
 #: files each run writes (checked after it)
 WRITES = {"gaitopt grasps": ["fig2.png"], "gaitopt spec gait_controller": ["gc.structuredslugs"],
           "gaitopt synth": ["planner2.json", "planner2.png"], "gaitopt run": ["frames.png"],
-          "gaitopt campaign": ["table2.db"], "gaitopt report": ["report/report.md"]}
+          "gaitopt campaign": ["table2.db"], "gaitopt report": ["report/report.md"],
+          "gaitopt design": ["design.png"]}
 
 
 @pytest.fixture(scope="module")

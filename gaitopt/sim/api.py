@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitopt.core.hand import Hand
 from gaitopt.core.hands import make_hand
 from gaitopt.core.shapes import Ellipse
 from gaitopt.errors import InputError
@@ -412,7 +413,7 @@ def paper_settings_used(config: RunConfig) -> str:
 
 def run(config: RunConfig, env_override: Any = None, client: int | None = None,
         progress: Callable[[RunRecord, Any], None] | None = None,
-        stage: Callable[[str], None] | None = None) -> RunRecord:
+        stage: Callable[[str], None] | None = None, hand: Hand | None = None) -> RunRecord:
     """Run one closed-loop gait (module docstring); returns the record even when the run
     fails (``record.error`` / ``record.stop_reason`` say why). Bad settings raise
     :class:`InputError` before anything runs; a geometry where the fingers find no start
@@ -423,6 +424,9 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     ``progress(record, step)``: called after every strategy step (``RunRecord.on_step``);
     ``stage(what)``: called as each part of the preparation starts (the strategy, the
     primitives, the start grasp), which can take seconds before the first step.
+    ``hand``: a :class:`~gaitopt.core.hand.Hand` to run instead of ``config.hand``'s (the
+    designer checks a candidate placement with it; the record's config still names
+    ``config.hand``).
     """
     say = stage if stage is not None else (lambda _what: None)
     config.validate()
@@ -433,7 +437,11 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     from gaitopt.sim.prims import make_primitives
 
     shape = Ellipse(config.a, config.b)
-    hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
+    if hand is None:
+        hand = make_hand(config.hand, shape, int(config.M), config.mu_deg, "hand")
+    elif hand.M != int(config.M):
+        raise InputError("hand", hand.M, f"the hand has {hand.M} fingers, config.M = "
+                         f"{config.M}", "run")
     N = int(config.N or PLANNER_N)
     say("strategy: " + (config.strategy_file or f"synthesizing {config.controller}"))
     strategy = strategy_table(config.controller, int(config.M), N, config.strategy_file,
@@ -451,13 +459,18 @@ def run(config: RunConfig, env_override: Any = None, client: int | None = None,
     tie = float(LIMIT_TIE_DEG[config.plant] if config.limit_tie_deg is None
                 else config.limit_tie_deg)
     paper_settings = paper_settings_used(config)
+    # for M > 3 the strategy names the finger placed at each switch; the executor may exchange
+    # two off fingers' labels (RelabeledStrategy), so the kernel may use any off finger, except
+    # under recovery, which keeps the labels: there it serves the strategy's own choices
+    aux_policy: Any = (strategy.aux_choices() if int(config.M) > 3
+                       and config.on_violation == "recover" else "any")
     for early in earlies:
         say(f"primitives {config.primitives} (limit declared {early:g} deg early)")
         # the viability kernel models the executor's own early declaration
         prims = make_primitives(config.primitives, hand, shape, config.mu_deg,
                                 config.grasp_select, limit_early_deg=early,
                                 plan_margin_deg=margin, limit_tie_deg=tie,
-                                paper_settings=paper_settings)
+                                paper_settings=paper_settings, aux_policy=aux_policy)
         viable = getattr(prims, "kernel_viable_states", lambda _d: None)(direction)
         if viable is None or viable > 0:
             break
