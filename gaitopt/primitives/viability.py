@@ -224,15 +224,22 @@ class ViabilityKernel:
     stats: dict[str, Any] = field(init=False, default_factory=dict)
 
     # ------------------------------------------------------------------ build
+    def _index_roles(self) -> None:
+        """The roles (stay, release) of this hand, their indices, and the off fingers each
+        may place (:func:`roles`, :func:`aux_groups`): what a built or a loaded kernel reads
+        its arrays by."""
+        M = self.hand.M
+        self.groups = aux_groups(M, self.aux_policy)
+        self.roles = roles(M)
+        self.ridx = {r: k for k, r in enumerate(self.roles)}
+
     def build(self) -> ViabilityKernel:
         """Compute the grids, the graph, the kernel and the values (module docstring)."""
         t0 = time.process_time()
         M = self.hand.M
         if M < 3:
             raise InputError("hand", M, "the viability kernel needs M >= 3 fingers", _SRC)
-        self.groups = aux_groups(M, self.aux_policy)
-        self.roles = roles(M)
-        self.ridx = {r: k for k, r in enumerate(self.roles)}
+        self._index_roles()
         n_u, n_phi, d = self.n_u, self.n_phi, self.direction
         self.us = np.arange(n_u, dtype=np.float64) * (TWO_PI / n_u)
         self.phis = np.arange(n_phi, dtype=np.float64) * (TWO_PI / n_phi)
@@ -590,7 +597,8 @@ def _load(k: ViabilityKernel, path: Path) -> bool:
             got = {a: z[a] for a in (*_ARRAYS, "src", "dst", "adv", "stats")}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return False
-    M, n_roles = k.hand.M, len(roles(k.hand.M))
+    k._index_roles()
+    M, n_roles = k.hand.M, len(k.roles)
     if got["R"].shape != (M, 2, k.n_u, k.n_phi) or got["value"].shape != (n_roles, 2, k.n_u,
                                                                           k.n_phi):
         return False
