@@ -189,9 +189,11 @@ def test_cli_json_and_export(tmp_path: Path, capsys: pytest.CaptureFixture[str])
                str(csv_path), "--workers", "2"])
     assert rc == 0
     cap = capsys.readouterr()
-    assert cap.err == ""  # no progress bar with --json
-    rows = json.loads(cap.out)["rows"]
     spec = parse_campaign(spec_text(mus="[20, 30]"))
+    # stdout is the JSON alone; stderr (not a terminal here) has the progress lines only
+    err = cap.err.splitlines()
+    assert err and all(ln.startswith(f"{spec.name}: ") for ln in err), cap.err
+    rows = json.loads(cap.out)["rows"]
     assert strip(rows) == reference_rows(spec)
     lines = csv_path.read_text().splitlines()
     assert len(lines) == 1 + len(rows)
@@ -369,7 +371,8 @@ def test_dry_run_lists_runs_and_what_is_stored(tmp_path: Path,
 
 
 def test_progress_lines_when_stderr_is_not_a_terminal() -> None:
-    """A batch job's log gets plain lines with the bar's figures, not carriage returns."""
+    """A batch job's log gets plain lines with the bar's figures, not carriage returns: one
+    at the start, then at most one per interval, and a last one."""
     import io
 
     from gaitopt.campaign import run as run_mod
@@ -381,15 +384,19 @@ def test_progress_lines_when_stderr_is_not_a_terminal() -> None:
     p.update(3)
     p.close()
     lines = buf.getvalue().splitlines()
-    assert len(lines) == 3 and "\r" not in buf.getvalue()
-    assert lines[0].startswith("robustness: 1/10 runs done (0 failed), ")
-    assert lines[1].startswith("robustness: 4/10 runs done (1 failed), ")
-    assert "runs/s, time left " in lines[1] and lines[1].endswith(" min")
+    assert len(lines) == 4 and "\r" not in buf.getvalue()
+    assert lines[0] == "robustness: 10 runs to run"
+    assert lines[1].startswith("robustness: 1/10 runs done (0 failed) in ")
+    assert lines[2].startswith("robustness: 4/10 runs done (1 failed) in ")
+    assert "runs/s, time left " in lines[2] and lines[2].endswith(" min")
     quiet = io.StringIO()
     q = run_mod._ProgressLines(10, "x", quiet, every_s=3600.0)
-    q.update(5)
+    for _ in range(5):
+        q.update(1)
+        q.refresh()
+    assert quiet.getvalue() == "x: 10 runs to run\n"  # nothing more within the interval
     q.close()
-    assert quiet.getvalue() == ""  # nothing within the interval, no lone final line
+    assert quiet.getvalue().splitlines()[1].startswith("x: 5/10 runs done (0 failed) in ")
 
 
 def test_a_campaign_without_a_terminal_writes_progress_lines(
@@ -398,8 +405,10 @@ def test_a_campaign_without_a_terminal_writes_progress_lines(
     from gaitopt.campaign import run as run_mod
 
     monkeypatch.setattr(run_mod, "PROGRESS_LINE_S", 0.0)
+    monkeypatch.setattr(run_mod, "HEARTBEAT_S", 3600.0)  # lines from ended runs only
     s = run_campaign(parse_campaign(spec_text()), tmp_path / "r.db", workers=1, progress=None)
     err = capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if ln.startswith("t: ")]
-    assert len(lines) == s.n_ran + 1  # one per run (interval 0) and the last one
+    assert len(lines) == s.n_ran + 2  # the first, one per run (interval 0), the last
+    assert lines[0] == f"t: {s.n_ran} runs to run"
     assert lines[-1].startswith(f"t: {s.n_ran}/{s.n_ran} runs done ({s.n_failed} failed)")

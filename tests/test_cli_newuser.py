@@ -293,16 +293,30 @@ def test_campaign_whose_runs_all_fail_says_so_and_fail_under_exits_1(tmp_path: P
     assert "2 runs, 0 of them worked" in (tmp_path / "rep" / "report.md").read_text()
 
 
-def test_local_runs_tick_while_a_long_run_is_in_flight(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Item 2 for campaigns: the progress display gets a heartbeat while no run ends (a
-    terminal's bar keeps its elapsed time moving through a pybullet run of minutes)."""
-    from gaitopt.campaign.executors import run_local
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_campaign_progress_lines_keep_coming_while_a_long_run_is_in_flight(
+        executor: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capfd: pytest.CaptureFixture[str]) -> None:
+    """Item 2 for campaigns: with stderr not a terminal (a pipe, a log), a campaign writes a
+    line every PROGRESS_LINE_S while no run ends, on local workers and on Dask alike."""
+    from gaitopt.campaign import run as run_mod
+    from gaitopt.campaign.run import run_campaign
+    from gaitopt.campaign.spec import parse_campaign
 
+    if executor == "dask":
+        pytest.importorskip("distributed")
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), *sys.path]))
-    monkeypatch.setenv("GAITOPT_FIXTURE_SLEEP", "1.0")
-    ticks: list[float] = []
-    out = list(run_local("test_campaign_fixtures:deterministic",
-                         [("k", {"mu_deg": 45.0, "plant": "kinematic"})],
-                         tick=lambda: ticks.append(1.0), tick_s=0.1))
-    assert [k for k, _o in out] == ["k"] and out[0][1].status == "ok"
-    assert len(ticks) >= 3  # a 1 s run, a tick every 0.1 s without an answer
+    monkeypatch.setenv("GAITOPT_FIXTURE_SLEEP", "2.0")
+    monkeypatch.setattr(run_mod, "PROGRESS_LINE_S", 0.3)
+    monkeypatch.setattr(run_mod, "HEARTBEAT_S", 0.1)
+    spec = parse_campaign('[campaign]\nname = "hb"\nrunner = "test_campaign_fixtures:'
+                          'deterministic"\nseed = 1\ntimeout_s = 120\n[fixed]\n'
+                          'plant = "kinematic"\n[grid]\nmu_deg = [45]\n')
+    where = {"workers": 1} if executor == "local" else {"dask_local": 1}
+    s = run_campaign(spec, tmp_path / "hb.db", progress=None, **where)  # type: ignore[arg-type]
+    assert s.n_ran == 1 and s.n_failed == 0
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if ln.startswith("hb: ")]
+    assert lines[0] == "hb: 1 runs to run"
+    waiting = [ln for ln in lines if ln.startswith("hb: 0/1 runs done (0 failed) in ")]
+    assert len(waiting) >= 4, lines  # a 2 s run, a line every 0.3 s while it is in flight
+    assert lines[-1].startswith("hb: 1/1 runs done (0 failed) in ")

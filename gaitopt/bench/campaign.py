@@ -114,8 +114,10 @@ def main(args: argparse.Namespace) -> int:
                       flush=True)
                 ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
+                # the campaign's own progress on stderr (a bar, or a line every 8 s in a
+                # pipe): one wake-up a second, nothing against runs of seconds on the workers
                 summary = run_campaign(spec, Path(tmp) / f"w{k}-{rep}.db", workers=k,
-                                       progress=False, log=subprocess.DEVNULL)
+                                       progress=None, log=subprocess.DEVNULL)
                 wall = time.perf_counter() - t0
                 ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 # CPU seconds the (reaped) workers got: below k x wall when others share cores

@@ -34,12 +34,8 @@ def run_local(
     log: IO[Any] | int | None = None,
     cpu_limit_s: float | None = None,
     stop: Callable[[], bool] | None = None,
-    tick: Callable[[], None] | None = None,
-    tick_s: float = 5.0,
 ) -> Iterator[tuple[str, Outcome]]:
     """Run ``tasks`` on ``workers`` local processes; yield ``(key, outcome)`` as runs end.
-    ``tick()``, when given, is called every ``tick_s`` seconds that pass with no run ending
-    (the progress display's heartbeat while long runs are in flight).
 
     ``runner`` is a ``module:function`` path; ``timeout_s`` the per-run wall-clock limit in
     seconds (None: none; the worker is killed); ``cpu_limit_s`` the per-run CPU budget in
@@ -69,12 +65,8 @@ def run_local(
                 w.send(runner, config, cpu_limit_s)  # a dead worker shows up as EOF below
             now = time.monotonic()
             wait = min(d for _, d in busy.values()) - now
-            if tick is not None:
-                wait = min(wait, tick_s)
             ready, _, _ = select.select(list(busy), [], [],
                                         None if wait == float("inf") else max(wait, 0.0))
-            if not ready and tick is not None:
-                tick()
             finished: list[tuple[WorkerProcess, Outcome]] = []
             for w in ready:
                 finished.append((w, w.receive()))

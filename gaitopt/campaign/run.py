@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -47,14 +48,21 @@ class CampaignSummary:
         return self.n_runs - len(self.rows)
 
 
-#: seconds between two progress lines when stderr is not a terminal (a batch job's log)
-PROGRESS_LINE_S = 30.0
+#: seconds between two progress lines when stderr is not a terminal (a batch job's log): while
+#: a campaign runs it writes a line at most and at least this often, so a log gets at most 450
+#: lines an hour whatever the run rate and never goes 10 s without one
+PROGRESS_LINE_S = 8.0
+
+#: seconds between two heartbeats of the progress display (:class:`_Heartbeat`)
+HEARTBEAT_S = 1.0
 
 
 class _ProgressLines:
-    """The progress bar's figures as plain lines on stderr, one every :data:`PROGRESS_LINE_S`
-    seconds (and a last one if any was written): a log file of ``nohup`` or a cluster job
-    gets readable lines instead of a bar's carriage returns. Same calls as tqdm's."""
+    """The progress bar's figures as plain lines on stderr: a first line at once, then one
+    every :data:`PROGRESS_LINE_S` seconds (written by :meth:`update` as runs end, or by
+    :meth:`refresh`, the heartbeat, while none ends), and a last one. A log file of ``nohup``
+    or a cluster job gets readable lines instead of a bar's carriage returns. Same calls as
+    tqdm's; thread-safe, since the heartbeat calls :meth:`refresh` from its own thread."""
 
     def __init__(self, total: int, desc: str, stream: IO[str],
                  every_s: float | None = None) -> None:
@@ -62,37 +70,68 @@ class _ProgressLines:
         self.every_s = PROGRESS_LINE_S if every_s is None else every_s
         self.n = self.failed = 0
         self.t0 = self.last = time.monotonic()
-        self.written = False
+        self._lock = threading.Lock()
+        self._write(f"{desc}: {total} runs to run")
+
+    def _write(self, text: str) -> None:
+        self.stream.write(text + "\n")
+        self.stream.flush()
 
     def set_postfix(self, failed: int, refresh: bool = False) -> None:
         self.failed = failed
 
     def update(self, k: int) -> None:
-        self.n += k
-        now = time.monotonic()
-        if now - self.last >= self.every_s:
-            self.last = now
-            self._line(now)
-
-    def _line(self, now: float) -> None:
-        rate = self.n / max(now - self.t0, 1e-9)
-        left = (self.total - self.n) / rate if rate > 0 else math.inf
-        eta = "unknown" if not math.isfinite(left) else f"{left / 60.0:.1f} min"
-        self.stream.write(f"{self.desc}: {self.n}/{self.total} runs done ({self.failed} "
-                          f"failed), {rate:.3g} runs/s, time left {eta}\n")
-        self.stream.flush()
-        self.written = True
+        with self._lock:
+            self.n += k
+            self._due()
 
     def refresh(self) -> None:
         """A line if :attr:`every_s` passed since the last one (runs in flight, none ended)."""
+        with self._lock:
+            self._due()
+
+    def _due(self) -> None:
         now = time.monotonic()
         if now - self.last >= self.every_s:
-            self.last = now
             self._line(now)
 
+    def _line(self, now: float) -> None:
+        self.last = now
+        elapsed = now - self.t0
+        rate = self.n / max(elapsed, 1e-9)
+        left = (self.total - self.n) / rate if rate > 0 else math.inf
+        eta = "unknown" if not math.isfinite(left) else f"{left / 60.0:.1f} min"
+        self._write(f"{self.desc}: {self.n}/{self.total} runs done ({self.failed} failed) in "
+                    f"{elapsed:.0f} s, {rate:.3g} runs/s, time left {eta}")
+
     def close(self) -> None:
-        if self.written and self.n:
-            self._line(time.monotonic())
+        with self._lock:
+            if self.n:
+                self._line(time.monotonic())
+
+
+class _Heartbeat:
+    """Calls ``bar.refresh()`` every ``every_s`` seconds from a daemon thread until closed.
+
+    While runs are in flight and none ends (a pybullet run of minutes, worker processes or a
+    Dask cluster starting, a Dask scheduler busy elsewhere) the caller's thread waits on the
+    executor; this keeps a terminal bar's elapsed time moving and a log's lines coming, for the
+    local and the Dask executors alike."""
+
+    def __init__(self, bar: Any, every_s: float | None = None) -> None:
+        self._stop = threading.Event()
+        every_s = HEARTBEAT_S if every_s is None else every_s
+        self._thread = threading.Thread(target=self._beat, args=(bar, every_s), daemon=True,
+                                        name="campaign-progress")
+        self._thread.start()
+
+    def _beat(self, bar: Any, every_s: float) -> None:
+        while not self._stop.wait(every_s):
+            bar.refresh()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def _progress(total: int, enabled: bool | None, desc: str) -> Any:
@@ -130,7 +169,8 @@ def run_campaign(
     first ones in that order), ``stop_after_s`` starts no run after that many seconds of wall
     time (runs in flight finish; on Dask they are abandoned). ``retry_failed`` reruns runs
     stored as failed. ``progress``: a tqdm bar on stderr (True), none (False), or (None) a bar
-    when stderr is a terminal and else a plain line every :data:`PROGRESS_LINE_S` seconds.
+    when stderr is a terminal and else a plain line every :data:`PROGRESS_LINE_S` seconds;
+    either display is refreshed every :data:`HEARTBEAT_S` while no run ends.
     ``log`` receives local workers' stderr.
     """
     if scheduler is not None and dask_local is not None:
@@ -165,12 +205,13 @@ def run_campaign(
         tasks = [(r.key, dict(r.params)) for r in todo]
         stream: Iterator[tuple[str, Outcome]]
         bar = _progress(len(todo), progress if todo else False, spec.name)
+        beat = None if getattr(bar, "disable", False) else _Heartbeat(bar)
         if scheduler is not None or dask_local is not None:
             stream = run_dask(path, tasks, limit, scheduler=scheduler, local_workers=dask_local,
                               cpu_limit_s=budget, stop=stop)
-        else:  # the bar's elapsed time keeps moving while long runs are in flight
+        else:
             stream = run_local(path, tasks, workers=workers, timeout_s=limit, log=log,
-                               cpu_limit_s=budget, stop=stop, tick=bar.refresh)
+                               cpu_limit_s=budget, stop=stop)
         try:
             for key, out in stream:
                 store.put(spec.name, by_key[key], out)
@@ -180,6 +221,8 @@ def run_campaign(
                     bar.set_postfix(failed=summary.n_failed, refresh=False)
                 bar.update(1)
         finally:
+            if beat is not None:
+                beat.close()
             bar.close()
             close = getattr(stream, "close", None)
             if close is not None:

@@ -9,6 +9,10 @@ the campaign goes on; a run that uses up its CPU budget (--cpu-limit, cpu_limit_
 stored as failed with what it achieved and cpu_limit_hit. Rerunning a killed campaign runs
 only what is missing.
 
+Progress goes to stderr, with --json too: a bar on a terminal; otherwise (a pipe, a log file)
+a line at the start, a line every 8 s while the campaign runs (whether runs end or not, local
+or Dask) and a last one.
+
 --max-runs N and --stop-after S stop a campaign early on purpose (the runs it started are
 stored); with the file's order = "shuffled" what is stored is then a uniform sample of the
 cells. The command says how many runs are still missing.
@@ -89,7 +93,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dry-run", action="store_true",
                         help="list the runs and how many are already stored; run nothing")
     parser.add_argument("--json", action="store_true",
-                        help='print {"rows": [...]}, one row per run (no progress bar)')
+                        help='print {"rows": [...], "summary": {...}} on stdout, one row per '
+                        "run (progress stays on stderr)")
     parser.add_argument("--fail-under", type=_fraction, metavar="FRACTION",
                         help="exit 1 when fewer than this fraction (0..1) of the campaign's "
                         "stored runs worked (for scripts)")
@@ -128,7 +133,7 @@ def main(args: argparse.Namespace) -> int:
             spec, db, workers=args.workers, scheduler=args.scheduler,
             dask_local=args.dask_local, timeout_s=args.timeout, cpu_limit_s=args.cpu_limit,
             max_runs=args.max_runs, stop_after_s=args.stop_after,
-            retry_failed=args.retry_failed, progress=None if not args.json else False, log=log,
+            retry_failed=args.retry_failed, progress=None, log=log,
         )
     finally:
         log.close()
