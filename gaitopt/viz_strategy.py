@@ -83,45 +83,51 @@ SHRINK_PT = 14.0
 
 
 def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: int = 0) -> None:
-    """Draw ``strategy`` to the PNG file ``path`` (matplotlib, Agg backend; no display needed).
+    """Draw ``strategy`` to the PNG file ``path`` (matplotlib's Agg canvas; no display needed).
 
-    Figure size grows with the node count; ``seed`` fixes the spring layout.
+    Figure size grows with the node count; ``seed`` fixes the spring layout. The figure is
+    built without pyplot (its import is about a third of a small drawing's time, and it would
+    switch the process's backend), and networkx is imported only for the layouts it computes.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import networkx as nx
     import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     from matplotlib.patches import FancyArrowPatch
 
     d = _strategy_dict(strategy)
     order = list(d["env"]) + list(d["sys"])
-    g = nx.DiGraph()
-    for n in d["nodes"]:
-        g.add_node(n["id"])
-    for n in d["nodes"]:
-        for s in n["succ"]:
-            g.add_edge(n["id"], s)
+    ids = [n["id"] for n in d["nodes"]]
+    edges = list(dict.fromkeys((n["id"], s) for n in d["nodes"] for s in n["succ"]))
     count = max(1, len(d["nodes"]))
     ints = [k for k in order if d["nodes"] and not isinstance(d["nodes"][0]["state"][k], bool)]
+    pos: dict[int, tuple[float, float]]
     if ints and count > 12:
         pos = _columns(d["nodes"], ints[0])
-    elif count <= 60:
-        und = nx.Graph(g)
-        und.remove_edges_from(nx.selfloop_edges(und))
-        pos = nx.kamada_kawai_layout(und) if count > 1 else {n: (0.0, 0.0) for n in g}
+    elif count <= 1:
+        pos = {n: (0.0, 0.0) for n in ids}
     else:
-        pos = nx.spring_layout(g, seed=seed, k=2.0 / count ** 0.5)
+        import networkx as nx
+
+        g = nx.DiGraph()
+        g.add_nodes_from(ids)
+        g.add_edges_from(edges)
+        if count <= 60:
+            und = nx.Graph(g)
+            und.remove_edges_from(nx.selfloop_edges(und))
+            pos = nx.kamada_kawai_layout(und)
+        else:
+            pos = nx.spring_layout(g, seed=seed, k=2.0 / count ** 0.5)
     xs = [p[0] for p in pos.values()]
     ys = [p[1] for p in pos.values()]
     layered = bool(ints) and count > 12
     if layered:
-        fig, ax = plt.subplots(figsize=(min(80.0, 2.0 + 2.6 * len(set(xs))),
-                                        min(80.0, 2.0 + 0.32 * (max(ys) - min(ys) + 1))))
+        fig = Figure(figsize=(min(80.0, 2.0 + 2.6 * len(set(xs))),
+                              min(80.0, 2.0 + 0.32 * (max(ys) - min(ys) + 1))))
     else:
         side = min(40.0, 5.0 + 1.1 * count ** 0.5 * 2)
-        fig, ax = plt.subplots(figsize=(side, side * 0.8))
+        fig = Figure(figsize=(side, side * 0.8))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     ax.set_axis_off()
     span = max(max(xs) - min(xs), max(ys) - min(ys), 1e-9)
     r = (0.3 if layered else 0.035 * span) if count > 1 else 0.1
@@ -140,17 +146,19 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=1.0 - 0.5 / fig.get_figheight())
     # edges last, once the limits and the axes' place are fixed: each arrow is shortened by
     # SHRINK_PT at both ends here, in display coordinates, with numpy; matplotlib's own
-    # shrinkA/shrinkB clip every path with a bezier search (a quarter of a large drawing)
+    # shrinkA/shrinkB clip every path with a bezier search (a quarter of a large drawing).
+    # They are added with add_artist, not add_patch: the limits are set, and add_patch's
+    # update of the data limits from each curved path is a fifth of a large drawing.
     to_px = ax.transData
     px = SHRINK_PT * fig.dpi / 72.0
-    for u, v in g.edges():
+    for u, v in edges:
         if u == v:
             x, y = pos[u]
             loop = FancyArrowPatch((x - r * 0.5, y + r * 0.8), (x + r * 0.5, y + r * 0.8),
                                    connectionstyle="arc3,rad=-2.2", arrowstyle="-|>",
                                    mutation_scale=10, lw=0.8, color="0.3", shrinkA=0,
                                    shrinkB=0)
-            ax.add_patch(loop)
+            ax.add_artist(loop)
             continue
         a, b = to_px.transform([pos[u], pos[v]])
         length = float(np.hypot(*(b - a)))
@@ -162,10 +170,8 @@ def draw_png(strategy: Any, path: str | Path, title: str | None = None, seed: in
                                 lw=0.4 if layered else 0.7, color="0.45", shrinkA=0,
                                 shrinkB=0, connectionstyle="arc3,rad=0.08",
                                 alpha=0.6 if layered else 1.0)
-        ax.add_patch(arrow)
+        ax.add_artist(arrow)
     try:
         fig.savefig(str(path), dpi=90)
     except OSError as exc:
         raise InputError("path", str(path), f"cannot write: {exc.strerror}", "draw_png") from None
-    finally:
-        plt.close(fig)

@@ -85,6 +85,24 @@ def test_png_drawn(tmp_path: Path) -> None:
     assert path.stat().st_size > 10_000
 
 
+def test_png_draws_without_pyplot_and_a_layered_one_without_networkx(tmp_path: Path) -> None:
+    """``--png`` costs its imports: the drawing needs no pyplot (nor its backend switch), and a
+    planner's layered drawing no networkx (the layout is its sector columns)."""
+    import subprocess
+    import sys
+
+    strategy = tmp_path / "p1.json"
+    assert main(["synth", "gait_planner_1", "--out", str(strategy)]) == 0
+    code = ("import json, sys\n"
+            "from gaitopt.viz_strategy import draw_png\n"
+            f"draw_png(json.load(open({str(strategy)!r})), {str(tmp_path / 'p1.png')!r})\n"
+            "print('matplotlib.pyplot' in sys.modules, 'networkx' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, check=True)
+    assert proc.stdout.split() == ["False", "False"]
+    assert (tmp_path / "p1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_bench_synth_prints_table(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "synth", "--quick", "--no-omega", "--repeat", "1", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
