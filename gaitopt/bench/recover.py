@@ -25,8 +25,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
+from collections.abc import Callable
 from typing import Any
+
+#: seconds between two progress lines inside one phase of the benchmark
+PROGRESS_S = 5.0
 
 
 #: nearest-rank percentile (p in 0..100) of a non-empty list
@@ -43,8 +48,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
-def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
-    """The figures (see the module docstring) as a dict."""
+def measure(N: int = 8, quick: bool = False,
+            log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The figures (see the module docstring) as a dict. ``log(line)``, when given, gets a
+    line as each phase starts and at most every :data:`PROGRESS_S` seconds within one."""
+    say = log if log is not None else (lambda _line: None)
     from gaitopt.sim.api import strategy_table
     from gaitopt.sim.recovery import (
         KINDS,
@@ -56,14 +64,22 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
     from gaitopt.spec import load
 
     params = {"M": 3, "N": N, "T_A": N // 8, "T_B": 3 * N // 8, "T_BAN": N // 2}
+    t_start = time.perf_counter()
+    say(f"  synthesizing Gait Planner 2 (M = 3, N = {N})")
     spec = load("gait_planner_2", params)
     table = strategy_table("gait_planner_2", M=3, N=N, params=params)
     t0 = time.perf_counter()
-    recs = {k: Recovery(spec, (k,), compare=(k == "patch"), drop_check=False) for k in KINDS}
+    recs = {}
+    for k in KINDS:
+        say(f"  setting up recovery '{k}' ({time.perf_counter() - t_start:.1f} s)")
+        recs[k] = Recovery(spec, (k,), compare=(k == "patch"), drop_check=False)
     setup_s = time.perf_counter() - t0
     cases = scripted_breaks(spec, recs["patch"].base)
     if quick:
         cases = cases[::4]
+    say(f"  {len(cases)} single breaks, each kind tried on each "
+        f"({time.perf_counter() - t_start:.1f} s)")
+    last = time.perf_counter()
     names = [v.name for v in spec.vars]
     by_state: dict[tuple[Any, ...], int] = {}
     for nid in sorted(table.nodes):
@@ -72,7 +88,10 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
     tried = {k: 0 for k in KINDS}
     patch_sizes: list[tuple[int, int]] = []
     weak = {"realizable": 0, "vacuous": 0}
-    for clause, state, env in cases:
+    for i, (clause, state, env) in enumerate(cases):
+        if time.perf_counter() - last >= PROGRESS_S:
+            last = time.perf_counter()
+            say(f"  single break {i + 1} of {len(cases)} ({last - t_start:.1f} s)")
         node = by_state.get(tuple(state[n] for n in names))
         if node is None:
             continue
@@ -93,6 +112,8 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
             if k == "patch" and out.kind and pinfo and "resynth_nodes_changed" in pinfo:
                 patch_sizes.append((int(pinfo["nodes_changed"]),
                                     int(pinfo["resynth_nodes_changed"])))
+    say(f"  the paper's failure: a discrete run with the whole ladder "
+        f"({time.perf_counter() - t_start:.1f} s)")
     ladder = Recovery(spec, KINDS, compare=False, drop_check=False)
     run = discrete_run(spec, table, paper_failure_env(spec), 4000, ladder, alternations=10)
     lat_ladder: dict[str, list[float]] = {}
@@ -124,7 +145,8 @@ def measure(N: int = 8, quick: bool = False) -> dict[str, Any]:
 
 
 def main(args: argparse.Namespace) -> int:
-    out = measure(int(args.N), bool(args.quick))
+    out = measure(int(args.N), bool(args.quick),
+                  log=lambda line: print(line, file=sys.stderr, flush=True))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0

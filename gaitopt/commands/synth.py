@@ -11,7 +11,8 @@ reads next values) are reduced with one auxiliary variable each; the strategy fi
 When realizable, --out writes the strategy JSON (docs/ARCHITECTURE.md) and --dot/--png draw it
 (Figure 3 style). When unrealizable, the minimal unrealizable core (clause labels with file and
 line) is printed, and --out/--dot/--png write the environment's counterstrategy instead
-("player": "env" in the JSON).
+("player": "env" in the JSON). Each file written is named on stderr; the PNG is drawn after
+the result is printed, since a planner's drawing takes seconds.
 --json prints {"spec", "params", "realizable", "strategy_states", "seconds", "backend"} (plus
 "transition_goals" when the spec has goals over transitions) and,
 when unrealizable, "core": [labels] (plus "core_locations" and "counterstrategy_states").
@@ -27,8 +28,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
+from gaitopt.errors import InputError
 from gaitopt.spec import add_from_argument, add_set_argument, cli_params, load
 from gaitopt.synth import BACKENDS, format_core, save_strategy, synthesize
 
@@ -53,20 +57,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``gaitopt synth``; returns 0 (realizable) or 3 (unrealizable)."""
     BACKENDS.get(args.backend, "--backend")
+    if args.png:  # drawn after the result is printed: a bad path fails before anything runs
+        folder = Path(args.png).resolve().parent
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            raise InputError("--png", args.png, f"cannot write: {folder} is not a writable "
+                             "directory")
     params = cli_params(args)
     spec = load(args.spec, params or None, args.from_format)
     res = synthesize(spec, backend=args.backend)
     machine = res.strategy if res.realizable else res.counterstrategy
-    if args.out and machine is not None:
+    if machine is not None and args.out:
         save_strategy(machine, args.out)
-    if machine is not None and (args.dot or args.png):
-        from gaitopt.viz_strategy import draw_png, write_dot
+        print(f"wrote {args.out}", file=sys.stderr, flush=True)
+    if machine is not None and args.dot:
+        from gaitopt.viz_strategy import write_dot
 
-        if args.dot:
-            write_dot(machine, args.dot)
-        if args.png:
-            kind = "strategy" if res.realizable else "counterstrategy"
-            draw_png(machine, args.png, title=f"{spec.name} {kind} ({len(machine)} states)")
+        write_dot(machine, args.dot)
+        print(f"wrote {args.dot}", file=sys.stderr, flush=True)
     core = format_core(res.core) if res.core else []
     if args.json:
         out: dict[str, object] = {
@@ -102,8 +109,13 @@ def main(args: argparse.Namespace) -> int:
                 print(f"  {line}")
             if res.counterstrategy is not None:
                 print(f"counterstrategy: {len(res.counterstrategy)} environment states")
-    if machine is not None:
-        for path in (args.out, args.dot, args.png):
-            if path:
-                print(f"wrote {path}", file=sys.stderr)
+    if machine is not None and args.png:
+        # after the result: drawing a planner's strategy takes seconds
+        from gaitopt.viz_strategy import draw_png
+
+        sys.stdout.flush()
+        print(f"drawing {args.png} ...", file=sys.stderr, flush=True)
+        kind = "strategy" if res.realizable else "counterstrategy"
+        draw_png(machine, args.png, title=f"{spec.name} {kind} ({len(machine)} states)")
+        print(f"wrote {args.png}", file=sys.stderr, flush=True)
     return 0 if res.realizable else EXIT_UNREALIZABLE
