@@ -103,6 +103,25 @@ def test_png_draws_without_pyplot_and_a_layered_one_without_networkx(tmp_path: P
     assert (tmp_path / "p1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_bench_synth_without_omega_times_gaitopt_alone(
+        monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
+    """After the main job's install omega (a test dependency) is missing: the benchmark says
+    so once and times gaitopt, instead of a child's traceback per case."""
+    import importlib.util
+
+    from gaitopt.bench import synth as bench_synth
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "omega" else real(name, *a))
+    monkeypatch.setattr(bench_synth, "cases", lambda quick: [("gait_controller", {"M": 3})])
+    assert main(["bench", "synth", "--quick", "--repeat", "1"]) == 0
+    out, err = capfd.readouterr()
+    assert "omega is not installed" in err and "timing gaitopt alone" in err
+    assert "Traceback" not in err and "omega failed" not in out
+    assert "gait_controller" in out
+
+
 def test_bench_synth_prints_table(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "synth", "--quick", "--no-omega", "--repeat", "1", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)

@@ -24,6 +24,7 @@ under 1 s. Spec parsing (``gaitopt.spec.load``, column ``load``) is timed separa
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import multiprocessing as mp
 import sys
@@ -113,6 +114,12 @@ def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: boo
 def main(args: argparse.Namespace) -> int:
     """Run the cases and print the table (or JSON rows)."""
     BACKENDS.get(args.backend, "--backend")
+    if not args.no_omega and importlib.util.find_spec("omega") is None:
+        # omega is a test dependency: without it, a child's traceback per case would be all
+        # the omega columns showed
+        print("omega is not installed (it comes with pip install -e \".[test]\"): timing "
+              "gaitopt alone, as with --no-omega", file=sys.stderr, flush=True)
+        args.no_omega = True
     synthesize(load("gait_controller"), backend=args.backend)  # warm-up: imports, caches
     rows = []
     if not args.json:
