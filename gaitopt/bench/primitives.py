@@ -66,6 +66,8 @@ TABLE_II = [
 #: circle alone rarely offers an FC target the auxiliary finger can reach at all)
 GEOMETRIES = sorted({(a, ba) for _, a, ba in TABLE_II})
 LOW_MU = [(mu, a, ba) for mu in (25, 20) for a, ba in GEOMETRIES]
+#: seconds between two progress lines within one part of the benchmark (stderr)
+PROGRESS_S = 5.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -159,6 +161,8 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
     fc_ok = True
     no_target = 0
     cells = {}
+    if log:
+        log(f"  grasp select: grasp databases and selectors for {len(TABLE_II)} Table II cells")
     for mu, a, ba in TABLE_II:
         shape = Ellipse(a, ba * a)
         hand = default_hand(shape)
@@ -169,8 +173,12 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
 
     k = 0
     attempts = 0
+    t0 = last = time.perf_counter()
     while len(rows) < n and attempts < 50 * n:
         attempts += 1
+        if log and time.perf_counter() - last >= PROGRESS_S:
+            last = time.perf_counter()
+            log(f"  grasp select: {len(rows)}/{n} states ({last - t0:.0f} s)")
         key = TABLE_II[k % len(TABLE_II)]
         k += 1
         shape, hand, db, sel_o, sel_p = cells[key]
@@ -200,8 +208,6 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
         if isinstance(c_p, GraspChoice):
             r_p = measured_rotation(hand, shape, ls, c_p.u, c_p.theta_target)
         rows.append((key, r_o, r_p, best, p_exp, p_nom))
-        if log and len(rows) % 20 == 0:
-            log(f"  grasp select: {len(rows)}/{n} states")
     ro = np.array([r[1] for r in rows])
     rp = np.array([r[2] for r in rows])
     rb = np.array([r[3] for r in rows])
@@ -260,7 +266,10 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
 
     per_mu: dict[str, dict[str, Any]] = {}
     all_verified = True
+    t0 = last = time.perf_counter()
     for mu, a, ba in LOW_MU:
+        if log:
+            log(f"  finger move mu={mu} a={a} b={ba}a: {n_per_mu} states to draw")
         shape = Ellipse(a, ba * a)
         hand = default_hand(shape)
         db = GraspDatabase(shape, mu)
@@ -273,6 +282,9 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
         attempts = no_target = 0
         while states < n_per_mu and attempts < 15 * n_per_mu:
             attempts += 1
+            if log and time.perf_counter() - last >= PROGRESS_S:
+                last = time.perf_counter()
+                log(f"  finger move mu={mu}: {states}/{n_per_mu} states ({last - t0:.0f} s)")
             ls = sample_limit_state(hand, shape, db, rng)
             if ls is None:
                 continue
