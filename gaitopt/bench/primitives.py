@@ -56,6 +56,7 @@ from gaitopt.primitives.paper import (
 from gaitopt.primitives.scenarios import LimitState, sample_limit_state
 from gaitopt.primitives.state import GraspChoice, HandState
 from gaitopt.primitives.verify import verify_path
+from gaitopt.progress import Heartbeat, StatusLines
 
 #: Table II cells (mu_deg, a, b/a), one per friction angle
 TABLE_II = [
@@ -284,7 +285,8 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
             attempts += 1
             if log and time.perf_counter() - last >= PROGRESS_S:
                 last = time.perf_counter()
-                log(f"  finger move mu={mu}: {states}/{n_per_mu} states ({last - t0:.0f} s)")
+                log(f"  finger move mu={mu} a={a} b={ba}a: {states}/{n_per_mu} states "
+                    f"({last - t0:.0f} s)")
             ls = sample_limit_state(hand, shape, db, rng)
             if ls is None:
                 continue
@@ -406,12 +408,14 @@ def main(args: argparse.Namespace) -> int:
         raise InputError("--fm-samples", n_fm, "must be >= 1", "gaitopt bench primitives")
     import sys
 
-    def log(msg: str) -> None:
-        print(msg, file=sys.stderr, flush=True)
-
+    # the parts' own lines, and the last one again while one call (drawing a limit state at
+    # low friction takes seconds) keeps them from coming
+    status = StatusLines(sys.stderr, every_s=PROGRESS_S)
     t0 = time.perf_counter()
-    gs = bench_grasp_select(args.samples, args.seed, math.radians(args.grid_deg), args.top, log)
-    fm = bench_finger_move(n_fm, args.seed, math.radians(args.grid_deg), log)
+    with Heartbeat(status.refresh):
+        gs = bench_grasp_select(args.samples, args.seed, math.radians(args.grid_deg), args.top,
+                                status.say)
+        fm = bench_finger_move(n_fm, args.seed, math.radians(args.grid_deg), status.say)
     out = {"grasp_select": gs, "finger_move": fm,
            "wall_seconds": time.perf_counter() - t0,
            "args": {"samples": args.samples, "fm_samples": n_fm, "seed": args.seed,

@@ -145,8 +145,11 @@ def measure(N: int = 8, quick: bool = False,
 
 
 def main(args: argparse.Namespace) -> int:
-    out = measure(int(args.N), bool(args.quick),
-                  log=lambda line: print(line, file=sys.stderr, flush=True))
+    from gaitopt.progress import Heartbeat, StatusLines
+
+    status = StatusLines(sys.stderr, every_s=PROGRESS_S)  # repeats a line a long call holds
+    with Heartbeat(status.refresh):
+        out = measure(int(args.N), bool(args.quick), log=status.say)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0

@@ -31,6 +31,7 @@ import sys
 import time
 from typing import Any
 
+from gaitopt.progress import Heartbeat, StatusLines
 from gaitopt.spec import load
 from gaitopt.synth import BACKENDS, synthesize
 
@@ -121,15 +122,29 @@ def main(args: argparse.Namespace) -> int:
               "gaitopt alone, as with --no-omega", file=sys.stderr, flush=True)
         args.no_omega = True
     synthesize(load("gait_controller"), backend=args.backend)  # warm-up: imports, caches
-    rows = []
     if not args.json:
         print(f"{'spec':16} {'M':>2} {'N':>4} {'real?':>5} | {'load':>6} {'g.real':>7} "
               f"{'g.strat':>7} {'states':>6} | {'o.build':>8} {'o.solve':>8} {'o.strat':>8} | "
               f"{'ratio':>7} {'ratio.s':>7}")
+    # a case with omega at N = 256 takes seconds: say which one is running, and again every
+    # 5 s while it runs
+    status = StatusLines(sys.stderr, every_s=5.0)
+    beat = Heartbeat(status.refresh)
+    try:
+        rows = _run_cases(args, status)
+    finally:
+        beat.close()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        _print_targets(rows)
+    return 0
+
+
+def _run_cases(args: argparse.Namespace, status: StatusLines) -> list[dict[str, Any]]:
+    rows = []
     for name, params in cases(args.quick):
-        # a case with omega at N = 256 takes seconds: say which one is running
-        print(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"),
-              file=sys.stderr, flush=True)
+        status.say(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"))
         g = run_gaitopt(name, params, args.backend, args.reordering, args.repeat)
         o = None if args.no_omega else run_omega(name, params, args.omega_timeout)
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": params.get("N"),
@@ -144,11 +159,7 @@ def main(args: argparse.Namespace) -> int:
         rows.append(row)
         if not args.json:
             _print_row(row, args.omega_timeout, args.no_omega)
-    if args.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        _print_targets(rows)
-    return 0
+    return rows
 
 
 def _fmt(x: float | None) -> str:

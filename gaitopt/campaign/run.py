@@ -25,6 +25,7 @@ from gaitopt.campaign.spec import CampaignSpec
 from gaitopt.campaign.store import Store
 from gaitopt.campaign.worker import Outcome
 from gaitopt.errors import InputError
+from gaitopt.progress import Heartbeat
 
 
 @dataclass
@@ -53,7 +54,7 @@ class CampaignSummary:
 #: lines an hour whatever the run rate and never goes 10 s without one
 PROGRESS_LINE_S = 8.0
 
-#: seconds between two heartbeats of the progress display (:class:`_Heartbeat`)
+#: seconds between two heartbeats of the progress display (:class:`gaitopt.progress.Heartbeat`)
 HEARTBEAT_S = 1.0
 
 
@@ -108,30 +109,6 @@ class _ProgressLines:
         with self._lock:
             if self.n:
                 self._line(time.monotonic())
-
-
-class _Heartbeat:
-    """Calls ``bar.refresh()`` every ``every_s`` seconds from a daemon thread until closed.
-
-    While runs are in flight and none ends (a pybullet run of minutes, worker processes or a
-    Dask cluster starting, a Dask scheduler busy elsewhere) the caller's thread waits on the
-    executor; this keeps a terminal bar's elapsed time moving and a log's lines coming, for the
-    local and the Dask executors alike."""
-
-    def __init__(self, bar: Any, every_s: float | None = None) -> None:
-        self._stop = threading.Event()
-        every_s = HEARTBEAT_S if every_s is None else every_s
-        self._thread = threading.Thread(target=self._beat, args=(bar, every_s), daemon=True,
-                                        name="campaign-progress")
-        self._thread.start()
-
-    def _beat(self, bar: Any, every_s: float) -> None:
-        while not self._stop.wait(every_s):
-            bar.refresh()
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
 
 
 def _progress(total: int, enabled: bool | None, desc: str) -> Any:
@@ -205,7 +182,10 @@ def run_campaign(
         tasks = [(r.key, dict(r.params)) for r in todo]
         stream: Iterator[tuple[str, Outcome]]
         bar = _progress(len(todo), progress if todo else False, spec.name)
-        beat = None if getattr(bar, "disable", False) else _Heartbeat(bar)
+        # while runs are in flight and none ends (a pybullet run of minutes, workers or a Dask
+        # cluster starting) this thread waits on the executor: the heartbeat keeps a bar's
+        # elapsed time moving and a log's lines coming, for both executors
+        beat = None if getattr(bar, "disable", False) else Heartbeat(bar.refresh, HEARTBEAT_S)
         if scheduler is not None or dask_local is not None:
             stream = run_dask(path, tasks, limit, scheduler=scheduler, local_workers=dask_local,
                               cpu_limit_s=budget, stop=stop)
