@@ -26,7 +26,9 @@ from typing import IO
 
 class Heartbeat:
     """Calls ``beat()`` every ``every_s`` seconds from a daemon thread until :meth:`close`
-    (or the end of a ``with`` block). ``beat`` runs in that thread: it must be thread-safe."""
+    (or the end of a ``with`` block). ``beat`` runs in that thread: it must be thread-safe.
+    Do not fork (``multiprocessing``'s ``fork`` context) while one runs: the child could
+    inherit a lock the thread held; ``subprocess`` is safe."""
 
     def __init__(self, beat: Callable[[], None], every_s: float = 1.0) -> None:
         self._stop = threading.Event()

@@ -29,9 +29,10 @@ import json
 import multiprocessing as mp
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
-from gaitopt.progress import Heartbeat, StatusLines
+from gaitopt.progress import StatusLines
 from gaitopt.spec import load
 from gaitopt.synth import BACKENDS, synthesize
 
@@ -72,13 +73,20 @@ def _omega_child(name: str, params: dict[str, int], q: Any) -> None:
            "wall_solve": r.solve_seconds, "wall_strategy": r.strategy_seconds})
 
 
-def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, Any] | None:
-    """omega's times for one case in a child process; None on timeout."""
+def run_omega(name: str, params: dict[str, int], timeout: float,
+              beat: Callable[[], None] | None = None) -> dict[str, Any] | None:
+    """omega's times for one case in a child process; None on timeout. ``beat()``, when
+    given, is called about every second while the child runs (from this thread: the child is
+    forked, so no other thread may hold a lock at that moment)."""
     ctx = mp.get_context("fork")
     q = ctx.Queue()
     proc = ctx.Process(target=_omega_child, args=(name, params, q))
     proc.start()
-    proc.join(timeout)
+    deadline = time.monotonic() + timeout
+    while proc.is_alive() and time.monotonic() < deadline:
+        proc.join(min(1.0, max(0.0, deadline - time.monotonic())))
+        if beat is not None:
+            beat()
     if proc.is_alive():
         proc.terminate()
         proc.join()
@@ -127,13 +135,8 @@ def main(args: argparse.Namespace) -> int:
               f"{'g.strat':>7} {'states':>6} | {'o.build':>8} {'o.solve':>8} {'o.strat':>8} | "
               f"{'ratio':>7} {'ratio.s':>7}")
     # a case with omega at N = 256 takes seconds: say which one is running, and again every
-    # 5 s while it runs
-    status = StatusLines(sys.stderr, every_s=5.0)
-    beat = Heartbeat(status.refresh)
-    try:
-        rows = _run_cases(args, status)
-    finally:
-        beat.close()
+    # 5 s while omega runs (no heartbeat thread: omega's child is forked)
+    rows = _run_cases(args, StatusLines(sys.stderr, every_s=5.0))
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
@@ -146,7 +149,8 @@ def _run_cases(args: argparse.Namespace, status: StatusLines) -> list[dict[str, 
     for name, params in cases(args.quick):
         status.say(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"))
         g = run_gaitopt(name, params, args.backend, args.reordering, args.repeat)
-        o = None if args.no_omega else run_omega(name, params, args.omega_timeout)
+        o = (None if args.no_omega
+             else run_omega(name, params, args.omega_timeout, beat=status.refresh))
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": params.get("N"),
                                "gaitopt": g, "omega": o if o is not None else "timeout"}
         if o is not None and "build" in o:
