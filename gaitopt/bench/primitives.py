@@ -56,6 +56,7 @@ from gaitopt.primitives.paper import (
 from gaitopt.primitives.scenarios import LimitState, sample_limit_state
 from gaitopt.primitives.state import GraspChoice, HandState
 from gaitopt.primitives.verify import verify_path
+from gaitopt.progress import Heartbeat, StatusLines
 
 #: Table II cells (mu_deg, a, b/a), one per friction angle
 TABLE_II = [
@@ -66,6 +67,8 @@ TABLE_II = [
 #: circle alone rarely offers an FC target the auxiliary finger can reach at all)
 GEOMETRIES = sorted({(a, ba) for _, a, ba in TABLE_II})
 LOW_MU = [(mu, a, ba) for mu in (25, 20) for a, ba in GEOMETRIES]
+#: seconds between two progress lines within one part of the benchmark (stderr)
+PROGRESS_S = 5.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -159,6 +162,8 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
     fc_ok = True
     no_target = 0
     cells = {}
+    if log:
+        log(f"  grasp select: grasp databases and selectors for {len(TABLE_II)} Table II cells")
     for mu, a, ba in TABLE_II:
         shape = Ellipse(a, ba * a)
         hand = default_hand(shape)
@@ -169,8 +174,12 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
 
     k = 0
     attempts = 0
+    t0 = last = time.perf_counter()
     while len(rows) < n and attempts < 50 * n:
         attempts += 1
+        if log and time.perf_counter() - last >= PROGRESS_S:
+            last = time.perf_counter()
+            log(f"  grasp select: {len(rows)}/{n} states ({last - t0:.0f} s)")
         key = TABLE_II[k % len(TABLE_II)]
         k += 1
         shape, hand, db, sel_o, sel_p = cells[key]
@@ -200,8 +209,6 @@ def bench_grasp_select(n: int, seed: int, grid: float, top: int,
         if isinstance(c_p, GraspChoice):
             r_p = measured_rotation(hand, shape, ls, c_p.u, c_p.theta_target)
         rows.append((key, r_o, r_p, best, p_exp, p_nom))
-        if log and len(rows) % 20 == 0:
-            log(f"  grasp select: {len(rows)}/{n} states")
     ro = np.array([r[1] for r in rows])
     rp = np.array([r[2] for r in rows])
     rb = np.array([r[3] for r in rows])
@@ -260,7 +267,10 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
 
     per_mu: dict[str, dict[str, Any]] = {}
     all_verified = True
+    t0 = last = time.perf_counter()
     for mu, a, ba in LOW_MU:
+        if log:
+            log(f"  finger move mu={mu} a={a} b={ba}a: {n_per_mu} states to draw")
         shape = Ellipse(a, ba * a)
         hand = default_hand(shape)
         db = GraspDatabase(shape, mu)
@@ -273,6 +283,10 @@ def bench_finger_move(n_per_mu: int, seed: int, grid: float, log: Any) -> dict[s
         attempts = no_target = 0
         while states < n_per_mu and attempts < 15 * n_per_mu:
             attempts += 1
+            if log and time.perf_counter() - last >= PROGRESS_S:
+                last = time.perf_counter()
+                log(f"  finger move mu={mu} a={a} b={ba}a: {states}/{n_per_mu} states "
+                    f"({last - t0:.0f} s)")
             ls = sample_limit_state(hand, shape, db, rng)
             if ls is None:
                 continue
@@ -394,12 +408,14 @@ def main(args: argparse.Namespace) -> int:
         raise InputError("--fm-samples", n_fm, "must be >= 1", "gaitopt bench primitives")
     import sys
 
-    def log(msg: str) -> None:
-        print(msg, file=sys.stderr, flush=True)
-
+    # the parts' own lines, and the last one again while one call (drawing a limit state at
+    # low friction takes seconds) keeps them from coming
+    status = StatusLines(sys.stderr, every_s=PROGRESS_S)
     t0 = time.perf_counter()
-    gs = bench_grasp_select(args.samples, args.seed, math.radians(args.grid_deg), args.top, log)
-    fm = bench_finger_move(n_fm, args.seed, math.radians(args.grid_deg), log)
+    with Heartbeat(status.refresh):
+        gs = bench_grasp_select(args.samples, args.seed, math.radians(args.grid_deg), args.top,
+                                status.say)
+        fm = bench_finger_move(n_fm, args.seed, math.radians(args.grid_deg), status.say)
     out = {"grasp_select": gs, "finger_move": fm,
            "wall_seconds": time.perf_counter() - t0,
            "args": {"samples": args.samples, "fm_samples": n_fm, "seed": args.seed,

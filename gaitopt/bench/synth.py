@@ -24,12 +24,15 @@ under 1 s. Spec parsing (``gaitopt.spec.load``, column ``load``) is timed separa
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import multiprocessing as mp
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
+from gaitopt.progress import StatusLines
 from gaitopt.spec import load
 from gaitopt.synth import BACKENDS, synthesize
 
@@ -70,13 +73,20 @@ def _omega_child(name: str, params: dict[str, int], q: Any) -> None:
            "wall_solve": r.solve_seconds, "wall_strategy": r.strategy_seconds})
 
 
-def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, Any] | None:
-    """omega's times for one case in a child process; None on timeout."""
+def run_omega(name: str, params: dict[str, int], timeout: float,
+              beat: Callable[[], None] | None = None) -> dict[str, Any] | None:
+    """omega's times for one case in a child process; None on timeout. ``beat()``, when
+    given, is called about every second while the child runs (from this thread: the child is
+    forked, so no other thread may hold a lock at that moment)."""
     ctx = mp.get_context("fork")
     q = ctx.Queue()
     proc = ctx.Process(target=_omega_child, args=(name, params, q))
     proc.start()
-    proc.join(timeout)
+    deadline = time.monotonic() + timeout
+    while proc.is_alive() and time.monotonic() < deadline:
+        proc.join(min(1.0, max(0.0, deadline - time.monotonic())))
+        if beat is not None:
+            beat()
     if proc.is_alive():
         proc.terminate()
         proc.join()
@@ -113,18 +123,34 @@ def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: boo
 def main(args: argparse.Namespace) -> int:
     """Run the cases and print the table (or JSON rows)."""
     BACKENDS.get(args.backend, "--backend")
+    if not args.no_omega and importlib.util.find_spec("omega") is None:
+        # omega is a test dependency: without it, a child's traceback per case would be all
+        # the omega columns showed
+        print("omega is not installed (it comes with pip install -e \".[test]\"): timing "
+              "gaitopt alone, as with --no-omega", file=sys.stderr, flush=True)
+        args.no_omega = True
     synthesize(load("gait_controller"), backend=args.backend)  # warm-up: imports, caches
-    rows = []
     if not args.json:
         print(f"{'spec':16} {'M':>2} {'N':>4} {'real?':>5} | {'load':>6} {'g.real':>7} "
               f"{'g.strat':>7} {'states':>6} | {'o.build':>8} {'o.solve':>8} {'o.strat':>8} | "
               f"{'ratio':>7} {'ratio.s':>7}")
+    # a case with omega at N = 256 takes seconds: say which one is running, and again every
+    # 5 s while omega runs (no heartbeat thread: omega's child is forked)
+    rows = _run_cases(args, StatusLines(sys.stderr, every_s=5.0))
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        _print_targets(rows)
+    return 0
+
+
+def _run_cases(args: argparse.Namespace, status: StatusLines) -> list[dict[str, Any]]:
+    rows = []
     for name, params in cases(args.quick):
-        # a case with omega at N = 256 takes seconds: say which one is running
-        print(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"),
-              file=sys.stderr, flush=True)
+        status.say(f"  timing {name} {params}" + ("" if args.no_omega else ", gaitopt and omega"))
         g = run_gaitopt(name, params, args.backend, args.reordering, args.repeat)
-        o = None if args.no_omega else run_omega(name, params, args.omega_timeout)
+        o = (None if args.no_omega
+             else run_omega(name, params, args.omega_timeout, beat=status.refresh))
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": params.get("N"),
                                "gaitopt": g, "omega": o if o is not None else "timeout"}
         if o is not None and "build" in o:
@@ -137,11 +163,7 @@ def main(args: argparse.Namespace) -> int:
         rows.append(row)
         if not args.json:
             _print_row(row, args.omega_timeout, args.no_omega)
-    if args.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        _print_targets(rows)
-    return 0
+    return rows
 
 
 def _fmt(x: float | None) -> str:
