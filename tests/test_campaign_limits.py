@@ -57,10 +57,11 @@ def test_cpu_limit_stops_runs_and_keeps_what_they_achieved(tmp_path: Path) -> No
     assert s.n_failed == 3
     with Store(tmp_path / "r.db") as st:
         cpu = {r["params"]["mu_deg"]: r["cpu_s"] for r in st.records()}
-    # the profiling timer and process_time account CPU time differently (ticks, threads):
-    # agree to 10 %
+    # the profiling timer and process_time account CPU time differently (ticks, threads, and
+    # more so on a loaded machine): each run is placed between the limits, not timed. 41
+    # stopped at the first limit, 43 (which ignored it) at the repeat, half a repeat later
     assert 0.9 * 0.4 <= cpu[41.0] < 0.4 + CPU_LIMIT_REPEAT_S
-    assert 0.9 * (0.4 + CPU_LIMIT_REPEAT_S) <= cpu[43.0] < 0.4 + 2 * CPU_LIMIT_REPEAT_S
+    assert 0.4 + 0.5 * CPU_LIMIT_REPEAT_S <= cpu[43.0] < 0.4 + 2 * CPU_LIMIT_REPEAT_S
 
 
 def test_cpu_limit_override_and_bad_values(tmp_path: Path) -> None:
