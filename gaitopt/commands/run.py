@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitopt.errors import GaitoptError, InputError, NoStartGrasp
+from gaitopt.progress import Heartbeat, StatusLines
 
 DEFAULT_FRAMES = "out/gait_frames.png"
 
@@ -174,35 +175,42 @@ def _sectors(visited: list[int]) -> str:
 
 class _Progress:
     """A line on stderr per grasp switch (net rotation done and to go, wall time), so a run
-    of a minute is never silent; stdout keeps only the result (and stays JSON with --json)."""
+    of a minute is never silent; stdout keeps only the result (and stays JSON with --json).
+    While a stage or a switch takes longer (a viability kernel built from scratch, a slow
+    pybullet switch), :meth:`run` repeats the last line every 5 s from a heartbeat."""
 
     def __init__(self, rotation_deg: float, controller: str) -> None:
         self.goal = abs(rotation_deg) if controller == "gait_controller" else None
         self.switches = 0
         self.t0 = time.perf_counter()
+        self.status = StatusLines(sys.stderr, every_s=5.0)
 
     def start(self, cfg: Any) -> None:
         self.t0 = time.perf_counter()
-        print(f"gaitopt run: {cfg.controller} on a = {cfg.a} m, b = {cfg.b} m, mu = "
-              f"{cfg.mu_deg} deg, plant {cfg.plant}, primitives {cfg.primitives}",
-              file=sys.stderr, flush=True)
+        self.status.say(f"gaitopt run: {cfg.controller} on a = {cfg.a} m, b = {cfg.b} m, mu = "
+                        f"{cfg.mu_deg} deg, plant {cfg.plant}, primitives {cfg.primitives}")
 
     def stage(self, what: str) -> None:
-        print(f"  preparing: {what} ({time.perf_counter() - self.t0:.1f} s)", file=sys.stderr,
-              flush=True)
+        self.status.say(f"  preparing: {what} ({time.perf_counter() - self.t0:.1f} s)")
+
+    def run(self, cfg: Any) -> Any:
+        """:func:`gaitopt.sim.api.run` of ``cfg`` with this progress, under a heartbeat."""
+        from gaitopt.sim.api import run
+
+        with Heartbeat(self.status.refresh):
+            return run(cfg, progress=self, stage=self.stage)
 
     def __call__(self, rec: Any, step: Any) -> None:
         if not rec.steps[:-1]:
-            print(f"  running: first strategy step after {time.perf_counter() - self.t0:.1f} s "
-                  "of preparation", file=sys.stderr, flush=True)
+            self.status.say(f"  running: first strategy step after "
+                            f"{time.perf_counter() - self.t0:.1f} s of preparation")
         if rec.grasp_switches == self.switches:
             return
         self.switches = rec.grasp_switches
         done = abs(rec.net_rotation_deg)
         togo = f", {max(0.0, self.goal - done):.1f} to go" if self.goal is not None else ""
-        print(f"  step {step.step}: grasp switch {rec.grasp_switches}, rotation "
-              f"{done:.1f} deg{togo} ({time.perf_counter() - self.t0:.1f} s)",
-              file=sys.stderr, flush=True)
+        self.status.say(f"  step {step.step}: grasp switch {rec.grasp_switches}, rotation "
+                        f"{done:.1f} deg{togo} ({time.perf_counter() - self.t0:.1f} s)")
 
 
 def _human(rec: Any, cell: dict[str, Any], frames: str | None) -> str:
@@ -255,7 +263,7 @@ def _no_start(cfg: Any, err: NoStartGrasp) -> dict[str, Any]:
 
 
 def _table2(args: argparse.Namespace) -> int:
-    from gaitopt.sim.api import RunConfig, paper_settings_used, run, table2
+    from gaitopt.sim.api import RunConfig, paper_settings_used, table2
 
     # bad names fail here, once, not as ten cells that "could not start"
     RunConfig(hand=args.hand, paper_settings=args.paper_settings,
@@ -276,8 +284,7 @@ def _table2(args: argparse.Namespace) -> int:
                         cfg = _config(args, cell, prim, rotation)
                         progress = _Progress(rotation, args.controller)
                         progress.start(cfg)
-                        results[key] = run(cfg, progress=progress,
-                                           stage=progress.stage).summary()
+                        results[key] = progress.run(cfg).summary()
                     except GaitoptError as exc:  # a cell that cannot start is reported
                         results[key] = _failed_cell(str(exc))
                     if not args.json:
@@ -354,7 +361,6 @@ def _batches(args: argparse.Namespace, cells: list[dict[str, Any]], rotation: fl
 
 def main(args: argparse.Namespace) -> int:
     _check_args(args)
-    from gaitopt.sim.api import run
 
     if args.table2:
         return _table2(args)
@@ -375,7 +381,7 @@ def main(args: argparse.Namespace) -> int:
         progress = _Progress(rotation, args.controller)
         progress.start(cfg)
         try:
-            rec = run(cfg, progress=progress, stage=progress.stage)
+            rec = progress.run(cfg)
         except NoStartGrasp as err:
             all_ok = False
             s = _no_start(cfg, err)
