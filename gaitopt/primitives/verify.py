@@ -16,7 +16,8 @@ the tip travels between the contact and a point ``d_app`` outside it:
   start overlapping the object. The interval must obey the retreat rule of
   :mod:`gaitopt.primitives.retreat` (each link's exact signed clearance never falls below the
   best it has reached until it is ``margin`` clear, so no overlap deeper than the start's and
-  the link axes never enter the object), the hand's COLLISION_DETECT must stay false, and the
+  the link axes never enter the object), the hand's COLLISION_DETECT must stay false once it
+  is false (a measured start may sit just past the limit), and the
   retreat knot at the end of the interval must clear with ``margin`` in full (fcl).
 
 Everywhere else every capsule must clear the object by ``margin``, and on the whole path the
@@ -149,6 +150,7 @@ def verify_path_dense(
     min_obj, min_fin = math.inf, math.inf
     first_bad = -1
     retreat_bad = -1
+    cd_seen: list[bool] = []
     if kind == "lift":
         # the retreat interval (samples 0 .. n_r, n_r the retreat knot): the monotone rule on
         # the exact signed clearances; fcl cannot measure depth inside an overlap
@@ -169,7 +171,8 @@ def verify_path_dense(
         if in_approach and kind == "lift" and n < len(th) - 1 and seg[n + 1] == approach:
             # leaving a (possibly limited) contact: the retreat rule and the hand's
             # COLLISION_DETECT; the retreat knot itself is checked in full below
-            ok = n != retreat_bad and not hand.collision_detect(th[n], finger, shape, pose)
+            ok = n != retreat_bad and not _cd_after_clear(hand, shape, finger, th, pose, n,
+                                                            cd_seen)
             d_obj, d_fin = scene.clearance(caps)
             ok = ok and d_fin >= need
             min_fin = min(min_fin, d_fin)
@@ -197,6 +200,21 @@ def verify_path_dense(
             if early_exit:
                 break
     return PathCheck(first_bad < 0, min_obj, min_fin, len(th), first_bad)
+
+
+def _cd_after_clear(hand: Hand, shape: Ellipse, finger: int, th: np.ndarray, pose: np.ndarray,
+                    n: int, seen: list[bool]) -> bool:
+    """Whether retreat sample ``n`` (of the configurations ``th`` (N, 2) rad, visited in
+    order) breaks the retreat's COLLISION_DETECT rule: the limit, once clear, stays clear.
+    A lift starts from the measured contact, which a physical plant can leave a fraction of
+    a millimetre past the model's limit (the early declaration notwithstanding); there the
+    retreat rule alone (no overlap deeper than the start's) governs until the limit clears.
+    ``seen`` keeps whether an earlier sample was clear (one list per path)."""
+    cd = bool(hand.collision_detect(th[n], finger, shape, pose))
+    if not cd:
+        seen.append(True)
+        return False
+    return bool(seen)
 
 
 #: fcl usually over-reports distances by less than ``GJK_TOL`` below 1 mm, 4e-5 m at 1-3 mm and
@@ -318,6 +336,7 @@ def verify_path(
     min_obj, min_fin = math.inf, math.inf
     first_bad = -1
     retreat_bad = -1
+    cd_seen: list[bool] = []
     special = np.zeros(N, dtype=bool)  # samples checked as in the dense version
     if kind == "lift":
         n_r = int(np.count_nonzero(seg == 0)) - 1
@@ -374,7 +393,8 @@ def verify_path(
         elif kind == "lift":
             # leaving a (possibly limited) contact: the retreat rule, the hand's
             # COLLISION_DETECT and the other fingers (the retreat knot is checked in full)
-            ok = n != retreat_bad and not hand.collision_detect(th[n], finger, shape, pose)
+            ok = n != retreat_bad and not _cd_after_clear(hand, shape, finger, th, pose, n,
+                                                            cd_seen)
             d_obj = math.inf
             d_fin = min((measure(n, ch) for ch in range(n_ch) if ch % n_tg and nxt[ch] <= n),
                         default=math.inf)
