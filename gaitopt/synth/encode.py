@@ -10,11 +10,22 @@
   current bit immediately followed by its primed copy, so renaming ``x -> x'`` is a shift by one
   level and the relations stay narrow.
 
-Integer expressions are translated by *value maps*: ``{value: BDD of the states where the
-expression has that value}``. A ``Ref`` to ``t`` in ``[0, 255]`` is 256 cubes; ``(t + 1) % N``
-maps values; a comparison conjoins the matching pairs (sorted prefix unions for ``<``/``<=``, so
-it is linear, not quadratic). This is exact for every operator of the model (Python's ``%``
-included) and fast at the domain sizes of the gait specs (N = 256).
+Integer arithmetic (``arith="bits"``, the default) is encoded on the bits: every integer
+sub-expression of a comparison is a two's-complement vector of BDDs, wide enough for every value
+the comparison's sub-expressions can take (bounded from the variables' domains), so arithmetic
+modulo ``2^W`` is exact. ``+``/``-`` are ripple-carry adders, ``*`` shift-and-add, ``x % m`` for
+a constant ``m > 0`` the selection ``x - q m`` over the few quotients ``q`` that ``x``'s range
+allows; ``=`` is a bitwise XNOR, ``<`` the sign of the difference. A comparison therefore costs
+``O(W)`` BDD operations whatever the domain size. Before encoding, every clause goes through
+:func:`gaitopt.spec.compact.compact_formula`, which folds a case split ``AND_k ((t = k & R) ->
+next(t = (k + 1) % N))`` (how the planners write GP1, GP2 and GP4) into ``R -> next(t) = (t + 1)
+% N``: ``O(log N)`` work instead of ``N`` cases.
+
+``arith="cases"`` keeps the value-map encoding, ``{value: BDD of the states where the expression
+has that value}`` (a ``Ref`` to ``t`` in ``[0, 255]`` is 256 cubes, a comparison conjoins the
+matching pairs), on the clauses as written: ``O(N)`` work per comparison. It is the reference
+the bit encoding is tested and benchmarked against, and the fallback for what the bits do not
+cover (a modulo by a non-constant or over too many quotients).
 """
 
 from __future__ import annotations
@@ -22,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gaitopt.errors import InputError
+from gaitopt.spec.compact import compact_formula
 from gaitopt.spec.gr1 import reduce_transition_goals
 from gaitopt.spec.model import (
     And,
@@ -45,6 +57,20 @@ from gaitopt.synth.backend import Backend, Node, make_backend
 def _nbits(v: Var) -> int:
     size = v.hi - v.lo + 1
     return max(1, (size - 1).bit_length())
+
+
+#: the integer encodings :meth:`Encoding.build` accepts (``arith=``)
+ARITH = ("bits", "cases")
+#: the most quotients ``x % m`` is encoded with on the bits (more: value maps)
+MAX_MOD_QUOTIENTS = 64
+
+
+def _signed_width(lo: int, hi: int) -> int:
+    """The fewest two's-complement bits holding every integer in ``[lo, hi]``."""
+    w = 1
+    while not (-(1 << (w - 1)) <= lo and hi <= (1 << (w - 1)) - 1):
+        w += 1
+    return w
 
 
 def prime(name: str) -> str:
@@ -77,24 +103,30 @@ class Encoding:
     clause_bdd: list[Node] = field(default_factory=list)
     user_spec: Spec | None = None
     aux: dict[str, str] = field(default_factory=dict)
+    arith: str = "bits"
     _maps: dict[tuple[str, bool], dict[int, Node]] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def build(cls, spec: Spec, backend: str | Backend = "cudd", reordering: bool = False
-              ) -> Encoding:
+    def build(cls, spec: Spec, backend: str | Backend = "cudd", reordering: bool = False,
+              arith: str = "bits") -> Encoding:
         """Declare the bits of ``spec`` (in a fresh manager of ``backend``) and encode its clauses.
 
         ``reordering`` turns CUDD's dynamic reordering on while solving (off by default: the
         interleaved static order is better on the gait specs, see ``gaitopt bench synth``).
-        Raises :class:`~gaitopt.errors.InputError` for clauses that read unknown variables,
-        mix booleans and integers, or read ``next`` where the clause kind forbids it.
+        ``arith`` picks the integer encoding (``ARITH``; see the module docstring): both give
+        the same BDD for every clause. Raises :class:`~gaitopt.errors.InputError` for clauses
+        that read unknown variables, mix booleans and integers, or read ``next`` where the
+        clause kind forbids it, and for an unknown ``arith``.
         """
+        if arith not in ARITH:
+            raise InputError("arith", arith, f"unknown integer encoding (valid: "
+                             f"{', '.join(ARITH)})", "Encoding.build")
         validate(spec)  # before any BDD exists: no manager is left in a traceback
         game_spec, aux = reduce_transition_goals(spec)
         be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
             else backend
-        enc = cls(spec=game_spec, backend=be, user_spec=spec, aux=aux)
+        enc = cls(spec=game_spec, backend=be, user_spec=spec, aux=aux, arith=arith)
         be.set_reordering(False)  # keep the interleaved order while building
         enc._declare()
         enc.clause_bdd = [enc._clause(c) for c in enc.spec.clauses]
@@ -132,12 +164,25 @@ class Encoding:
         u = bdd.true
         for v in vars_:
             if v.kind == "int" and (v.hi - v.lo + 1) != 1 << _nbits(v):
-                # value - lo <= hi - lo over the bits, built as the union of the value cubes
-                w = bdd.false
-                for val in range(v.lo, v.hi + 1):
-                    w |= self.value_cube(v, val, nxt)
-                u &= w
+                names = self.bits[v.name]
+                if nxt:
+                    names = [prime(b) for b in names]
+                # value - lo <= hi - lo: an unsigned comparator on the bits (MSB first)
+                u &= self._le_const([bdd.var(b) for b in names], v.hi - v.lo)
         return u
+
+    def _le_const(self, bits_msb: list[Node], c: int) -> Node:
+        """``code <= c`` for the unsigned number whose bits (MSB first) are ``bits_msb``."""
+        bdd = self.backend.bdd
+        n = len(bits_msb)
+        le = bdd.true  # the suffix below bit k is <= c's suffix
+        for k in range(n):  # from the least significant bit up
+            b = bits_msb[n - 1 - k]
+            if (c >> k) & 1:
+                le = ~b | le
+            else:
+                le = ~b & le
+        return le
 
     # ------------------------------------------------------------------ cubes and decoding
     def value_assignment(self, v: Var, value: bool | int, nxt: bool = False) -> dict[str, bool]:
@@ -283,6 +328,8 @@ class Encoding:
             if li != ri:
                 raise InputError("expression", e.op, "compares a boolean with an integer",
                                  self._where(clause))
+            if self.arith == "bits":
+                return self._bits_cmp(e, clause)
             return self._cmp(e.op, self.int_map(e.left, clause), self.int_map(e.right, clause))
         if isinstance(e, Arith):
             raise InputError("expression", e.op, "integer arithmetic used as a formula",
@@ -316,8 +363,137 @@ class Encoding:
                 below |= lm[k]
         return u
 
+    # ------------------------------------------------------------------ integers on the bits
+    def _range(self, e: Expr, out: list[tuple[int, int]]) -> tuple[int, int]:
+        """The value range of the integer expression ``e``; appends every range the bit
+        encoding of ``e`` must hold (sub-expressions, and the differences ``%`` forms)."""
+        if isinstance(e, Const):
+            r = (int(e.value), int(e.value))
+        elif isinstance(e, Ref):
+            v = self.spec.var(e.name)
+            r = (v.lo, v.hi)
+            out.append((0, v.hi - v.lo))
+        elif isinstance(e, Arith):
+            (a, b), (p, q) = self._range(e.left, out), self._range(e.right, out)
+            if e.op == "+":
+                r = (a + p, b + q)
+            elif e.op == "-":
+                r = (a - q, b - p)
+            elif e.op == "*":
+                ps = [a * p, a * q, b * p, b * q]
+                r = (min(ps), max(ps))
+            else:
+                r = (0, q - 1) if p > 0 else (p + 1, 0)
+                if p == q and p > 0:  # x - q m for the quotients q of x's range
+                    out.append((a - (b // p + 1) * p, b - (a // p) * p))
+        else:  # validate() admits nothing else here
+            raise InputError("expression", type(e).__name__, "not an integer expression",
+                             self.spec.file)
+        out.append(r)
+        return r
+
+    def _bits_cmp(self, e: Cmp, clause: Clause | None) -> Node:
+        bdd = self.backend.bdd
+        # x = c for a variable: one cube, as in the value-map encoding
+        for r, c in ((e.left, e.right), (e.right, e.left)):
+            if isinstance(r, Ref) and isinstance(c, Const) and e.op in ("=", "!="):
+                v = self._var(r.name, clause)
+                val = int(c.value)
+                cube = self.value_cube(v, val, r.next) if v.lo <= val <= v.hi else bdd.false
+                return cube if e.op == "=" else ~cube
+        spans: list[tuple[int, int]] = []
+        (a, b), (p, q) = self._range(e.left, spans), self._range(e.right, spans)
+        spans.append((a - q, b - p))
+        w = _signed_width(min(s for s, _ in spans), max(t for _, t in spans))
+        x, y = self._bv(e.left, w, clause), self._bv(e.right, w, clause)
+        if e.op in ("=", "!="):
+            u = bdd.true
+            for xi, yi in zip(x, y, strict=True):
+                u &= xi.equiv(yi)
+            return u if e.op == "=" else ~u
+        if e.op in (">", ">="):
+            x, y = y, x
+        d = self._bv_sub(x, y)  # exact: w holds left - right
+        lt = d[-1]  # the sign bit: left < right
+        if e.op in ("<", ">"):
+            return lt
+        zero = bdd.true
+        for di in d:
+            zero &= ~di
+        return lt | zero
+
+    def _bv_const(self, c: int, w: int) -> list[Node]:
+        bdd = self.backend.bdd
+        return [bdd.true if (c >> i) & 1 else bdd.false for i in range(w)]
+
+    def _bv_add(self, x: list[Node], y: list[Node], carry: Node | None = None) -> list[Node]:
+        bdd = self.backend.bdd
+        c = bdd.false if carry is None else carry
+        out = []
+        for xi, yi in zip(x, y, strict=True):
+            h = ~xi.equiv(yi)  # xor (dd's Function has no ^)
+            out.append(~h.equiv(c))
+            c = (xi & yi) | (c & h)
+        return out
+
+    def _bv_sub(self, x: list[Node], y: list[Node]) -> list[Node]:
+        return self._bv_add(x, [~yi for yi in y], self.backend.bdd.true)
+
+    def _bv_mul(self, x: list[Node], y: list[Node]) -> list[Node]:
+        bdd = self.backend.bdd
+        w = len(x)
+        acc = self._bv_const(0, w)
+        for i, yi in enumerate(y):
+            if yi == bdd.false:
+                continue
+            part = [bdd.false] * i + [yi & xj for xj in x[: w - i]]
+            acc = self._bv_add(acc, part)
+        return acc
+
+    def _bv_select(self, cases: list[tuple[Node, list[Node]]], w: int) -> list[Node]:
+        """The vector equal to ``vec`` where ``cond`` holds, for disjoint ``(cond, vec)``."""
+        bdd = self.backend.bdd
+        out = [bdd.false] * w
+        for cond, vec in cases:
+            out = [o | (cond & vi) for o, vi in zip(out, vec, strict=True)]
+        return out
+
+    def _bv(self, e: Expr, w: int, clause: Clause | None) -> list[Node]:
+        """The ``w``-bit two's-complement vector (LSB first) of the integer expression ``e``."""
+        bdd = self.backend.bdd
+        if isinstance(e, Const):
+            return self._bv_const(int(e.value), w)
+        if isinstance(e, Ref):
+            v = self._var(e.name, clause)
+            names = self.bits[v.name]
+            code = [bdd.var(prime(b) if e.next else b) for b in reversed(names)]
+            code = (code + [bdd.false] * w)[:w]
+            return code if v.lo == 0 else self._bv_add(code, self._bv_const(v.lo, w))
+        if isinstance(e, Arith):
+            if e.op in ("+", "-", "*"):
+                x, y = self._bv(e.left, w, clause), self._bv(e.right, w, clause)
+                return self._bv_add(x, y) if e.op == "+" else self._bv_sub(x, y) \
+                    if e.op == "-" else self._bv_mul(x, y)
+            spans: list[tuple[int, int]] = []
+            a, b = self._range(e.left, spans)
+            p, q = self._range(e.right, spans)
+            if p == q and p > 0 and b // p - a // p + 1 <= MAX_MOD_QUOTIENTS:
+                x = self._bv(e.left, w, clause)
+                cases = []
+                for k in range(a // p, b // p + 1):
+                    r = self._bv_sub(x, self._bv_const(k * p, w))  # x - k m
+                    ge = ~r[-1]  # x >= k m
+                    lt = self._bv_sub(r, self._bv_const(p, w))[-1]  # x < (k + 1) m
+                    cases.append((ge & lt, r))
+                return self._bv_select(cases, w)
+        # what the bits do not cover: the value map, read back as bits
+        m = self.int_map(e, clause)
+        return self._bv_select([(u, self._bv_const(val, w)) for val, u in m.items()], w)
+
     def _clause(self, c: Clause) -> Node:
         # typing and next() placement were checked by validate() before the manager existed
+        if self.arith == "bits":
+            return self.expr(compact_formula(c.formula, {v.name: v for v in self.spec.vars}), c)
         return self.expr(c.formula, c)
 
 
