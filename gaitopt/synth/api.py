@@ -48,13 +48,16 @@ class SynthesisResult:
 
 def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core: bool = True,
                counterstrategy: bool = True, reordering: bool = False, recycle: bool = True,
-               minimize: bool = True) -> SynthesisResult:
+               minimize: bool = True, arith: str = "bits", order: str = "ints_first"
+               ) -> SynthesisResult:
     """Decide realizability of ``spec`` and build the explicit artefacts.
 
     ``backend``: ``"cudd"`` (default) or ``"autoref"``; ``strategy``/``core``/
     ``counterstrategy`` switch the extraction steps; ``reordering`` turns BDD dynamic
-    reordering on; ``recycle`` fixpoint recycling; ``minimize`` state merging. Raises
-    :class:`~gaitopt.errors.InputError` for a bad spec or an unknown backend.
+    reordering on; ``recycle`` fixpoint recycling; ``minimize`` state merging; ``arith`` the
+    integer encoding and ``order`` the static variable order
+    (:meth:`gaitopt.synth.encode.Encoding.build`). Raises
+    :class:`~gaitopt.errors.InputError` for a bad spec, an unknown backend, encoding or order.
     """
     if not isinstance(spec, Spec):
         raise InputError("spec", type(spec).__name__, "expected a gaitopt.spec.model.Spec",
@@ -64,7 +67,7 @@ def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core
     t0 = time.perf_counter()
     c0 = time.process_time()
     timings: dict[str, float] = {}
-    enc = Encoding.build(spec, be, reordering=reordering)
+    enc = Encoding.build(spec, be, reordering=reordering, arith=arith, order=order)
     t1 = time.perf_counter()
     c1 = time.process_time()
     timings["encode"] = t1 - t0

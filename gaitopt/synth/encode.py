@@ -6,9 +6,14 @@
   Bit patterns above ``hi - lo`` are outside the domain; the *domain constraints* ``dom`` (current)
   and ``dom'`` (next) exclude them, and the solver conjoins them into the initial conditions, the
   transition relations and every quantification.
-* Variable order: environment variables first, then system variables (declaration order), each
-  current bit immediately followed by its primed copy, so renaming ``x -> x'`` is a shift by one
-  level and the relations stay narrow.
+* Variable order (``order=``): each current bit is immediately followed by its primed copy, so
+  renaming ``x -> x'`` is a shift by one level and the relations stay narrow. ``"ints_first"``
+  (the default) puts the integers' bits on top (most significant first), then the booleans,
+  environment before system, in declaration order; ``"declared"`` puts every environment
+  variable before every system variable, in declaration order. On the planners the integers on
+  top make the fixpoint about 1.5x to 2x faster (``gaitopt bench synth --order``): the sector
+  ``t`` is what the transition relation and the goals mostly test, and with its bits above the
+  booleans each ring of the fixpoint is a few nodes per value interval of ``t``.
 
 Integer arithmetic (``arith="bits"``, the default) is encoded on the bits: every integer
 sub-expression of a comparison is a two's-complement vector of BDDs, wide enough for every value
@@ -61,6 +66,8 @@ def _nbits(v: Var) -> int:
 
 #: the integer encodings :meth:`Encoding.build` accepts (``arith=``)
 ARITH = ("bits", "cases")
+#: the static variable orders :meth:`Encoding.build` accepts (``order=``)
+ORDERS = ("ints_first", "declared")
 #: the most quotients ``x % m`` is encoded with on the bits (more: value maps)
 MAX_MOD_QUOTIENTS = 64
 
@@ -104,29 +111,35 @@ class Encoding:
     user_spec: Spec | None = None
     aux: dict[str, str] = field(default_factory=dict)
     arith: str = "bits"
+    order: str = "ints_first"
     _maps: dict[tuple[str, bool], dict[int, Node]] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def build(cls, spec: Spec, backend: str | Backend = "cudd", reordering: bool = False,
-              arith: str = "bits") -> Encoding:
+              arith: str = "bits", order: str = "ints_first") -> Encoding:
         """Declare the bits of ``spec`` (in a fresh manager of ``backend``) and encode its clauses.
 
         ``reordering`` turns CUDD's dynamic reordering on while solving (off by default: the
         interleaved static order is better on the gait specs, see ``gaitopt bench synth``).
         ``arith`` picks the integer encoding (``ARITH``; see the module docstring): both give
-        the same BDD for every clause. Raises :class:`~gaitopt.errors.InputError` for clauses
+        the same BDD for every clause on the variables' domains. ``order`` picks the static
+        variable order (``ORDERS``, module docstring). Raises :class:`~gaitopt.errors.InputError` for clauses
         that read unknown variables, mix booleans and integers, or read ``next`` where the
-        clause kind forbids it, and for an unknown ``arith``.
+        clause kind forbids it, and for an unknown ``arith`` or ``order``.
         """
         if arith not in ARITH:
             raise InputError("arith", arith, f"unknown integer encoding (valid: "
                              f"{', '.join(ARITH)})", "Encoding.build")
+        if order not in ORDERS:
+            raise InputError("order", order, f"unknown variable order (valid: "
+                             f"{', '.join(ORDERS)})", "Encoding.build")
         validate(spec)  # before any BDD exists: no manager is left in a traceback
         game_spec, aux = reduce_transition_goals(spec)
         be = make_backend(backend, "synthesize(backend=...)") if isinstance(backend, str) \
             else backend
-        enc = cls(spec=game_spec, backend=be, user_spec=spec, aux=aux, arith=arith)
+        enc = cls(spec=game_spec, backend=be, user_spec=spec, aux=aux, arith=arith,
+                  order=order)
         be.set_reordering(False)  # keep the interleaved order while building
         enc._declare()
         enc.clause_bdd = [enc._clause(c) for c in enc.spec.clauses]
@@ -136,9 +149,11 @@ class Encoding:
     def _declare(self) -> None:
         bdd = self.backend.bdd
         seen: set[str] = set()
-        order = [v for v in self.spec.vars if v.owner == "env"] + \
+        players = [v for v in self.spec.vars if v.owner == "env"] + \
             [v for v in self.spec.vars if v.owner == "sys"]
-        for v in order:
+        levels = players if self.order == "declared" else \
+            [v for v in players if v.kind == "int"] + [v for v in players if v.kind != "int"]
+        for v in players:
             if v.name in seen:
                 raise InputError("vars", v.name, "variable declared twice", self.spec.file)
             seen.add(v.name)
@@ -148,9 +163,11 @@ class Encoding:
                 [f"{v.name}@{k}" for k in reversed(range(_nbits(v)))]
             self.bits[v.name] = names
             for b in names:
-                bdd.declare(b, prime(b))
                 (self.env_cur if v.owner == "env" else self.sys_cur).append(b)
                 (self.env_next if v.owner == "env" else self.sys_next).append(prime(b))
+        for v in levels:
+            for b in self.bits[v.name]:
+                bdd.declare(b, prime(b))
         self.rename_map = {b: prime(b) for b in self.env_cur + self.sys_cur}
         self.unprime_map = {prime(b): b for b in self.env_cur + self.sys_cur}
         self.dom_env = self._dom(self.spec.env_vars, False)
