@@ -9,6 +9,7 @@ import pytest
 from gaitopt.cli import main
 from gaitopt.spec import load
 from gaitopt.spec.interchange import read_structuredslugs
+from gaitopt.synth.encode import clause_differences
 
 CON = ["I_env", "I_sys", "A1", "A2", "A3", "A4", "P1", "P2", "P3", "X_place"]
 PLAN = [*CON, "G_con", "I_plan", "A5", "GP1", "GP2", "GP3", "GP4", "GP5", "GP6", "X_flag", "GP7"]
@@ -50,7 +51,8 @@ def test_convert_to_file_and_back(tmp_path, capsys):
     dst = tmp_path / "p2.structuredslugs"
     assert main(["spec", "gait_planner_2", "--set", "N=16", "--to", "structuredslugs",
                  "-o", str(dst)]) == 0
-    assert read_structuredslugs(dst.read_text()) == load("gait_planner_2", {"N": 16})
+    assert clause_differences(load("gait_planner_2", {"N": 16}),
+                              read_structuredslugs(dst.read_text())) == []
     # a .structuredslugs path is read by the interchange reader
     assert main(["spec", str(dst), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -18,6 +18,7 @@ from gaitopt.spec.interchange import (
     to_spc,
     to_structuredslugs,
 )
+from gaitopt.synth.encode import clause_differences
 from gaitopt.spec.model import (
     CLAUSE_KINDS,
     And,
@@ -42,12 +43,36 @@ PAPER = ["gait_controller", "gait_planner_1", "gait_planner_2"]
 @pytest.mark.parametrize("params", [None, {"N": 4}, {"N": 64}, {"M": 4, "N": 16}])
 def test_paper_specs_round_trip(name, params):
     spec = load(name, params)
-    text = to_structuredslugs(spec)
+    text = to_structuredslugs(spec, compact=False)
     back = read_structuredslugs(text, file="rt.structuredslugs")
     assert back == spec  # name, params, variables, labels, kinds, ground formulas
     # and the labels really sit in the file, one before each formula line
     for c in spec.clauses:
         assert f"\n# {c.label}\n" in text
+    # the default export folds the planners' case splits into arithmetic: the same game
+    short = to_structuredslugs(spec)
+    again = read_structuredslugs(short, file="rt.structuredslugs")
+    assert (again.name, again.params, again.vars) == (spec.name, spec.params, spec.vars)
+    assert clause_differences(spec, again) == []
+    for c in spec.clauses:
+        assert f"\n# {c.label}\n" in short
+    if name != "gait_controller":
+        assert "(t' = (t + 1))" in short and "(t' = t)" in short
+        assert len(short) < len(text)
+
+
+def test_compact_export_is_exact_and_its_check_can_fail():
+    spec = load("gait_planner_2", {"N": 16})
+    text = to_structuredslugs(spec)
+    # GP1's successor off by one: the same shape, another game
+    wrong = text.replace("(t' = (t + 1))", "(t' = (t + 2))", 1)
+    assert wrong != text
+    assert clause_differences(spec, read_structuredslugs(wrong)) == ["GP1"]
+    # slugs has + but no % or -: the wrap-arounds (t = 15 -> t' = 0 to the right, t = 0 ->
+    # t' = 15 to the left) are written with + only
+    assert "((t < 15) -> (t' = (t + 1))) & ((t >= 15) -> ((t' + 15) = t))" in text
+    assert "((t < 1) -> (t' = (t + 15))) & ((t >= 1) -> ((t' + 1) = t))" in text
+    assert all("%" not in line for line in text.splitlines() if not line.startswith("#"))
 
 
 def test_reads_plain_structuredslugs():
@@ -165,8 +190,9 @@ def specs(draw, arith_ops=("+",)):
 
 @given(specs())
 def test_round_trip_generated_specs_structurally(spec):
-    back = read_structuredslugs(to_structuredslugs(spec), file="h.structuredslugs")
+    back = read_structuredslugs(to_structuredslugs(spec, compact=False), file="h.structuredslugs")
     assert back == spec
+    assert clause_differences(spec, read_structuredslugs(to_structuredslugs(spec))) == []
 
 
 def _all_pairs():
@@ -304,5 +330,5 @@ def test_shipped_structuredslugs_are_up_to_date(name):
     """specs/NAME.structuredslugs (for slugs users) is the export of specs/NAME.gr1; regenerate
     with ``gaitopt spec NAME --to structuredslugs -o specs/NAME.structuredslugs``."""
     path = resolve(name).with_suffix(".structuredslugs")
-    assert load(path) == load(name)
+    assert clause_differences(load(name), load(path)) == []
     assert path.read_text() == to_structuredslugs(load(name)) + "\n"

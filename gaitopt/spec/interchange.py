@@ -54,6 +54,7 @@ from lark.exceptions import UnexpectedInput
 
 from gaitopt.errors import InputError, SourceError
 from gaitopt.spec import gr1
+from gaitopt.spec.compact import compact_spec
 from gaitopt.spec.model import (
     And,
     Arith,
@@ -171,6 +172,30 @@ def _native(e: Cmp, vars: dict[str, Var], fmt: str) -> bool:
     return True
 
 
+def _successor_cases(e: Cmp, vars: dict[str, Var]) -> Expr | None:
+    """``y = (x + d) % S`` (what :func:`gaitopt.spec.compact.compact_formula` writes for a
+    sector's successor) in slugs' arithmetic, which has ``+`` but no ``%`` or ``-``:
+    ``(x < S - d -> y = x + d) & (x >= S - d -> y + (S - d) = x)``, exact for ``x`` and ``y``
+    in ``0..S-1`` and ``0 < d < S``; None for any other comparison."""
+    if e.op != "=" or not isinstance(e.left, Ref) or not isinstance(e.right, Arith):
+        return None
+    y, m = e.left, e.right
+    if m.op != "%" or not isinstance(m.right, Const) or not isinstance(m.left, Arith):
+        return None
+    a = m.left
+    if a.op != "+" or not isinstance(a.left, Ref) or not isinstance(a.right, Const):
+        return None
+    x, d, size = a.left, int(a.right.value), int(m.right.value)
+    vx, vy = vars.get(x.name), vars.get(y.name)
+    if vx is None or vy is None or vx.kind != "int" or vy.kind != "int":
+        return None
+    if (vx.lo, vx.hi) != (0, size - 1) or (vy.lo, vy.hi) != (0, size - 1) or not 0 < d < size:
+        return None
+    wrap = Const(size - d)
+    return And((Implies(Cmp("<", x, wrap), Cmp("=", y, Arith("+", x, Const(d)))),
+                Implies(Cmp(">=", x, wrap), Cmp("=", Arith("+", y, wrap), x))))
+
+
 _OP_TOKENS = {"ANDOP", "OROP", "IMPOP", "IFFOP"}
 _MIRROR = {"=": "=", "!=": "!=", "<": ">", "<=": ">=", ">": "<", ">=": "<="}
 
@@ -220,6 +245,9 @@ class _Writer:
             if gr1.expr_type(e.left, self.vars) == "bool":
                 iff = f"({self.s(e.left)} <-> {self.s(e.right)})"
                 return iff if e.op == "=" else "!" + iff
+            succ = _successor_cases(e, self.vars) if self.fmt == "structuredslugs" else None
+            if succ is not None:
+                return self.s(succ)
             if not _native(e, self.vars, self.fmt):
                 return self.paren(_lower_cmp(e, self.vars, self.fmt))
             left, op, right = e.left, str(e.op), e.right
@@ -316,12 +344,21 @@ class SpecMeta:
                     tuple(clauses), self.params, file)
 
 
-def to_structuredslugs(spec: Spec) -> str:
+def to_structuredslugs(spec: Spec, compact: bool = True) -> str:
     """``spec`` as slugs' ``.structuredslugs`` text (labels, name, params kept in comments).
 
+    ``compact`` (the default) writes every case split over an integer that
+    :func:`gaitopt.spec.compact.compact_formula` folds as the arithmetic it stands for: GP1's
+    ``N`` implications per torque become ``(t < N-1 -> t' = t + 1) & (t >= N-1 -> t' + (N-1) =
+    t)``, which slugs' compiler turns into an adder on the bits, so slugs gets the encoding
+    that does not grow with ``N``; the file then reads back as the same game (the same
+    clauses on the variables' domains), not as the same formula trees. ``compact=False``
+    writes the clauses as they are (reading back gives ``spec`` itself).
     Raises :class:`InputError` if a name or domain cannot be expressed in the format.
     """
     gr1.check(spec)
+    if compact:
+        spec = compact_spec(spec)
     w = _Writer(spec, "structuredslugs")
     out = _header(spec)
     out.append("")

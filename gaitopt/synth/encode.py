@@ -627,3 +627,31 @@ def validate(spec: Spec) -> None:
                 raise InputError("formula", f"next({bad[0]})",
                                  "environment safety may not read the system's next values",
                                  where)
+
+
+def clause_differences(a: Spec, b: Spec, backend: str = "cudd",
+                       arith: tuple[str, str] = ("cases", "bits")) -> list[str]:
+    """The labels of the clauses that mean different things in ``a`` and ``b``.
+
+    Both specs must declare the same variables (names, owners, kinds, domains) and the same
+    clause labels and kinds in the same order (else :class:`~gaitopt.errors.InputError` names
+    the first mismatch). A clause differs when its BDD, restricted to the variables' domains
+    (current and next), differs: the check is exact, whatever the formulas look like (a case
+    split against its folded arithmetic, a ground formula against another tool's rewriting).
+    ``arith`` are the integer encodings of ``a`` and ``b``: by default ``a`` is the reference,
+    encoded case by case as written, and ``b`` goes through the folding and the bits.
+    """
+    if [(v.name, v.owner, v.kind, v.lo, v.hi) for v in a.vars] != \
+            [(v.name, v.owner, v.kind, v.lo, v.hi) for v in b.vars]:
+        raise InputError("spec", b.name, "declares other variables than " + a.name, b.file)
+    if [(c.label, c.kind) for c in a.clauses] != [(c.label, c.kind) for c in b.clauses]:
+        raise InputError("spec", b.name, "has other clause labels or kinds than " + a.name,
+                         b.file)
+    be = make_backend(backend, "clause_differences(backend=...)")
+    ea, eb = Encoding.build(a, be, arith=arith[0]), Encoding.build(b, be, arith=arith[1])
+    if [c.label for c in ea.spec.clauses] != [c.label for c in eb.spec.clauses]:
+        raise InputError("spec", b.name, "reduces its goals over transitions differently "
+                         "from " + a.name, b.file)
+    care = ea.dom & ea.dom_env_next & ea.dom_sys_next
+    return [c.label for c, ua, ub in zip(ea.spec.clauses, ea.clause_bdd, eb.clause_bdd,
+                                         strict=True) if (ua & care) != (ub & care)]
