@@ -420,7 +420,7 @@ class Encoding:
                 return cube if e.op == "=" else ~cube
         spans: list[tuple[int, int]] = []
         (a, b), (p, q) = self._range(e.left, spans), self._range(e.right, spans)
-        spans.append((a - q, b - p))
+        spans += [(a - q, b - p), (p - b, q - a)]  # left - right and right - left
         w = _signed_width(min(s for s, _ in spans), max(t for _, t in spans))
         x, y = self._bv(e.left, w, clause), self._bv(e.right, w, clause)
         if e.op in ("=", "!="):
