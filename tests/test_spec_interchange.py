@@ -18,7 +18,6 @@ from gaitopt.spec.interchange import (
     to_spc,
     to_structuredslugs,
 )
-from gaitopt.synth.encode import clause_differences
 from gaitopt.spec.model import (
     CLAUSE_KINDS,
     And,
@@ -35,6 +34,7 @@ from gaitopt.spec.model import (
     Var,
     evaluate,
 )
+from gaitopt.synth.encode import clause_differences
 
 PAPER = ["gait_controller", "gait_planner_1", "gait_planner_2"]
 

@@ -118,9 +118,9 @@ def test_strategies_with_bits_pass_the_checker(name, n):
 
 def test_unknown_encoding_or_order_is_named():
     spec = load("gait_planner_2", {"N": 8})
-    with pytest.raises(InputError, match="arith.*unknown integer encoding.*bits, cases"):
+    with pytest.raises(InputError, match=r"arith.*unknown integer encoding.*bits, cases"):
         synthesize(spec, arith="onehot")
-    with pytest.raises(InputError, match="order.*unknown variable order.*ints_first"):
+    with pytest.raises(InputError, match=r"order.*unknown variable order.*ints_first"):
         synthesize(spec, order="random")
 
 

@@ -107,32 +107,38 @@ def _successor(x: Var, y: str, nxt: bool, cases: dict[int, int], vars: dict[str,
 
 
 def _fold_and(args: list[Expr], vars: dict[str, Var]) -> list[Expr]:
-    groups: dict[_Key, list[tuple[int, int, Expr]]] = {}
+    # per fold key: the conjuncts' positions, case values k, consequents and targets c_k
+    groups: dict[_Key, list[tuple[int, int, Expr, int]]] = {}
+    targets: dict[_Key, tuple[str, bool]] = {}
     for pos, a in enumerate(args):
         sp = _split(a, vars)
         if sp is None:
             continue
         x, k, rest, c = sp
         tg = _target(c, vars)
-        key: _Key = (x, rest, "succ", tg[0]) if tg is not None else (x, rest, "same", c)
-        groups.setdefault(key, []).append((pos, k, c))
+        if tg is not None:
+            key: _Key = (x, rest, "succ", tg[0])
+            targets[key] = tg[0]
+            groups.setdefault(key, []).append((pos, k, c, tg[1]))
+        else:
+            groups.setdefault((x, rest, "same", c), []).append((pos, k, c, 0))
     replaced: dict[int, Expr | None] = {}
-    for (x, rest, kind, target), members in groups.items():
+    for key, members in groups.items():
+        x, rest = key[0], key[1]
         var = vars[x]
-        ks = [k for _, k, _ in members]
+        ks = [k for _, k, _, _ in members]
         if len(members) < 2 or sorted(ks) != list(range(var.lo, var.hi + 1)):
             continue
-        if kind == "same":
-            new: Expr | None = members[0][2]
+        if key in targets:
+            y_name, y_next = targets[key]
+            new = _successor(var, y_name, y_next, {k: ck for _, k, _, ck in members}, vars)
         else:
-            y, nxt = target  # type: ignore[misc]
-            cases = {k: _target(c, vars)[1] for _, k, c in members}  # type: ignore[index]
-            new = _successor(var, y, nxt, cases, vars)
+            new = members[0][2]
         if new is None:
             continue
         folded = new if not rest else Implies(rest[0] if len(rest) == 1 else And(rest), new)
         replaced[members[0][0]] = folded
-        for pos, _, _ in members[1:]:
+        for pos, _, _, _ in members[1:]:
             replaced[pos] = None
     if not replaced:
         return args

@@ -124,9 +124,10 @@ class Encoding:
         interleaved static order is better on the gait specs, see ``gaitopt bench synth``).
         ``arith`` picks the integer encoding (``ARITH``; see the module docstring): both give
         the same BDD for every clause on the variables' domains. ``order`` picks the static
-        variable order (``ORDERS``, module docstring). Raises :class:`~gaitopt.errors.InputError` for clauses
-        that read unknown variables, mix booleans and integers, or read ``next`` where the
-        clause kind forbids it, and for an unknown ``arith`` or ``order``.
+        variable order (``ORDERS``, module docstring). Raises
+        :class:`~gaitopt.errors.InputError` for clauses that read unknown variables, mix
+        booleans and integers, or read ``next`` where the clause kind forbids it, and for an
+        unknown ``arith`` or ``order``.
         """
         if arith not in ARITH:
             raise InputError("arith", arith, f"unknown integer encoding (valid: "
