@@ -131,3 +131,34 @@ def test_ints_first_order_puts_the_integer_bits_on_top():
     assert top == ["t@2", "t@2'", "t@1", "t@1'", "t@0", "t@0'"]
     enc2 = Encoding.build(load("gait_planner_2", {"N": 8}), order="declared")
     assert enc2.backend.bdd.var_at_level(0) == "l0"
+
+
+@pytest.mark.parametrize(("name", "n"), [("gait_controller", None), ("gait_planner_1", 16),
+                                         ("gait_planner_2", 13), ("gait_planner_2", 64)])
+def test_alternating_rings_are_the_plain_rings(name, n):
+    """The rings computed without renaming (over current and next bits in turn) are the rings
+    of the plain iteration, ring by ring, in both forms; so are the winning region and verdict."""
+    enc = Encoding.build(load(name, None if n is None else {"N": n}))
+    game = Game.from_encoding(enc)
+    a = solve(game, early_stop=False)
+    b = solve(game, early_stop=False, alternate=False)
+    assert a.realizable and b.realizable and a.Z == b.Z
+    assert len(a.rings) == len(b.rings)
+    for (ya, xa), (yb, xb) in zip(a.rings, b.rings, strict=True):
+        assert len(ya) == len(yb) > 1
+        for r in range(len(yb)):
+            assert ya[r] == yb[r]
+            assert ya.primed(r) == enc.prime(yb[r])
+            assert xa[r] == xb[r]
+
+
+def test_alternation_stays_off_with_environment_goals():
+    # an environment goal needs the nu X loops: the plain iteration runs (and agrees)
+    from test_synth_solver import wait_game  # the solver tests' game (tests/ is on sys.path)
+
+    spec = wait_game(True)
+    enc = Encoding.build(spec)
+    game = Game.from_encoding(enc)
+    a, b = solve(game, early_stop=False), solve(game, early_stop=False, alternate=False)
+    assert a.realizable == b.realizable and a.Z == b.Z
+    assert isinstance(a.rings[0][0], list)

@@ -247,6 +247,14 @@ class Encoding:
         """Rename every current bit of ``u`` to its next copy."""
         return self.backend.bdd.let(self.rename_map, u)
 
+    def unprime(self, u: Node) -> Node:
+        """Rename every next bit of ``u`` to its current copy (``u`` reads next bits only)."""
+        return self.backend.bdd.let(self.unprime_map, u)
+
+    def swap(self, u: Node) -> Node:
+        """``u`` with every current bit and its next copy exchanged (simultaneously)."""
+        return self.backend.bdd.let(self.rename_map | self.unprime_map, u)
+
     # ------------------------------------------------------------------ expressions
     def _where(self, clause: Clause | None) -> str:
         if clause is None:

@@ -1,4 +1,4 @@
-"""The GR(1) fixpoint on BDDs (Piterman, Pnueli and Sa'ar 2006; Bloem et al., JCSS 2012).
+r"""The GR(1) fixpoint on BDDs (Piterman, Pnueli and Sa'ar 2006; Bloem et al., JCSS 2012).
 
 Semantics (those of :mod:`gaitopt.spec.model`): Mealy game, the environment moves first; the
 system's controllable predecessor of a set ``Z`` of states is
@@ -29,12 +29,24 @@ Engineering (each measurable with ``gaitopt bench synth``):
   ``Z`` the spec is unrealizable and the solver stops (``early_stop=True``).
 * The rings ``Y_j^r`` and ``X_j^{r,i}`` of the last pass (computed with the final ``Z``) are kept
   for strategy extraction.
+* Rings without renaming: every ``cpre`` reads its argument over the next bits, and the ring
+  iteration of a game without environment goals (the gait specs) is a chain of ``cpre``\ s, one
+  per ring. Instead of renaming each ring to the next bits, the solver alternates: from a ring
+  over the current bits it applies ``cpre`` with the relations' current and next bits exchanged
+  (precomputed once), which yields the next ring already over the next bits; from that ring it
+  applies the ordinary ``cpre``, which yields one over the current bits. The rings keep the
+  form they were computed in (:class:`Rings`, converted on first use); the fixpoint is detected
+  one ring late, by comparing a ring with the one two before it (same form; the rings increase,
+  so that equality means the ring between was the fixpoint already), and the extra ring is
+  dropped, so the rings are exactly those of the plain iteration. About a third of each ring's
+  work was the renaming (``gaitopt bench synth``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import overload
 
 from gaitopt.synth.backend import Node
 from gaitopt.synth.encode import Encoding
@@ -58,6 +70,7 @@ class Game:
     J_e: list[Node]
     J_s: list[Node]
     labels: list[str] = field(default_factory=list)
+    _swapped: tuple[Node, Node, Node] | None = field(default=None, repr=False)
 
     @classmethod
     def from_encoding(cls, enc: Encoding, keep: Iterable[int] | None = None) -> Game:
@@ -100,6 +113,27 @@ class Game:
         v = ae(self.rho_e, ~u, enc.env_next)
         return ~v & enc.dom
 
+    def cpre_of_next(self, Zp: Node) -> Node:
+        """:meth:`cpre` of the set whose copy over the next bits is ``Zp`` (no renaming)."""
+        enc = self.enc
+        ae = enc.backend.and_exists
+        u = ae(self.rho_s, Zp, enc.sys_next)
+        v = ae(self.rho_e, ~u, enc.env_next)
+        return ~v & enc.dom
+
+    def cpre_to_next(self, Z: Node) -> Node:
+        """:meth:`cpre` of ``Z`` (current bits), returned over the next bits: the same
+        predecessor computed with the relations' current and next bits exchanged."""
+        enc = self.enc
+        if self._swapped is None:
+            self._swapped = (enc.swap(self.rho_s), enc.swap(self.rho_e),
+                             enc.dom_env_next & enc.dom_sys_next)
+        rho_s, rho_e, dom_next = self._swapped
+        ae = enc.backend.and_exists
+        u = ae(rho_s, Z, enc.sys_cur)
+        v = ae(rho_e, ~u, enc.env_cur)
+        return ~v & dom_next
+
     def epre(self, Z: Node) -> Node:
         """Environment forcing predecessor: ``exists e'. rho_e & forall s'. rho_s -> Z'``.
 
@@ -123,6 +157,108 @@ class Game:
         return self.enc.dom & self.theta_e & self.theta_s & Z
 
 
+class Rings(Sequence[Node]):
+    """The rings of one goal, each kept over the bits it was computed on.
+
+    ``rings[r]`` is ring ``r`` over the current bits and :meth:`primed` the same ring over the
+    next bits; whichever was not computed is renamed on first use and kept.
+    """
+
+    def __init__(self, enc: Encoding) -> None:
+        self._enc = enc
+        self._cur: list[Node | None] = []
+        self._nxt: list[Node | None] = []
+
+    def append(self, u: Node, primed: bool) -> None:
+        """Add the next ring, ``u`` over the next bits if ``primed`` else the current ones."""
+        self._cur.append(None if primed else u)
+        self._nxt.append(u if primed else None)
+
+    def pop(self) -> None:
+        """Drop the last ring."""
+        self._cur.pop()
+        self._nxt.pop()
+
+    def raw(self, r: int) -> tuple[Node, bool]:
+        """Ring ``r`` in the form it was computed in, and whether that is over the next bits."""
+        u = self._cur[r]
+        return (u, False) if u is not None else (self._nxt[r], True)
+
+    def __len__(self) -> int:
+        return len(self._cur)
+
+    @overload
+    def __getitem__(self, r: int) -> Node: ...
+
+    @overload
+    def __getitem__(self, r: slice) -> list[Node]: ...
+
+    def __getitem__(self, r: int | slice) -> Node | list[Node]:
+        if isinstance(r, slice):
+            return [self[k] for k in range(*r.indices(len(self)))]
+        u = self._cur[r]
+        if u is None:
+            u = self._enc.unprime(self._nxt[r])
+            self._cur[r] = u
+        return u
+
+    def primed(self, r: int) -> Node:
+        """Ring ``r`` over the next bits."""
+        u = self._nxt[r]
+        if u is None:
+            u = self._enc.prime(self._cur[r])
+            self._nxt[r] = u
+        return u
+
+    def __iter__(self) -> Iterator[Node]:
+        return (self[k] for k in range(len(self)))
+
+
+class _SameX(Sequence[list[Node]]):
+    """``X[r] = [Y[r]] * m``: without environment goals each ``nu X`` is its ring's start."""
+
+    def __init__(self, rings: Rings, m: int) -> None:
+        self._rings, self._m = rings, m
+
+    def __len__(self) -> int:
+        return len(self._rings)
+
+    @overload
+    def __getitem__(self, r: int) -> list[Node]: ...
+
+    @overload
+    def __getitem__(self, r: slice) -> list[list[Node]]: ...
+
+    def __getitem__(self, r: int | slice) -> list[Node] | list[list[Node]]:
+        if isinstance(r, slice):
+            return [self[k] for k in range(*r.indices(len(self)))]
+        return [self._rings[r]] * self._m
+
+
+def _rings_alternating(game: Game, goal: Node, m: int) -> tuple[Rings, _SameX, int]:
+    r"""The rings ``Y_{r+1} = goal | cpre(Y_r)`` from ``Y_0 = false``, alternating between the
+    current and the next bits (module docstring), and the number of ``cpre``\ s."""
+    enc = game.enc
+    bdd = enc.backend.bdd
+    goal_p = enc.prime(goal)
+    Ys = Rings(enc)
+    Y, primed, n = bdd.false, False, 0
+    while True:
+        Y = (goal_p | game.cpre_to_next(Y)) if not primed else (goal | game.cpre_of_next(Y))
+        primed = not primed
+        n += 1
+        Ys.append(Y, primed)
+        k = len(Ys) - 1
+        if k == 0 and Y == bdd.false:
+            break
+        if k >= 1:
+            back = bdd.false if k == 1 else Ys.raw(k - 2)[0]  # same form as Y
+            if Y == back:  # then ring k - 1 equalled ring k - 2: the plain loop stopped there
+                Ys.pop()
+                break
+    return Ys, _SameX(Ys, m), n
+
+
 @dataclass
 class Solution:
     """What :func:`solve` found.
@@ -137,31 +273,35 @@ class Solution:
     Z: Node
     realizable: bool
     early: bool
-    rings: list[tuple[list[Node], list[list[Node]]]] | None
+    rings: list[tuple[Sequence[Node], Sequence[list[Node]]]] | None
     passes: int
     cpres: int
 
 
-def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution:
+def solve(game: Game, early_stop: bool = True, recycle: bool = True, alternate: bool = True
+          ) -> Solution:
     """Run the GR(1) fixpoint on ``game``; see the module docstring for the formula and tricks.
 
     ``early_stop`` returns as soon as the initial condition is lost (then ``rings`` is None and
-    ``Z`` only over-approximates the winning region); ``recycle`` turns fixpoint recycling on.
+    ``Z`` only over-approximates the winning region); ``recycle`` turns fixpoint recycling on;
+    ``alternate`` computes the rings of a game without environment goals without renaming
+    (module docstring; the same rings either way).
     """
     enc = game.enc
     bdd = enc.backend.bdd
     dom = enc.dom
     Z = dom
-    memo: dict[int, list[list[Node]]] = {}
+    memo: dict[int, Sequence[list[Node]]] = {}
     last_goal: dict[int, Node] = {}
-    last_rings: dict[int, tuple[list[Node], list[list[Node]]]] = {}
+    last_rings: dict[int, tuple[Sequence[Node], Sequence[list[Node]]]] = {}
     notJe = [dom & ~J for J in game.J_e]
+    chain = alternate and all(nJ == bdd.false for nJ in notJe)
     passes = 0
     ncpre = 0
     while True:
         passes += 1
         Z_old = Z
-        rings: list[tuple[list[Node], list[list[Node]]]] = []
+        rings: list[tuple[Sequence[Node], Sequence[list[Node]]]] = []
         for j, Jj in enumerate(game.J_s):
             goal = Jj & game.cpre(Z)
             ncpre += 1
@@ -173,6 +313,15 @@ def solve(game: Game, early_stop: bool = True, recycle: bool = True) -> Solution
                     return Solution(Z, False, True, None, passes, ncpre)
                 continue
             last_goal[j] = goal
+            if chain:
+                Yc, Xc, n = _rings_alternating(game, goal, len(notJe))
+                ncpre += n
+                rings.append((Yc, Xc))
+                last_rings[j] = (Yc, Xc)
+                Z = Z & Yc[-1]
+                if early_stop and not game.init_ok(Z):
+                    return Solution(Z, False, True, None, passes, ncpre)
+                continue
             Y = bdd.false
             Ys: list[Node] = []
             Xs: list[list[Node]] = []
