@@ -54,7 +54,6 @@ from gaitopt.spec.model import (
     Ref,
     Spec,
     Var,
-    refs,
 )
 from gaitopt.synth.backend import Backend, Node, make_backend
 
@@ -547,13 +546,14 @@ def validate(spec: Spec) -> None:
     kinds = {v.name: v for v in spec.vars}
     for c in spec.clauses:
         where = _where(spec, c)
+        nexts: set[str] = set()  # the variables the clause reads in the next step
 
         def var(name: str, where: str = where) -> Var:
             if name not in kinds:
                 raise InputError("variable", name, "not declared in the spec", where)
             return kinds[name]
 
-        def rng(e: Expr, where: str = where) -> tuple[int, int]:
+        def rng(e: Expr, where: str = where, nexts: set[str] = nexts) -> tuple[int, int]:
             """Type-check the integer expression ``e`` and bound its value."""
             if isinstance(e, Const):
                 if isinstance(e.value, bool):
@@ -562,6 +562,8 @@ def validate(spec: Spec) -> None:
                 return int(e.value), int(e.value)
             if isinstance(e, Ref):
                 v = var(e.name)
+                if e.next:
+                    nexts.add(e.name)
                 if v.kind != "int":
                     raise InputError("expression", e.name, "boolean variable used as an integer",
                                      where)
@@ -588,13 +590,15 @@ def validate(spec: Spec) -> None:
                 return var(e.name).kind == "int"
             return isinstance(e, Arith)
 
-        def check(e: Expr, where: str = where) -> None:
+        def check(e: Expr, where: str = where, nexts: set[str] = nexts) -> None:
             """Type-check the boolean expression ``e``."""
             if isinstance(e, Const):
                 if not isinstance(e.value, bool):
                     raise InputError("expression", e.value, "integer constant used as a formula",
                                      where)
             elif isinstance(e, Ref):
+                if e.next:
+                    nexts.add(e.name)
                 if var(e.name).kind != "bool":
                     raise InputError("expression", e.name, "integer variable used as a formula",
                                      where)
@@ -626,7 +630,6 @@ def validate(spec: Spec) -> None:
                 raise InputError("expression", repr(e), "not an expression node", where)
 
         check(c.formula)
-        nexts = {name for name, nx in refs(c.formula) if nx}
         if c.kind in ("env_init", "sys_init") and nexts:
             raise InputError("formula", sorted(nexts)[0],
                              f"next() is not allowed in a {c.kind} clause", where)
