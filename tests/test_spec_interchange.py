@@ -15,6 +15,7 @@ from gaitopt.spec import load, resolve
 from gaitopt.spec.interchange import (
     normalize_bool_cmp,
     read_structuredslugs,
+    to_slugsin,
     to_spc,
     to_structuredslugs,
 )
@@ -332,3 +333,25 @@ def test_shipped_structuredslugs_are_up_to_date(name):
     path = resolve(name).with_suffix(".structuredslugs")
     assert clause_differences(load(name), load(path)) == []
     assert path.read_text() == to_structuredslugs(load(name)) + "\n"
+
+
+@pytest.mark.parametrize(("name", "n"), [("gait_planner_1", 8), ("gait_planner_2", 16),
+                                         ("gait_planner_2", 13), ("gait_planner_2", 256)])
+def test_compact_slugsin_is_the_same_game(name, n):
+    spec = load(name, {"N": n})
+    text = to_slugsin(spec)
+    back = read_structuredslugs(text, file="c.slugsin")
+    # slugs' domain constraints (N = 13 only) are extra clauses: compare the spec's own
+    rank = {c.label: i for i, c in enumerate(spec.clauses)}
+    own = back.with_clauses(sorted((c for c in back.clauses if c.label in rank),
+                                   key=lambda c: rank[c.label]))
+    assert clause_differences(spec, own) == []
+    if n & (n - 1) == 0:  # a power of two: the successor is an adder in slugs' memory cells
+        assert " $ " in text
+        assert len(text) < len(to_slugsin(spec, compact=False)) / (1 if n < 64 else 10)
+    # and the check sees a wrong adder: flip the carry of GP1's right torque
+    wrong = text.replace("& t@1 ? 0", "| t@1 ? 0", 1)
+    if wrong != text:
+        bad = read_structuredslugs(wrong, file="c.slugsin")
+        assert "GP1" in clause_differences(spec, bad.with_clauses(
+            sorted((c for c in bad.clauses if c.label in rank), key=lambda c: rank[c.label])))

@@ -468,6 +468,9 @@ class _PrefixWriter:
             if gr1.expr_type(e.left, self.vars) == "bool":
                 xor = ["^", *self.s(e.left), *self.s(e.right)]
                 return ["!", *xor] if e.op == "=" else xor
+            bitwise = self.on_bits(e)
+            if bitwise is not None:
+                return bitwise
             low = _lower_cmp(e, self.vars, "slugsin")
             if isinstance(low, Cmp):
                 r, c = (low.left, low.right) if isinstance(low.left, Ref) else (low.right,
@@ -476,6 +479,65 @@ class _PrefixWriter:
                     return self.eq(r.name, r.next, int(c.value))
             return self.s(low)
         raise TypeError(f"not a formula node: {e!r}")
+
+    def _bits_of(self, r: Ref) -> list[str]:
+        return [b + ("'" if r.next else "") for b in self.bits[r.name]]
+
+    def on_bits(self, e: Cmp) -> list[str] | None:
+        """``x = c``, ``x != c``, ``y = x`` and ``y = (x + d) % 2^b`` (same domain
+        ``0..2^b-1``: the folded successor of :mod:`gaitopt.spec.compact`) on the bits: a cube,
+        a bitwise equivalence, or a ripple adder of the constant ``d`` whose carries sit in
+        slugs' memory cells (``$``/``?``), so the line grows with the bits, not with the
+        values; None for anything else."""
+        if e.op in ("=", "!=") and isinstance(e.left, Ref) and isinstance(e.right, Const):
+            v = self.vars.get(e.left.name)
+            if v is None or v.kind != "int":
+                return None
+            val = int(e.right.value)
+            eq = self.eq(v.name, e.left.next, val) if v.lo <= val <= v.hi else ["0"]
+            return eq if e.op == "=" else ["!", *eq]
+        if e.op != "=" or not isinstance(e.left, Ref):
+            return None
+        y, rhs = e.left, e.right
+        vy = self.vars.get(y.name)
+        if vy is None or vy.kind != "int" or vy.lo != 0:
+            return None
+        b = len(self.bits[y.name])
+        if isinstance(rhs, Ref):
+            vx = self.vars.get(rhs.name)
+            if vx is None or (vx.kind, vx.lo, vx.hi) != ("int", vy.lo, vy.hi):
+                return None
+            same = [["!", "^", yi, xi] for yi, xi in zip(self._bits_of(y), self._bits_of(rhs),
+                                                          strict=True)]
+            return ["&"] * (len(same) - 1) + [t for q in same for t in q]
+        if not (isinstance(rhs, Arith) and rhs.op == "%" and isinstance(rhs.right, Const)
+                and isinstance(rhs.left, Arith) and rhs.left.op == "+"
+                and isinstance(rhs.left.left, Ref) and isinstance(rhs.left.right, Const)):
+            return None
+        x, d, size = rhs.left.left, int(rhs.left.right.value), int(rhs.right.value)
+        vx = self.vars.get(x.name)
+        if vx is None or (vx.kind, vx.lo, vx.hi) != ("int", 0, vy.hi) or size != vy.hi + 1 \
+                or size != 1 << b or not 0 < d < size:
+            return None
+        xs, ys = self._bits_of(x), self._bits_of(y)
+        dbit = [(d >> i) & 1 for i in range(b)]
+        # carry into bit i (i >= 1) is memory cell i - 1: c1 = x0 & d0, then majority with d_i
+        cells: list[list[str]] = []
+        for i in range(1, b):
+            if i == 1:
+                cells.append([xs[0]] if dbit[0] else ["0"])
+            else:
+                cells.append(["|" if dbit[i - 1] else "&", xs[i - 1], "?", str(i - 2)])
+        eqs: list[list[str]] = []
+        for i in range(b):
+            bit = [xs[i]] if i == 0 else ["^", xs[i], "?", str(i - 1)]
+            if dbit[i]:
+                bit = ["!", *bit]
+            eqs.append(["!", "^", ys[i], *bit])
+        body = ["&"] * (len(eqs) - 1) + [t for q in eqs for t in q]
+        if not cells:
+            return body
+        return ["$", str(len(cells) + 1), *[t for c in cells for t in c], *body]
 
     def domain(self, v: Var, nxt: bool) -> list[str]:
         """``v - lo <= hi - lo`` over its bits (slugs' compiler adds the same constraint)."""
@@ -487,7 +549,7 @@ def disj_values(v: Var, nxt: bool) -> Expr:
     return Or(tuple(Cmp("=", Ref(v.name, nxt), Const(k)) for k in range(v.lo, v.hi + 1)))
 
 
-def to_slugsin(spec: Spec) -> str:
+def to_slugsin(spec: Spec, compact: bool = True) -> str:
     """``spec`` in slugs' own input format (``.slugsin``, what slugs' compiler produces): boolean
     variables and the bits of integers (``x@0.lo.hi``, ``x@1``, ... least significant first) in
     ``[INPUT]``/``[OUTPUT]``, every clause in prefix notation over those bits, labels and the
@@ -496,11 +558,17 @@ def to_slugsin(spec: Spec) -> str:
     Integer comparisons are written as the disjunction of the value combinations that satisfy
     them. An integer whose range is not a power of two gets the domain constraint slugs'
     compiler adds (labels ``x_domain_init`` and ``x_domain_trans``, in the player's init and
-    trans sections). Raises
+    trans sections). ``compact`` (the default) first folds case splits over an integer
+    (:func:`gaitopt.spec.compact.compact_spec`) and writes ``t' = t`` and a power-of-two
+    sector successor ``t' = (t + d) % N`` on the bits (:meth:`_PrefixWriter.on_bits`: an
+    adder with its carries in slugs' memory), as slugs' compiler does for ``+``; the file then
+    reads back as the same game rather than the same formula trees. Raises
     :class:`InputError` if a name cannot be written or a comparison needs more than
     ``MAX_LOWERING_CASES`` cases.
     """
     gr1.check(spec)
+    if compact:
+        spec = compact_spec(spec)
     _Writer(spec, "structuredslugs")  # the same name rules as structuredslugs
     w = _PrefixWriter(spec)
     for v in spec.vars:
