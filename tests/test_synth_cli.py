@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -108,3 +109,23 @@ def test_bench_imports_only_the_chosen_benchmark() -> None:
                          check=True, timeout=120).stdout
     assert "--quick" in out  # the synth benchmark's own options were configured
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_bench_synth_runs_a_slugs_on_path_on_the_slugsin_export(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The slugs column's plumbing, with a stand-in ``slugs`` that checks it got a .slugsin file
+    and answers as slugs does (no real slugs on this machine)."""
+    fake = tmp_path / "slugs"
+    fake.write_text("#!/bin/sh\n"
+                    "case \"$1\" in *.slugsin) ;; *) echo bad file; exit 2;; esac\n"
+                    "grep -q '^\\[SYS_TRANS\\]' \"$1\" || exit 3\n"
+                    "echo 'RESULT: Specification is realizable.'\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}:{os.environ['PATH']}")
+    assert main(["bench", "synth", "--quick", "--no-omega", "--no-old", "--repeat", "1",
+                 "--sizes", "8", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows and all(r["slugs"]["realizable"] is True and r["slugs"]["exit"] == 0
+                        for r in rows)
+    assert all(r["slugs"]["cpu"] >= 0.0 for r in rows)
