@@ -7,11 +7,12 @@ Usage: gaitopt bench synth [--json] [--quick] [--sizes N,N,...] [--omega-timeout
 
 For each case (spec, M, N) it prints gaitopt's realizability time (BDD encoding + fixpoint),
 its strategy time (explicit extraction + minimization) and strategy size; the same for the
-encoding gaitopt used before its integers went on the bits (``arith="cases"``,
-``order="declared"``: a value map per integer, the clauses case by case, environment bits
-first), with the ratio old/new of the totals; omega 0.4.0's times (build = parsing its formulas
-into BDDs, solve = its GR(1) fixpoint, strat = its symbolic transducer), with the ratios
-omega/gaitopt of realizability (build + solve against encode + solve) and of solve only; and,
+pipeline gaitopt used before its integers went on the bits (``arith="cases"``,
+``order="declared"``, ``alternate=False``: a value map per integer, the clauses case by case,
+environment bits first, every ring renamed), with the ratio old/new of the totals; omega
+0.4.0's times (build = parsing its formulas into BDDs, solve = its GR(1) fixpoint, strat = its
+symbolic transducer), with the ratios omega/gaitopt of realizability (build + solve against
+encode + solve) and of solve only; and,
 where a ``slugs`` binary is on PATH, slugs on the ``.slugsin`` file ``gaitopt spec --to
 slugsin`` writes for the case (CPU seconds of the slugs process, its default run: realizability
 and explicit strategy). All in one run, so the ratios do not depend on the machine's load
@@ -79,7 +80,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--omega-max-n", type=int, default=256, metavar="N",
                         help="give omega only cases with N up to this (default 256)")
     parser.add_argument("--no-old", action="store_true",
-                        help="skip gaitopt's previous encoding (value maps, declared order)")
+                        help="skip gaitopt's previous pipeline (value maps, declared order, "
+                        "renamed rings)")
     parser.add_argument("--no-slugs", action="store_true",
                         help="skip slugs even if a slugs binary is on PATH")
 
@@ -171,8 +173,8 @@ def run_omega(name: str, params: dict[str, int], timeout: float) -> dict[str, An
 
 
 def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: bool,
-                repeat: int = 3, arith: str = "bits", order: str = "ints_first"
-                ) -> dict[str, Any]:
+                repeat: int = 3, arith: str = "bits", order: str = "ints_first",
+                alternate: bool = True) -> dict[str, Any]:
     """gaitopt's times for one case (best of ``repeat`` runs; one run past 1 s)."""
     t0 = time.process_time()
     spec = load(name, params)
@@ -181,7 +183,7 @@ def run_gaitopt(name: str, params: dict[str, int], backend: str, reordering: boo
     row: dict[str, Any]
     for _ in range(max(1, repeat)):
         r = synthesize(spec, backend=backend, reordering=reordering, core=False,
-                       counterstrategy=False, arith=arith, order=order)
+                       counterstrategy=False, arith=arith, order=order, alternate=alternate)
         tm = r.timings
         row = {"realizable": r.realizable, "real": tm["cpu_encode"] + tm["cpu_solve"],
                "encode": tm["cpu_encode"], "solve": tm["cpu_solve"],
@@ -224,7 +226,8 @@ def main(args: argparse.Namespace) -> int:
                         order=args.order)
         old = None if args.no_old else run_gaitopt(name, params, args.backend,
                                                    args.reordering, args.repeat,
-                                                   arith="cases", order="declared")
+                                                   arith="cases", order="declared",
+                                                   alternate=False)
         o = run_omega(name, params, args.omega_timeout) if omega else None
         row: dict[str, Any] = {"spec": name, "M": params["M"], "N": n, "gaitopt": g,
                                "omega": o if o is not None or not omega else "timeout"}
@@ -330,7 +333,7 @@ def _print_targets(rows: list[dict[str, Any]], slugs_run: bool) -> None:
             continue
         g = r["gaitopt"]
         where = f"{r['spec']} N={r['N']}" if r["N"] is not None else r["spec"]
-        old = f", old encoding {r['old']['total']:.3f} s ({r['ratio_old']:.1f}x)" \
+        old = f", old pipeline {r['old']['total']:.3f} s ({r['ratio_old']:.1f}x)" \
             if "old" in r else ""
         sl = r.get("slugs")
         if slugs_run and sl is not None and "cpu" in sl:

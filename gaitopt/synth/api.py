@@ -48,15 +48,16 @@ class SynthesisResult:
 
 def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core: bool = True,
                counterstrategy: bool = True, reordering: bool = False, recycle: bool = True,
-               minimize: bool = True, arith: str = "bits", order: str = "ints_first"
-               ) -> SynthesisResult:
+               minimize: bool = True, arith: str = "bits", order: str = "ints_first",
+               alternate: bool = True) -> SynthesisResult:
     """Decide realizability of ``spec`` and build the explicit artefacts.
 
     ``backend``: ``"cudd"`` (default) or ``"autoref"``; ``strategy``/``core``/
     ``counterstrategy`` switch the extraction steps; ``reordering`` turns BDD dynamic
     reordering on; ``recycle`` fixpoint recycling; ``minimize`` state merging; ``arith`` the
     integer encoding and ``order`` the static variable order
-    (:meth:`gaitopt.synth.encode.Encoding.build`). Raises
+    (:meth:`gaitopt.synth.encode.Encoding.build`); ``alternate`` the rings without renaming
+    (:func:`gaitopt.synth.solver.solve`). Raises
     :class:`~gaitopt.errors.InputError` for a bad spec, an unknown backend, encoding or order.
     """
     if not isinstance(spec, Spec):
@@ -74,9 +75,9 @@ def synthesize(spec: Spec, backend: str = "cudd", *, strategy: bool = True, core
     timings["cpu_encode"] = c1 - c0
     game = Game.from_encoding(enc)
     # early termination only when no counterstrategy needs the exact winning region
-    sol = solve(game, early_stop=not counterstrategy, recycle=recycle)
+    sol = solve(game, early_stop=not counterstrategy, recycle=recycle, alternate=alternate)
     if not sol.realizable and counterstrategy and sol.early:
-        sol = solve(game, early_stop=False, recycle=recycle)
+        sol = solve(game, early_stop=False, recycle=recycle, alternate=alternate)
     t2 = time.perf_counter()
     c2 = time.process_time()
     timings["solve"] = t2 - t1
