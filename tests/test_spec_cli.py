@@ -83,3 +83,20 @@ def test_reader_going_away_is_not_an_error():
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 0
     assert first.startswith(b"# written by gaitopt") and err == b""
+
+
+def test_verbatim_export_keeps_the_case_splits(tmp_path, capsys):
+    src = load("gait_planner_2", {"N": 16})
+    for fmt in ("structuredslugs", "slugsin"):
+        short, long_ = tmp_path / f"c.{fmt}", tmp_path / f"v.{fmt}"
+        assert main(["spec", "gait_planner_2", "--set", "N=16", "--to", fmt, "-o",
+                     str(short)]) == 0
+        assert main(["spec", "gait_planner_2", "--set", "N=16", "--to", fmt, "--verbatim",
+                     "-o", str(long_)]) == 0
+        assert len(long_.read_text()) > len(short.read_text())
+        if fmt == "structuredslugs":
+            assert read_structuredslugs(long_.read_text()) == src  # the same formula trees
+            assert "(t' = (t + 1))" in short.read_text()
+    capsys.readouterr()
+    assert main(["spec", "gait_planner_2", "--verbatim"]) == 2
+    assert "only with --to" in capsys.readouterr().err

@@ -40,6 +40,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"convert to this format ({', '.join(sorted(FORMATS))})")
     parser.add_argument("-o", "--output", metavar="FILE",
                         help="write the converted spec here instead of stdout")
+    parser.add_argument("--verbatim", action="store_true",
+                        help="structuredslugs/slugsin: write the clauses as they are, without "
+                        "folding case splits over an integer into arithmetic (spc always is)")
 
 
 def summary(spec: Spec) -> dict[str, Any]:
@@ -83,9 +86,16 @@ def main(args: argparse.Namespace) -> int:
         raise UnknownNameError("format", args.to, list(FORMATS), "gaitopt spec --to")
     if args.output and not args.to:
         raise InputError("-o", args.output, "only with --to", "gaitopt spec")
+    if args.verbatim and not args.to:
+        raise InputError("--verbatim", True, "only with --to", "gaitopt spec")
     spec = load(args.spec, cli_params(args) or None, args.from_format)
     if args.to:
-        out = FORMATS[args.to](spec)
+        if args.verbatim and args.to == "structuredslugs":
+            out = to_structuredslugs(spec, compact=False)
+        elif args.verbatim and args.to == "slugsin":
+            out = to_slugsin(spec, compact=False)
+        else:
+            out = FORMATS[args.to](spec)
         if args.output:
             try:
                 Path(args.output).write_text(out + "\n", encoding="utf-8")
