@@ -41,21 +41,28 @@ class Backend:
         bdd = self.bdd
         care = list(care_vars)
         n = len(care)
-        acc: dict[str, bool] = {}
-
-        def rec(w: Node, k: int) -> Iterator[dict[str, bool]]:
+        if u == bdd.false:
+            return
+        if n == 0:
+            yield {}
+            return
+        # Depth first with an explicit stack (no self-referencing closure: an abandoned iterator
+        # is freed at once, with the nodes it holds, not later by the cycle collector in an order
+        # that can free the manager first). Each entry is (node, depth, assignment so far, value
+        # of care[depth] to try); True is pushed under False, so False comes first.
+        stack: list[tuple[Node, int, tuple[bool, ...], bool]] = [(u, 0, (), True),
+                                                                 (u, 0, (), False)]
+        while stack:
+            w, k, acc, val = stack.pop()
+            w = bdd.let({care[k]: val}, w)
             if w == bdd.false:
-                return
-            if k == n:
-                yield dict(acc)
-                return
-            v = care[k]
-            for val in (False, True):
-                acc[v] = val
-                yield from rec(bdd.let({v: val}, w), k + 1)
-            del acc[v]
-
-        return rec(u, 0)
+                continue
+            path = (*acc, val)
+            if k + 1 == n:
+                yield dict(zip(care, path, strict=True))
+                continue
+            stack.append((w, k + 1, path, True))
+            stack.append((w, k + 1, path, False))
 
     def pick(self, u: Node, care_vars: Sequence[str]) -> dict[str, bool] | None:
         """The first assignment of :meth:`pick_iter`, or None when ``u`` is false."""
