@@ -40,8 +40,9 @@ def test_a_lift_from_just_past_the_collision_limit_retreats_and_stays_clear():
     path = np.asarray(traj.theta)
     # an independent check of the path: the dense fcl reference clears it
     others = [(k, THETA[k]) for k in (1, 2)]
-    chk = verify_path_dense(hand, SHAPE, FclScene(SHAPE.a, SHAPE.b, hand.link_radius), 0, path, POSE, others, "lift",
-                            5e-4, early_exit=False)
+    scene = FclScene(SHAPE.a, SHAPE.b, hand.link_radius)
+    chk = verify_path_dense(hand, SHAPE, scene, 0, path, POSE, others, "lift", 5e-4,
+                            early_exit=False)
     assert chk.ok
     # once the limit clears it stays clear, and the clearance never falls below the start's
     from gaitopt.primitives.verify import densify

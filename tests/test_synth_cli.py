@@ -115,8 +115,9 @@ def test_bench_synth_without_omega_times_gaitopt_alone(
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "omega" else real(name, *a))
-    monkeypatch.setattr(bench_synth, "cases", lambda quick: [("gait_controller", {"M": 3})])
-    assert main(["bench", "synth", "--quick", "--repeat", "1"]) == 0
+    monkeypatch.setattr(bench_synth, "cases",
+                        lambda quick, sizes=None: [("gait_controller", {"M": 3})])
+    assert main(["bench", "synth", "--quick", "--repeat", "1", "--no-old"]) == 0
     out, err = capfd.readouterr()
     assert "omega is not installed" in err and "timing gaitopt alone" in err
     assert "Traceback" not in err and "omega failed" not in out
