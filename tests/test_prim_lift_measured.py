@@ -52,3 +52,30 @@ def test_a_lift_from_just_past_the_collision_limit_retreats_and_stays_clear():
     assert not cd[first_clear] and not cd[first_clear:].any()
     c = link_clearances(hand, SHAPE, 0, th, POSE)
     assert np.all(c.min(axis=1) >= c0.min() - 1e-9)
+
+
+#: the state pybullet measured on Table II 2.1 (mu = 40 deg, a = .07, b = .077 m, the default
+#: hand) when finger 2 was to be lifted at 380.6 deg: its start is clear (link 1 at +1.1 mm),
+#: but every 20-knot path IPOPT returns cuts the object between knots
+THETA_21 = np.array([[1.078803906412597, -0.6633222692240656],
+                     [-5.34040430509062, -1.4170067054083975],
+                     [-5.39052910804829, -2.2005920792481306]])
+POSE_21 = np.array([0.00015239539419357803, -4.202008714438182e-05, 6.6418364796674085])
+U_21 = np.array([0.8714185184141947, 3.138485479199016, 5.366248054327157])
+
+
+def test_a_lift_whose_coarse_paths_cut_the_object_between_knots_is_solved_finer():
+    """With the 20-knot NLP alone (``K_fine=None``) every solution fails the fcl check; with
+    the finer retry the lift returns a path that the dense fcl reference clears."""
+    shape = Ellipse(0.07, 0.077)
+    hand = HANDS.get("default")(shape, 3, 40.0)
+    state = HandState(THETA_21, np.ones(3, dtype=bool), POSE_21, U_21)
+    coarse = OursFingerMove(hand, shape, K_fine=None).lift(state, 2)
+    assert not isinstance(coarse, Trajectory) and coarse.reason == "collides"
+    fine = OursFingerMove(hand, shape).lift(state, 2)
+    assert isinstance(fine, Trajectory), fine
+    assert fine.info["nlp_K"] == 40
+    scene = FclScene(shape.a, shape.b, hand.link_radius)
+    chk = verify_path_dense(hand, shape, scene, 2, np.asarray(fine.theta), POSE_21,
+                            [(k, THETA_21[k]) for k in (0, 1)], "lift", 5e-4, early_exit=False)
+    assert chk.ok

@@ -323,23 +323,32 @@ def _guess(th0: np.ndarray, via: np.ndarray, thK: np.ndarray, K: int, kind: str)
 class OursFingerMove:
     """Our Finger Move for one hand and object. Options: ``K`` knots; ``margin`` (m) the stated
     clearance every returned path has under the fcl check; ``nlp_margins`` (m) the clearances
-    tried in the NLP, in order; ``d_app`` (m) approach distance (default ``r + 2 mm``)."""
+    tried in the NLP, in order; ``d_app`` (m) approach distance (default ``r + 2 mm``);
+    ``K_fine``: when every solution at ``K`` knots fails the fcl check, the NLP is solved once
+    more with this many knots (None: not). The NLP constrains the clearance at its knots only,
+    and a path whose knots clear the object can still cut it between them (Table II 2.1 in
+    pybullet: a lift at 380.6 deg, all 20-knot paths inside the object between knots, a
+    30-knot path clear); the finer NLP is built only when it is needed."""
 
     def __init__(self, hand: Hand, shape: Ellipse, K: int = 20, margin: float = 5e-4,
                  nlp_margins: tuple[float, ...] = (1e-3, 2e-3, 3.5e-3),
-                 d_app: float | None = None, **_: object) -> None:
+                 d_app: float | None = None, K_fine: int | None = 40,
+                 **_: object) -> None:
         if not isinstance(shape, Ellipse):
             raise InputError("shape", shape, "Finger Move supports Ellipse objects", _SRC)
         if int(K) != K or K < 5:
             raise InputError("K", K, "must be an integer >= 5", _SRC)
         if not (math.isfinite(margin) and margin >= 0):
             raise InputError("margin", margin, "must be >= 0 (m)", _SRC)
+        if K_fine is not None and (int(K_fine) != K_fine or K_fine <= K):
+            raise InputError("K_fine", K_fine, f"must be an integer > K = {K} (or None)", _SRC)
         self.hand, self.shape, self.K = hand, shape, int(K)
+        self.K_fine = None if K_fine is None else int(K_fine)
         self.margin = float(margin)
         self.nlp_margins = tuple(float(m) for m in nlp_margins)
         self.d_app = hand.link_radius + 2e-3 if d_app is None else float(d_app)
         self.scene = FclScene(shape.a, shape.b, hand.link_radius)
-        self._nlps: dict[tuple[str, int], MoveNLP] = {}
+        self._nlps: dict[tuple[str, int, int], MoveNLP] = {}
         self._geom = [_geometry(hand, shape, f) for f in range(hand.M)]
         #: place attempts ruled out by the approach check before any NLP solve
         self.approach_rejects = 0
@@ -351,10 +360,11 @@ class OursFingerMove:
             self._park[finger] = park_configuration(self.hand, self.shape, finger, center)
         return self._park[finger]
 
-    def _nlp(self, kind: str, n_static: int) -> MoveNLP:
-        key = (kind, n_static)
+    def _nlp(self, kind: str, n_static: int, K: int | None = None) -> MoveNLP:
+        K = self.K if K is None else K
+        key = (kind, n_static, K)
         if key not in self._nlps:
-            self._nlps[key] = shared_nlp(self.hand, kind, self.K, n_static)
+            self._nlps[key] = shared_nlp(self.hand, kind, K, n_static)
         return self._nlps[key]
 
     def _near_segments(self, state: HandState, finger: int) -> np.ndarray:
@@ -386,7 +396,6 @@ class OursFingerMove:
         others = [k for k in range(self.hand.M) if k != finger]
         static = self._near_segments(state, finger)
         statics = [(k, np.asarray(state.theta[k])) for k in others]
-        nlp = self._nlp(kind, len(static))
         via = _wrap_near(via, float(th0[0]))
         thK = _wrap_near(thK, float(via[0]))
         ends = [(via, thK)]
@@ -415,28 +424,36 @@ class OursFingerMove:
         solves = 0
         statuses: list[str] = []
         n_collide = 0
-        for m in self.nlp_margins:
-            for v, tK in ends:
-                guess = _guess(th0, v, tK, self.K, kind)
-                path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess,
-                                             self._geom[finger])
-                total_ms += ms
-                total_cpu += nlp.last_cpu_ms
-                solves += 1
-                statuses.append(status)
-                if path is None:
-                    continue
-                chk = verify_path(self.hand, self.shape, self.scene, finger, path, pose,
-                                  statics, kind, self.margin, exact_minima=False)
-                if chk.ok:
-                    return Trajectory(
-                        finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]
-                        min(chk.min_object, chk.min_fingers), True,
-                        {"solve_ms": total_ms, "solve_cpu_ms": total_cpu, "solves": solves,
-                         "nlp_margin": m, "nlp_n_static": len(static),
-                         "status": status, "fcl_samples": chk.samples},
-                    )
-                n_collide += 1
+        # the K-knot NLP at every clearance, both ways round; if some of its solutions failed
+        # the fcl check (a path can cut the object between the knots the NLP constrains),
+        # the finer NLP once, at the first clearance
+        tries = [(self.K, m, v, tK) for m in self.nlp_margins for v, tK in ends]
+        if self.K_fine is not None:
+            tries += [(self.K_fine, self.nlp_margins[0], v, tK) for v, tK in ends]
+        for K, m, v, tK in tries:
+            if K != self.K and n_collide == 0:
+                break
+            nlp = self._nlp(kind, len(static), K)
+            guess = _guess(th0, v, tK, K, kind)
+            path, status, ms = nlp.solve(th0, v, tK, pose, static, m, guess,
+                                         self._geom[finger])
+            total_ms += ms
+            total_cpu += nlp.last_cpu_ms
+            solves += 1
+            statuses.append(status)
+            if path is None:
+                continue
+            chk = verify_path(self.hand, self.shape, self.scene, finger, path, pose,
+                              statics, kind, self.margin, exact_minima=False)
+            if chk.ok:
+                return Trajectory(
+                    finger, kind, path, path[-1].copy(), self.margin,  # type: ignore[arg-type]
+                    min(chk.min_object, chk.min_fingers), True,
+                    {"solve_ms": total_ms, "solve_cpu_ms": total_cpu, "solves": solves,
+                     "nlp_margin": m, "nlp_n_static": len(static), "nlp_K": K,
+                     "status": status, "fcl_samples": chk.samples},
+                )
+            n_collide += 1
         if n_collide:
             return MoveFailure("collides",
                                f"{n_collide} IPOPT solution(s) for finger {finger} failed the fcl "
