@@ -539,6 +539,16 @@ class Executor:
 
     def _predict_release(self, run: _Run, env: dict[str, bool]) -> int | None:
         """The finger the strategy will lift next if the environment stays as it is."""
+        return self._predict_move(run, env, place=False)
+
+    def _predict_place(self, run: _Run, env: dict[str, bool]) -> int | None:
+        """The finger the strategy places next if the environment stays as it is."""
+        return self._predict_move(run, env, place=True)
+
+    def _predict_move(self, run: _Run, env: dict[str, bool], place: bool) -> int | None:
+        """Up to four strategy steps ahead on the first successor, with ``env`` held: the
+        lowest finger that goes on (``place``) or off. A release looks past placements (a
+        finger placed on the way still counts as on); a placement compares step to step."""
         node = run.node
         on = set(self._on(self.strat.state(node)))
         for _ in range(4):
@@ -547,10 +557,10 @@ class Executor:
                 return None
             nxt = succ[0]
             on_n = set(self._on(self.strat.state(nxt)))
-            lifted = on - on_n
-            if lifted:
-                return min(lifted)
-            on, node = on | on_n, nxt
+            moved = on_n - on if place else on - on_n
+            if moved:
+                return min(moved)
+            on, node = (on_n if place else on | on_n), nxt
         return None
 
     def _choose_roles(self, run: _Run, st: PlantState, aux: int,
@@ -935,22 +945,6 @@ class Executor:
             st = self._execute(self._hold_segment(st.theta, cfg.hold_s, squeeze, "hold"))
             return st, None
         raise InputError("primitive", rule.primitive, "not executable", self.mapping.source)
-
-    def _predict_place(self, run: _Run, env: dict[str, bool]) -> int | None:
-        """The finger the strategy places next if the environment stays as it is."""
-        node = run.node
-        on = set(self._on(self.strat.state(node)))
-        for _ in range(4):
-            succ = self.strat.successors(node, env)
-            if not succ:
-                return None
-            nxt = succ[0]
-            on_n = set(self._on(self.strat.state(nxt)))
-            placed = on_n - on
-            if placed:
-                return min(placed)
-            on, node = on_n, nxt
-        return None
 
     def _relabel_before_place(self, run: _Run, st: PlantState, env: dict[str, bool],
                               notes: list[str]) -> None:
